@@ -1,0 +1,43 @@
+"""prr3jax: kinematics and joint-force dynamics of the 3-PRR planar parallel robot in JAX.
+
+Implements S. Staicu, "Calculus of joint forces in dynamics of a 3-PRR planar parallel robot":
+inverse kinematics (eqs. 1-5), velocities and accelerations (eqs. 6, 9), virtual motions
+(eqs. 7-8), and every joint force by the principle of virtual work (eqs. 10-17), checked against
+Newton-Euler. Routines are pure; callers ``jax.jit`` / ``jax.vmap`` / ``jax.grad`` them.
+"""
+
+from .dynamics import METHODS as METHODS
+from .dynamics import BodyWrenches as BodyWrenches
+from .dynamics import JointLoads as JointLoads
+from .dynamics import PaperLoads as PaperLoads
+from .dynamics import body_wrenches as body_wrenches
+from .dynamics import inverse_dynamics as inverse_dynamics
+from .dynamics import paper_components as paper_components
+from .kinematics import FLAG_PARALLEL as FLAG_PARALLEL
+from .kinematics import FLAG_SERIAL as FLAG_SERIAL
+from .kinematics import FLAG_UNREACHABLE as FLAG_UNREACHABLE
+from .kinematics import Diagnostics as Diagnostics
+from .kinematics import LegCoordinates as LegCoordinates
+from .kinematics import RelativeAccelerations as RelativeAccelerations
+from .kinematics import RelativeRates as RelativeRates
+from .kinematics import describe_flags as describe_flags
+from .kinematics import diagnostics as diagnostics
+from .kinematics import forward_kinematics as forward_kinematics
+from .kinematics import inverse_jacobian as inverse_jacobian
+from .kinematics import inverse_kinematics as inverse_kinematics
+from .kinematics import platform_jacobian as platform_jacobian
+from .kinematics import relative_accelerations as relative_accelerations
+from .kinematics import relative_velocities as relative_velocities
+from .kinematics import rotation_matrices as rotation_matrices
+from .model import LEG_NAMES as LEG_NAMES
+from .model import PARAM_FIELDS as PARAM_FIELDS
+from .model import RobotParams as RobotParams
+from .model import paper_params as paper_params
+from .motion import PAPER_EXAMPLES as PAPER_EXAMPLES
+from .motion import PlatformMotion as PlatformMotion
+from .motion import motion_from_function as motion_from_function
+from .motion import paper_motion as paper_motion
+from .newton_euler import energy_rate as energy_rate
+from .newton_euler import mechanical_energy as mechanical_energy
+
+__version__ = "0.1.0"

@@ -1,0 +1,168 @@
+"""Independent formulations used to check the paper's method: Newton-Euler and energy.
+
+Nothing here uses eqs. (6)-(17): body velocities and accelerations come from forward-mode
+differentiation of the positions (inverse kinematics, eq. 5), and the 21 joint loads of a pose
+come from one linear solve of the 21 Newton-Euler balance equations (3 per slider, 3 per rod,
+3 for the platform).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from . import kinematics as kin
+from .model import RobotParams
+from .motion import PlatformMotion
+
+__all__ = ["BodyStates", "body_states", "newton_euler_loads", "mechanical_energy", "energy_rate"]
+
+
+class _Positions(NamedTuple):
+    c1x: jax.Array  # slider centre of mass
+    c1y: jax.Array
+    c2x: jax.Array  # rod centre of mass
+    c2y: jax.Array
+    theta: jax.Array  # rod direction angle
+    lam: jax.Array  # slider displacement
+
+
+def _positions(params: RobotParams, pose) -> _Positions:
+    geo = kin.leg_geometry(params, pose)
+    c1 = params.slider_com
+    a2x = geo.a1x + geo.l1 * geo.ux
+    a2y = geo.a1y + geo.l1 * geo.uy
+    c2 = params.rod_com
+    return _Positions(
+        geo.a1x + c1 * geo.ux,
+        geo.a1y + c1 * geo.uy,
+        a2x + c2 * geo.ex,
+        a2y + c2 * geo.ey,
+        jnp.arctan2(geo.ey, geo.ex),
+        geo.lam,
+    )
+
+
+class BodyStates(NamedTuple):
+    """Positions, velocities and accelerations of the moving bodies (legs last)."""
+
+    pos: _Positions
+    vel: _Positions
+    acc: _Positions
+
+
+def body_states(params: RobotParams, motion: PlatformMotion) -> BodyStates:
+    """Body states by nested ``jax.jvp`` along ``pose(t) = p + v t + a t^2 / 2`` at ``t = 0``."""
+    p, v, a = motion
+
+    def along(t):
+        return _positions(params, p + v * t + 0.5 * a * t * t)
+
+    def with_rate(t):
+        return jax.jvp(along, (t,), (jnp.ones_like(t),))
+
+    t0 = jnp.zeros((), p.dtype)
+    (pos, vel), (_, acc) = jax.jvp(with_rate, (t0,), (jnp.ones_like(t0),))
+    return BodyStates(pos, vel, acc)
+
+
+def newton_euler_loads(params: RobotParams, motion: PlatformMotion, wrench):
+    """All 21 joint loads by the Newton-Euler equations of each body, one linear solve per pose.
+
+    Unknowns per leg i (columns ``7 i + k``): f10, f10y, m10, f21 (x0, y0), f32 (x0, y0); the
+    conventions of DESIGN.md section 1. Returns a ``JointLoads`` with zero flags.
+    """
+    from .dynamics import JointLoads
+
+    st = body_states(params, motion)
+    pose, acc = motion.pose, motion.acc
+    geo = kin.leg_geometry(params, pose)
+    ux, uy, ex, ey, sx, sy = geo.ux, geo.uy, geo.ex, geo.ey, geo.sx, geo.sy
+    gx, gy = params.gravity[..., 0:1], params.gravity[..., 1:2]
+    m1, m2, c1, c2 = params.slider_mass, params.rod_mass, params.slider_com, params.rod_com
+    l1, l2, j2 = geo.l1, geo.l2, params.rod_inertia
+    m3, j3 = params.platform_mass, params.platform_inertia
+    batch = jnp.broadcast_shapes(ux.shape, pose.shape)[:-1]
+    dtype = ux.dtype
+    zero = jnp.zeros(batch, dtype)
+    A = jnp.zeros(batch + (21, 21), dtype)
+    b = jnp.zeros(batch + (21,), dtype)
+
+    def leg(x, i):
+        return jnp.broadcast_to(x, batch + (3,))[..., i]
+
+    for i in range(3):
+        c, r = 7 * i, 6 * i  # columns: f10 f10y m10 f21x f21y f32x f32y
+        u = (leg(ux, i), leg(uy, i))
+        e = (leg(ex, i), leg(ey, i))
+        # slider: f10 u + f10y n - f21 = m1 (a_c1 - g)
+        sx1 = leg(m1, i) * (leg(st.acc.c1x, i) - gx[..., 0])
+        sy1 = leg(m1, i) * (leg(st.acc.c1y, i) - gy[..., 0])
+        for k, (col_f10, col_f10y, col_f21) in enumerate(((u[0], -u[1], -1.0), (u[1], u[0], -1.0))):
+            A = A.at[..., r + k, c + 0].set(col_f10)
+            A = A.at[..., r + k, c + 1].set(col_f10y)
+            A = A.at[..., r + k, c + 3 + k].set(col_f21 + zero)
+        b = b.at[..., r + 0].set(sx1).at[..., r + 1].set(sy1)
+        # slider moment about A1 (no rotation): m10 - l1 u x f21 = c1 u x m1 (a_c1 - g)
+        li = leg(l1, i)
+        A = A.at[..., r + 2, c + 2].set(1.0 + zero)
+        A = A.at[..., r + 2, c + 3].set(li * u[1])
+        A = A.at[..., r + 2, c + 4].set(-li * u[0])
+        b = b.at[..., r + 2].set(leg(c1, i) * (u[0] * sy1 - u[1] * sx1))
+        # rod: f21 - f32 = m2 (a_c2 - g)
+        A = A.at[..., r + 3, c + 3].set(1.0 + zero).at[..., r + 3, c + 5].set(-1.0 + zero)
+        A = A.at[..., r + 4, c + 4].set(1.0 + zero).at[..., r + 4, c + 6].set(-1.0 + zero)
+        b = b.at[..., r + 3].set(leg(m2, i) * (leg(st.acc.c2x, i) - gx[..., 0]))
+        b = b.at[..., r + 4].set(leg(m2, i) * (leg(st.acc.c2y, i) - gy[..., 0]))
+        # rod moment about its centre: -c2 e x f21 - (l2 - c2) e x f32 = J2 theta''
+        ci, lo = leg(c2, i), leg(l2, i) - leg(c2, i)
+        A = A.at[..., r + 5, c + 3].set(ci * e[1]).at[..., r + 5, c + 4].set(-ci * e[0])
+        A = A.at[..., r + 5, c + 5].set(lo * e[1]).at[..., r + 5, c + 6].set(-lo * e[0])
+        b = b.at[..., r + 5].set(leg(j2, i) * leg(st.acc.theta, i))
+        # platform: sum f32 = m3 (a_G - g) - F_ext ; sum sigma x f32 = J3 phi'' - M_ext
+        A = A.at[..., 18, c + 5].set(1.0 + zero).at[..., 19, c + 6].set(1.0 + zero)
+        A = A.at[..., 20, c + 5].set(-leg(sy, i)).at[..., 20, c + 6].set(leg(sx, i))
+    b = b.at[..., 18].set(m3 * (acc[..., 0] - gx[..., 0]) - wrench[..., 0])
+    b = b.at[..., 19].set(m3 * (acc[..., 1] - gy[..., 0]) - wrench[..., 1])
+    b = b.at[..., 20].set(j3 * acc[..., 2] - wrench[..., 2])
+    x = jnp.linalg.solve(A, b[..., None])[..., 0].reshape(batch + (3, 7))
+    return JointLoads(
+        actuator=x[..., 0],
+        guide_normal=x[..., 1],
+        guide_moment=x[..., 2],
+        slider_rod=x[..., 3:5],
+        rod_platform=x[..., 5:7],
+        flags=jnp.zeros(batch + (3,), jnp.int32),
+    )
+
+
+def mechanical_energy(params: RobotParams, pose, vel):
+    """Kinetic plus potential energy of all bodies (``V = -sum m g . c``), ``(...)``."""
+    motion = PlatformMotion(pose, vel, jnp.zeros_like(pose))
+    st = body_states(params, motion)
+    gx, gy = params.gravity[..., 0:1], params.gravity[..., 1:2]
+    p, v = st.pos, st.vel
+    m1, m2, j2 = params.slider_mass, params.rod_mass, params.rod_inertia
+    m3, j3 = params.platform_mass, params.platform_inertia
+    legs = (
+        0.5 * m1 * (v.c1x**2 + v.c1y**2)
+        + 0.5 * m2 * (v.c2x**2 + v.c2y**2)
+        + 0.5 * j2 * v.theta**2
+        - m1 * (gx * p.c1x + gy * p.c1y)
+        - m2 * (gx * p.c2x + gy * p.c2y)
+    )
+    platform = (
+        0.5 * m3 * (vel[..., 0] ** 2 + vel[..., 1] ** 2)
+        + 0.5 * j3 * vel[..., 2] ** 2
+        - m3 * (gx[..., 0] * pose[..., 0] + gy[..., 0] * pose[..., 1])
+    )
+    return jnp.sum(legs, axis=-1) + platform
+
+
+def energy_rate(params: RobotParams, motion: PlatformMotion):
+    """``d/dt`` of :func:`mechanical_energy` along the motion (forward-mode AD)."""
+    p, v, a = motion
+    _, rate = jax.jvp(lambda q, w: mechanical_energy(params, q, w), (p, v), (v, a))
+    return rate
