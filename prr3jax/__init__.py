@@ -6,6 +6,9 @@ inverse kinematics (eqs. 1-5), velocities and accelerations (eqs. 6, 9), virtual
 Newton-Euler. Routines are pure; callers ``jax.jit`` / ``jax.vmap`` / ``jax.grad`` them.
 """
 
+from .checks import NearSingularityWarning as NearSingularityWarning
+from .checks import WorkspaceError as WorkspaceError
+from .checks import check_motion as check_motion
 from .dynamics import METHODS as METHODS
 from .dynamics import BodyWrenches as BodyWrenches
 from .dynamics import JointLoads as JointLoads

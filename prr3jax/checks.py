@@ -1,0 +1,85 @@
+"""Eager, checked entry points: clear errors for motions that leave the workspace.
+
+Under ``jit``/``vmap`` nothing can raise; the loads there carry NaN and ``flags``. These checks
+run on concrete arrays, before or after a computation, and name the leg, the time sample, the pose
+and the reason.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from . import kinematics as kin
+from .model import LEG_NAMES, RobotParams
+from .motion import PlatformMotion
+
+__all__ = ["WorkspaceError", "NearSingularityWarning", "check_motion"]
+
+
+class WorkspaceError(ValueError):
+    """A pose is out of reach or singular. Attributes: ``leg``, ``sample``, ``pose``, ``reason``."""
+
+    def __init__(self, leg: str, sample: tuple[int, ...], pose: np.ndarray, reason: str):
+        self.leg, self.sample, self.pose, self.reason = leg, sample, pose, reason
+        where = f"sample {sample[0] if len(sample) == 1 else sample}" if sample else "the pose"
+        x, y, phi = (float(v) for v in pose)
+        super().__init__(
+            f"leg {leg}: {reason} at {where}, pose (x={x:.6g} m, y={y:.6g} m, phi={phi:.6g} rad)"
+        )
+
+
+class NearSingularityWarning(UserWarning):
+    """A pose is valid but close to a singularity (its loads may be very large)."""
+
+
+def check_motion(
+    params: RobotParams,
+    pose,
+    *,
+    serial_tol: float = kin.SERIAL_TOL,
+    parallel_tol: float = kin.PARALLEL_TOL,
+    warn_margin: float = 0.05,
+) -> kin.Diagnostics:
+    """Raise :class:`WorkspaceError` at the first pose (``(..., 3)``, or a ``PlatformMotion``) that
+    is out of reach or singular; warn when a valid pose has a margin below ``warn_margin``.
+
+    Returns the diagnostics of all poses.
+    """
+    if isinstance(pose, PlatformMotion):
+        pose = pose.pose
+    pose_np = np.asarray(kin.check_vector3("pose", pose))
+    if not np.all(np.isfinite(pose_np)):
+        idx = tuple(int(i) for i in np.argwhere(~np.isfinite(pose_np))[0])
+        raise ValueError(f"pose: non-finite value {pose_np[idx]!r} at index {idx}")
+    diag = kin.diagnostics(params, pose_np, serial_tol=serial_tol, parallel_tol=parallel_tol)
+    flags = np.asarray(diag.flags)
+    flat = flags.reshape(-1, 3)
+    bad = np.flatnonzero(np.any(flat != 0, axis=-1))
+    batch = pose_np.shape[:-1]
+    if bad.size:
+        k = int(bad[0])
+        leg = int(np.flatnonzero(flat[k])[0])
+        sample = tuple(int(i) for i in np.unravel_index(k, batch)) if batch else ()
+        raise WorkspaceError(
+            LEG_NAMES[leg], sample, pose_np.reshape(-1, 3)[k], kin.describe_flags(int(flat[k, leg]))
+        )
+    serial = np.asarray(diag.serial_margin).reshape(-1, 3)
+    parallel = np.asarray(diag.parallel_margin).reshape(-1)
+    k_s, k_p = np.unravel_index(np.argmin(serial), serial.shape), int(np.argmin(parallel))
+    if serial[k_s] < warn_margin:
+        warnings.warn(
+            f"leg {LEG_NAMES[k_s[1]]}: close to a serial singularity at sample {k_s[0]} "
+            f"(u.e = {serial[k_s]:.3g} < {warn_margin})",
+            NearSingularityWarning,
+            stacklevel=2,
+        )
+    if parallel[k_p] < warn_margin:
+        warnings.warn(
+            f"close to a parallel singularity at sample {k_p} "
+            f"(normalised det J_p = {parallel[k_p]:.3g} < {warn_margin})",
+            NearSingularityWarning,
+            stacklevel=2,
+        )
+    return diag

@@ -1,0 +1,259 @@
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from jax.test_util import check_grads
+
+import prr3jax as pj
+from tests.helpers import load_vector, random_motion, random_params, well_posed
+
+SEEDS = range(20)
+
+
+def _random_case(seed, n=128):
+    rng = np.random.default_rng(seed)
+    params = random_params(rng)
+    motion = random_motion(rng, n)
+    keep = well_posed(params, motion.pose)
+    assert keep.sum() > n // 4, "too few well-posed random poses to test"
+    motion = pj.PlatformMotion(*(np.asarray(a)[keep] for a in motion))
+    wrench = rng.normal(0, 1, (int(keep.sum()), 3)) * np.array([20.0, 20.0, 2.0])
+    return params, motion, wrench
+
+
+def _rel_diff(a: pj.JointLoads, b: pj.JointLoads) -> np.ndarray:
+    """Per pose: max |a - b| over the 21 components, relative to the largest load (or 1 N)."""
+    va, vb = load_vector(a), load_vector(b)
+    return np.max(np.abs(va - vb), axis=-1) / np.maximum(np.max(np.abs(vb), axis=-1), 1.0)
+
+
+def test_static_smoke_value_of_design_notes():
+    params = pj.paper_params()
+    still = pj.PlatformMotion(jnp.zeros(3), jnp.zeros(3), jnp.zeros(3))
+    for method in pj.METHODS:
+        loads = pj.inverse_dynamics(params, still, method=method)
+        np.testing.assert_allclose(loads.actuator, [44.6025, -14.8675, -29.7350], atol=5e-5)
+        np.testing.assert_allclose(loads.guide_normal, [25.7513, -25.7512, 0.0], atol=1e-4)
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_virtual_work_equals_newton_euler(seed):
+    """Eqs. (10)-(17) against the per-body Newton-Euler balance: random designs, poses,
+    velocities, accelerations, gravity directions and external wrenches."""
+    params, motion, wrench = _random_case(seed)
+    vw = pj.inverse_dynamics(params, motion, wrench=wrench)
+    ne = pj.inverse_dynamics(params, motion, wrench=wrench, method="newton_euler")
+    assert np.all(np.asarray(vw.flags) == 0)
+    assert np.all(np.isfinite(load_vector(vw)))
+    assert np.max(_rel_diff(vw, ne)) < 1e-10
+
+
+def test_the_methods_differ_when_a_term_is_dropped():
+    """The comparison is sensitive: removing the rods' inertia from one side breaks agreement."""
+    params, motion, _ = _random_case(0)
+    ne = pj.inverse_dynamics(params, motion, method="newton_euler")
+    lighter = params.replace(rod_inertia=params.rod_inertia * 0.5)
+    vw = pj.inverse_dynamics(lighter, motion)
+    assert np.max(_rel_diff(vw, ne)) > 1e-4
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_power_balance(seed):
+    """Actuator power + external wrench power = d/dt (kinetic + potential energy)."""
+    params, motion, wrench = _random_case(seed)
+    loads = pj.inverse_dynamics(params, motion, wrench=wrench)
+    lam_dot = jax.vmap(lambda p, v: jax.jvp(lambda q: pj.inverse_kinematics(params, q).lam, (p,), (v,))[1])(
+        motion.pose, motion.vel
+    )
+    power = jnp.sum(loads.actuator * lam_dot, -1) + jnp.sum(wrench * motion.vel, -1)
+    rate = pj.energy_rate(params, motion)
+    scale = np.maximum(np.abs(np.asarray(jnp.sum(jnp.abs(loads.actuator * lam_dot), -1))), 1.0)
+    assert np.max(np.abs(np.asarray(power - rate)) / scale) < 1e-10
+
+
+def test_paper_examples_agree_and_balance():
+    params = pj.paper_params()
+    t = jnp.linspace(0.0, 3.0, 301)
+    for example in ("translation", "rotation"):
+        motion = pj.paper_motion(t, example)
+        vw = pj.inverse_dynamics(params, motion)
+        ne = pj.inverse_dynamics(params, motion, method="newton_euler")
+        assert np.all(np.asarray(vw.flags) == 0)
+        assert np.max(_rel_diff(vw, ne)) < 1e-12
+        v10 = pj.relative_velocities(params, motion.pose, motion.vel).v10
+        residual = jnp.sum(vw.actuator * v10, -1) - pj.energy_rate(params, motion)
+        assert float(jnp.max(jnp.abs(residual))) < 1e-11
+
+
+def test_newton_third_law_at_the_platform():
+    """Sum of the rod forces on the platform balances its weight and inertia (a direct check of
+    the rod_platform convention: force of the rod on the platform, world components)."""
+    params = pj.paper_params()
+    motion = pj.paper_motion(jnp.linspace(0, 3, 31), "rotation")
+    loads = pj.inverse_dynamics(params, motion)
+    total = jnp.sum(loads.rod_platform, axis=-2)
+    expected = 3.0 * (motion.acc[:, :2] - params.gravity)
+    np.testing.assert_allclose(total, expected, atol=1e-11)
+
+
+def test_paper_components_are_the_local_frames():
+    params = pj.paper_params()
+    motion = pj.paper_motion(jnp.linspace(0, 3, 11), "translation")
+    loads = pj.inverse_dynamics(params, motion)
+    pc = pj.paper_components(params, motion.pose, loads)
+    # magnitudes are frame independent
+    np.testing.assert_allclose(pc.f21x**2 + pc.f21y**2, jnp.sum(loads.slider_rod**2, -1), rtol=1e-12)
+    np.testing.assert_allclose(pc.f32x**2 + pc.f32y**2, jnp.sum(loads.rod_platform**2, -1), rtol=1e-12)
+    # at rest in the central configuration rod A is vertical: f32x is its y0 component
+    still = pj.PlatformMotion(jnp.zeros(3), jnp.zeros(3), jnp.zeros(3))
+    l0 = pj.inverse_dynamics(params, still)
+    p0 = pj.paper_components(params, still.pose, l0)
+    np.testing.assert_allclose(p0.f32x[0], l0.rod_platform[0, 1], atol=1e-12)
+    np.testing.assert_allclose(p0.f32y[0], -l0.rod_platform[0, 0], atol=1e-12)
+
+
+def test_jit_and_vmap_over_time_equal_unbatched():
+    params, motion, wrench = _random_case(1, 32)
+    batched = pj.inverse_dynamics(params, motion, wrench=wrench)
+    jitted = jax.jit(pj.inverse_dynamics, static_argnames="method")(params, motion, wrench=wrench)
+    vmapped = jax.vmap(lambda m, w: pj.inverse_dynamics(params, m, wrench=w))(motion, wrench)
+    for k in range(4):
+        one = pj.inverse_dynamics(params, pj.PlatformMotion(*(a[k] for a in motion)), wrench=wrench[k])
+        for out in (batched, jitted, vmapped):
+            np.testing.assert_allclose(load_vector(out)[k], load_vector(one), rtol=1e-13, atol=1e-12)
+    np.testing.assert_allclose(load_vector(jitted), load_vector(batched), rtol=1e-13, atol=1e-12)
+    np.testing.assert_allclose(load_vector(vmapped), load_vector(batched), rtol=1e-13, atol=1e-12)
+
+
+def test_vmap_over_stacked_parameter_sets():
+    rng = np.random.default_rng(3)
+    designs = [random_params(rng) for _ in range(4)]
+    stacked = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *designs)
+    motion = pj.PlatformMotion(jnp.array([0.01, 0.0, 0.05]), jnp.array([0.1, 0.0, 0.2]), jnp.ones(3))
+    out = jax.jit(jax.vmap(lambda p: pj.inverse_dynamics(p, motion)))(stacked)
+    for k, p in enumerate(designs):
+        one = pj.inverse_dynamics(p, motion)
+        np.testing.assert_allclose(load_vector(out)[k], load_vector(one), rtol=1e-13, atol=1e-12)
+
+
+def test_unreachable_poses_are_nan_and_flagged_under_jit():
+    params = pj.paper_params()
+    pose = jnp.array([[0.0, 0.0, 0.0], [0.0, 0.4, 0.0]])
+    motion = pj.PlatformMotion(pose, jnp.zeros_like(pose), jnp.zeros_like(pose))
+    for method in pj.METHODS:
+        loads = jax.jit(lambda m, method=method: pj.inverse_dynamics(params, m, method=method))(motion)
+        v = load_vector(loads)
+        assert np.all(np.isfinite(v[0])) and np.all(np.isnan(v[1]))
+        assert bool(loads.valid[0]) and not bool(loads.valid[1])
+        assert np.any(np.asarray(loads.flags[1]) & pj.FLAG_UNREACHABLE)
+
+
+def test_gradients_stay_finite_next_to_unreachable_points():
+    params = pj.paper_params()
+    pose = jnp.array([[0.0, 0.0, 0.0], [0.0, 0.4, 0.0]])
+    motion = pj.PlatformMotion(pose, jnp.zeros_like(pose), jnp.ones_like(pose))
+
+    def objective(p):
+        return jnp.nansum(pj.inverse_dynamics(p, motion).actuator ** 2)
+
+    grads = jax.grad(objective)(params)
+    assert all(np.all(np.isfinite(np.asarray(g))) for g in jax.tree_util.tree_leaves(grads))
+
+
+def _objective(params, motion, wrench):
+    loads = pj.inverse_dynamics(params, motion, wrench=wrench)
+    return jnp.sum(load_vector_jnp(loads) ** 2) * 1e-3
+
+
+def load_vector_jnp(loads):
+    return jnp.concatenate(
+        [loads.actuator, loads.guide_normal, loads.guide_moment]
+        + [loads.slider_rod[..., k] for k in range(2)]
+        + [loads.rod_platform[..., k] for k in range(2)],
+        axis=-1,
+    )
+
+
+def test_gradients_match_finite_differences_for_every_field():
+    """``check_grads`` (forward and reverse) with respect to every RobotParams field."""
+    params, motion, wrench = _random_case(5, 8)
+    for name in pj.PARAM_FIELDS:
+
+        def f(value, name=name):
+            return _objective(params.replace(**{name: value}), motion, wrench)
+
+        check_grads(
+            f, (getattr(params, name),), order=1, modes=["fwd", "rev"], eps=1e-6, atol=1e-6, rtol=1e-6
+        )
+
+
+def test_gradient_of_all_fields_at_once_matches_directional_fd():
+    params, motion, wrench = _random_case(6, 8)
+    grads = jax.grad(_objective)(params, motion, wrench)
+    rng = np.random.default_rng(0)
+    direction = jax.tree_util.tree_map(lambda x: jnp.asarray(rng.normal(size=x.shape)), params)
+    eps = 1e-6
+    plus = jax.tree_util.tree_map(lambda x, d: x + eps * d * jnp.abs(x).clip(1e-2), params, direction)
+    minus = jax.tree_util.tree_map(lambda x, d: x - eps * d * jnp.abs(x).clip(1e-2), params, direction)
+    fd = (_objective(plus, motion, wrench) - _objective(minus, motion, wrench)) / (2 * eps)
+    ad = sum(
+        jnp.sum(g * d * jnp.abs(x).clip(1e-2))
+        for g, d, x in zip(
+            jax.tree_util.tree_leaves(grads),
+            jax.tree_util.tree_leaves(direction),
+            jax.tree_util.tree_leaves(params),
+            strict=True,
+        )
+    )
+    np.testing.assert_allclose(ad, fd, rtol=1e-6)
+
+
+def test_float32_accuracy_against_float64():
+    """float32 runs; relative to the largest load its error stays below 1e-4 on the paper's
+    translation example (measured about 1e-6)."""
+    params64 = pj.paper_params()
+    t = jnp.linspace(0.0, 3.0, 61)
+    m64 = pj.paper_motion(t, "translation")
+    l64 = pj.inverse_dynamics(params64, m64)
+    params32 = jax.tree_util.tree_map(lambda x: x.astype(jnp.float32), params64)
+    m32 = pj.PlatformMotion(*(a.astype(jnp.float32) for a in m64))
+    l32 = pj.inverse_dynamics(params32, m32)
+    assert l32.actuator.dtype == jnp.float32
+    err = np.max(np.abs(load_vector(l32) - load_vector(l64))) / np.max(np.abs(load_vector(l64)))
+    assert err < 1e-4
+
+
+def test_input_errors_name_the_argument():
+    params = pj.paper_params()
+    good = pj.PlatformMotion(jnp.zeros(3), jnp.zeros(3), jnp.zeros(3))
+    with pytest.raises(ValueError, match=r"motion.vel: expected shape \(\.\.\., 3\)"):
+        pj.inverse_dynamics(params, pj.PlatformMotion(jnp.zeros(3), jnp.zeros(2), jnp.zeros(3)))
+    with pytest.raises(ValueError, match="same shape"):
+        pj.inverse_dynamics(params, pj.PlatformMotion(jnp.zeros((2, 3)), jnp.zeros(3), jnp.zeros(3)))
+    with pytest.raises(ValueError, match=r"wrench: expected shape \(\.\.\., 3\)"):
+        pj.inverse_dynamics(params, good, wrench=jnp.zeros(2))
+    with pytest.raises(ValueError, match="unknown method"):
+        pj.inverse_dynamics(params, good, method="lagrange")
+    with pytest.raises(TypeError, match="motion: expected prr3jax.PlatformMotion"):
+        pj.inverse_dynamics(params, jnp.zeros(3))
+
+
+def test_check_motion_names_leg_sample_and_reason():
+    params = pj.paper_params()
+    t = jnp.linspace(0, 3, 31)
+    motion = pj.paper_motion(t, "general")  # leaves leg A's reach near the end
+    with pytest.raises(pj.WorkspaceError) as err:
+        pj.check_motion(params, motion)
+    e = err.value
+    assert e.leg == "A" and "out of reach" in e.reason
+    k = e.sample[0]
+    assert not bool(pj.inverse_kinematics(params, motion.pose[k]).reachable[0])
+    assert bool(jnp.all(pj.inverse_kinematics(params, motion.pose[k - 1]).reachable))
+    assert f"sample {k}" in str(e) and "leg A" in str(e)
+    pj.check_motion(params, pj.paper_motion(t, "translation"))  # passes silently
+
+
+def test_check_motion_warns_near_a_singularity():
+    params = pj.paper_params()
+    with pytest.warns(pj.NearSingularityWarning, match="serial"):
+        pj.check_motion(params, jnp.array([0.0, 0.0, 0.0]), warn_margin=0.9)

@@ -1,0 +1,186 @@
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import prr3jax as pj
+from prr3jax import kinematics as kin
+from tests.helpers import random_motion, random_params, well_posed
+
+RNG_SEEDS = range(5)
+
+
+def _cases(seed, n=64):
+    rng = np.random.default_rng(seed)
+    params = random_params(rng)
+    motion = random_motion(rng, n)
+    keep = well_posed(params, motion.pose)
+    assert keep.sum() > n // 4, "too few well-posed random poses to test"
+    return params, pj.PlatformMotion(*(np.asarray(a)[keep] for a in motion))
+
+
+def test_central_configuration():
+    legs = pj.inverse_kinematics(pj.paper_params(), jnp.zeros(3))
+    np.testing.assert_allclose(legs.lam, 0.0, atol=1e-15)
+    np.testing.assert_allclose(legs.phi21, 0.0, atol=1e-15)
+    np.testing.assert_allclose(legs.phi32, 0.0, atol=1e-15)
+    assert bool(jnp.all(legs.reachable))
+
+
+@pytest.mark.parametrize("seed", RNG_SEEDS)
+def test_inverse_kinematics_closes_every_loop(seed):
+    """Eq. (5): the chain A0 -> A1 -> A2 -> A3 meets the platform vertex, rod at its length."""
+    params, motion = _cases(seed)
+    legs = pj.inverse_kinematics(params, motion.pose)
+    p = params
+    u = np.stack([np.cos(p.guide_angles), np.sin(p.guide_angles)], -1)
+    a0 = float(p.base_radius) * np.stack([np.cos(p.base_angles), np.sin(p.base_angles)], -1)
+    a2 = a0 + (np.asarray(legs.lam) + np.asarray(p.slider_length))[..., None] * u
+    theta = np.asarray(p.guide_angles) + math.pi / 6 + np.asarray(legs.phi21)
+    a3_leg = a2 + np.asarray(p.rod_length)[..., None] * np.stack([np.cos(theta), np.sin(theta)], -1)
+    beta = motion.pose[:, 2:3] + np.asarray(p.platform_angles)
+    a3_plat = motion.pose[:, None, :2] + float(p.platform_radius) * np.stack([np.cos(beta), np.sin(beta)], -1)
+    np.testing.assert_allclose(a3_leg, a3_plat, atol=1e-14)
+    np.testing.assert_allclose(
+        np.asarray(legs.phi21) + np.asarray(legs.phi32), motion.pose[:, 2:3].repeat(3, 1)
+    )
+
+
+@pytest.mark.parametrize("seed", RNG_SEEDS)
+def test_orientation_condition_eq4(seed):
+    """Eq. (4): q30_0^T q32 q21 q10 = rot(z, phi) for every leg."""
+    params, motion = _cases(seed, 8)
+    pose = motion.pose[0]
+    legs = pj.inverse_kinematics(params, pose)
+    a10, a21, a32 = pj.rotation_matrices(params, legs)
+    theta = kin._rot_z(jnp.asarray(math.pi / 6))
+    for i in range(3):
+        q30 = a32[i] @ a21[i] @ a10[i]
+        q30_0 = theta @ theta @ kin._rot_z(params.guide_angles[i])
+        np.testing.assert_allclose(q30_0.T @ q30, kin._rot_z(jnp.asarray(pose[2])), atol=1e-14)
+
+
+def _ik_coords(params, pose):
+    legs = pj.inverse_kinematics(params, pose)
+    return jnp.stack([legs.lam, legs.phi21, legs.phi32])
+
+
+@pytest.mark.parametrize("seed", RNG_SEEDS)
+def test_rates_eq6_and_accelerations_eq9_equal_autodiff(seed):
+    params, motion = _cases(seed, 16)
+    def f(q):
+        return _ik_coords(params, q)
+
+    def derivative(q, v):
+        return jax.jvp(f, (q,), (v,))[1]
+
+    for p, v, a in zip(*motion, strict=True):
+        d1 = derivative(p, v)
+        d2 = jax.jvp(lambda q, v=v: derivative(q, v), (p,), (v,))[1] + derivative(p, a)
+        rates = pj.relative_velocities(params, p, v)
+        accs = pj.relative_accelerations(params, p, v, a)
+        np.testing.assert_allclose(jnp.stack(rates), d1, rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(jnp.stack(accs), d2, rtol=1e-10, atol=1e-11)
+
+
+@pytest.mark.parametrize("seed", RNG_SEEDS)
+def test_inverse_jacobian_equals_jacfwd(seed):
+    params, motion = _cases(seed, 8)
+    for p in motion.pose:
+        expected = jax.jacfwd(lambda q: pj.inverse_kinematics(params, q).lam)(p)
+        np.testing.assert_allclose(pj.inverse_jacobian(params, p), expected, rtol=1e-11, atol=1e-13)
+
+
+@pytest.mark.parametrize("seed", RNG_SEEDS)
+def test_forward_kinematics_inverts_inverse_kinematics(seed):
+    params, motion = _cases(seed, 8)
+    fk = jax.jit(lambda lam: pj.forward_kinematics(params, lam))
+    for p in motion.pose:
+        lam = pj.inverse_kinematics(params, p).lam
+        pose, ok = fk(lam)
+        assert bool(ok)
+        np.testing.assert_allclose(pose, p, atol=1e-12)
+
+
+def test_forward_kinematics_gradient_is_the_jacobian():
+    params = pj.paper_params()
+    p = jnp.array([0.01, -0.02, 0.1])
+    lam = pj.inverse_kinematics(params, p).lam
+    jac = jax.jacfwd(lambda q: pj.forward_kinematics(params, q)[0])(lam)
+    jac_rev = jax.jacrev(lambda q: pj.forward_kinematics(params, q)[0])(lam)
+    inv = jnp.linalg.inv(pj.inverse_jacobian(params, p))
+    np.testing.assert_allclose(jac, inv, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(jac_rev, inv, rtol=1e-9, atol=1e-12)
+
+
+def test_forward_kinematics_reports_unreachable_slider_positions():
+    _, ok = pj.forward_kinematics(pj.paper_params(), jnp.array([0.5, 0.5, 0.5]))
+    assert not bool(ok)
+
+
+def test_out_of_reach_pose_is_nan_and_flagged_per_leg():
+    params = pj.paper_params()
+    pose = jnp.array([[0.0, 0.0, 0.0], [0.0, 0.5, 0.0]])
+    legs = jax.jit(pj.inverse_kinematics)(params, pose)
+    assert bool(jnp.all(legs.reachable[0]))
+    assert not bool(jnp.all(legs.reachable[1]))
+    assert bool(jnp.all(jnp.isnan(legs.lam[1][~legs.reachable[1]])))
+    d = jax.jit(pj.diagnostics)(params, pose)
+    assert np.all(np.asarray(d.flags[0]) == 0)
+    bad = np.asarray(d.flags[1])
+    np.testing.assert_array_equal(bad & pj.FLAG_UNREACHABLE > 0, ~np.asarray(legs.reachable[1]))
+
+
+def test_serial_singularity_is_flagged_at_the_reach_boundary():
+    """At the reach boundary the rod is perpendicular to its guide: u.e = 0."""
+    params = pj.paper_params()
+    # move along +y until leg A's discriminant vanishes; bisection on reachability
+    lo, hi = 0.0, 0.5
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        ok = bool(pj.inverse_kinematics(params, jnp.array([0.0, mid, 0.0])).reachable.all())
+        lo, hi = (mid, hi) if ok else (lo, mid)
+    d = pj.diagnostics(params, jnp.array([0.0, lo, 0.0]), serial_tol=1e-6)
+    assert float(jnp.nanmin(d.serial_margin)) < 1e-6
+    assert np.any(np.asarray(d.flags) & pj.FLAG_SERIAL)
+
+
+def test_parallel_singularity_is_flagged():
+    """Inside the reachable workspace det J_p changes sign (the rod lines become concurrent);
+    at the root the pose is flagged on every leg and its loads are NaN."""
+    params = pj.paper_params()
+    xy = jnp.array([-0.15, -0.145])
+    phis = jnp.linspace(-1.5, 0.0, 301)
+    poses = jnp.concatenate([jnp.broadcast_to(xy, (301, 2)), phis[:, None]], -1)
+    ok = np.asarray(pj.inverse_kinematics(params, poses).reachable).all(-1)
+    det = np.linalg.det(np.asarray(pj.platform_jacobian(params, poses)[0]))
+    roots = [i for i in range(300) if ok[i] and ok[i + 1] and det[i] * det[i + 1] < 0]
+    assert roots, "expected a sign change of det J_p inside the reachable workspace"
+    a, b = float(phis[roots[0]]), float(phis[roots[0] + 1])
+
+    def det_at(phi):
+        return float(jnp.linalg.det(pj.platform_jacobian(params, jnp.array([*xy, phi]))[0]))
+
+    for _ in range(60):
+        m = 0.5 * (a + b)
+        a, b = (m, b) if det_at(a) * det_at(m) > 0 else (a, m)
+    pose = jnp.array([*xy, a])
+    d = pj.diagnostics(params, pose)
+    assert np.all(np.asarray(d.reachable))
+    assert np.all(np.asarray(d.flags) == pj.FLAG_PARALLEL)
+    far = pj.diagnostics(params, jnp.array([*xy, a + 0.2]))
+    assert float(far.parallel_margin) > 1e-3 and np.all(np.asarray(far.flags) == 0)
+    loads = pj.inverse_dynamics(params, pj.PlatformMotion(pose, jnp.zeros(3), jnp.zeros(3)))
+    assert np.all(np.isnan(np.asarray(loads.actuator)))
+
+
+def test_pose_shape_and_dtype_errors():
+    params = pj.paper_params()
+    with pytest.raises(ValueError, match=r"pose: expected shape \(\.\.\., 3\)"):
+        pj.inverse_kinematics(params, jnp.zeros(2))
+    with pytest.raises(TypeError, match="pose: expected a real float array"):
+        pj.inverse_kinematics(params, jnp.zeros(3, complex))
+    with pytest.raises(TypeError, match="params: expected prr3jax.RobotParams"):
+        pj.inverse_kinematics({"a": 1}, jnp.zeros(3))
