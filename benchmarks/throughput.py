@@ -33,8 +33,10 @@ def main() -> None:
 
     dtype = jnp.dtype(args.dtype)
     params = jax.tree_util.tree_map(lambda x: x.astype(dtype), pj.paper_params())
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cpus, "
-          f"jax {jax.__version__} on {jax.devices()[0].platform}, dtype {args.dtype}")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cpus, "
+        f"jax {jax.__version__} on {jax.devices()[0].platform}, dtype {args.dtype}"
+    )
     print(f"{'method':<14}{'route':<10}{'poses':>10}{'compile s':>11}{'median s':>11}{'Mposes/s':>10}")
     rng = np.random.default_rng(0)
     for n in args.sizes:

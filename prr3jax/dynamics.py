@@ -121,29 +121,46 @@ def _check_motion(motion) -> PlatformMotion:
     return PlatformMotion(pose.astype(dtype), vel.astype(dtype), acc.astype(dtype))
 
 
-def _body_wrenches(params: RobotParams, geo: kin.Geometry, motion: PlatformMotion, wrench) -> BodyWrenches:
-    vel, acc = motion.vel, motion.acc
-    rates = kin._relative_velocities(geo, vel)
-    accs = kin._relative_accelerations(geo, vel, acc, rates)
-    gx, gy = params.gravity[..., 0:1], params.gravity[..., 1:2]
+class _LegWrench(NamedTuple):
+    slider_fx: jax.Array
+    slider_fy: jax.Array
+    slider_m: jax.Array  # about A1
+    rod_fx: jax.Array
+    rod_fy: jax.Array
+    rod_m: jax.Array  # about A2
+
+
+def _leg_wrench(params: RobotParams, i: int, g: kin.LegGeometry, motion: PlatformMotion) -> _LegWrench:
+    """Eq. (10)'s ``F_k0``, ``M_k0`` of slider i (about A1) and rod i (about A2)."""
+    rates = kin._relative_velocities(g, motion.vel)
+    accs = kin._relative_accelerations(g, motion.acc, rates)
+    gx, gy = params.gravity[..., 0], params.gravity[..., 1]
     # slider: translation gamma10 along u; centre of mass c1 u from A1
-    m1, c1 = params.slider_mass, params.slider_com
-    f1x = m1 * (accs.gamma10 * geo.ux - gx)
-    f1y = m1 * (accs.gamma10 * geo.uy - gy)
-    m1a = c1 * kin._cross(geo.ux, geo.uy, f1x, f1y)
+    m1, c1 = params.slider_mass[..., i], params.slider_com[..., i]
+    f1x = m1 * (accs.gamma10 * g.ux - gx)
+    f1y = m1 * (accs.gamma10 * g.uy - gy)
     # rod: rotation omega21, eps21 (the slider does not turn); centre of mass c2 e from A2
-    m2, c2, j2 = params.rod_mass, params.rod_com, params.rod_inertia
+    m2, c2, j2 = params.rod_mass[..., i], params.rod_com[..., i], params.rod_inertia[..., i]
     w2, e2 = rates.omega21, accs.eps21
-    acx = accs.gamma10 * geo.ux + c2 * (-e2 * geo.ey - w2 * w2 * geo.ex)
-    acy = accs.gamma10 * geo.uy + c2 * (e2 * geo.ex - w2 * w2 * geo.ey)
-    f2x, f2y = m2 * (acx - gx), m2 * (acy - gy)
-    m2a = j2 * e2 + c2 * kin._cross(geo.ex, geo.ey, f2x, f2y)
-    # platform: centre of mass at G; external wrench (Fx, Fy, Mz about G) applied
-    m3, j3 = params.platform_mass[..., None], params.platform_inertia[..., None]
-    f3x = m3 * (acc[..., 0:1] - gx) - wrench[..., 0:1]
-    f3y = m3 * (acc[..., 1:2] - gy) - wrench[..., 1:2]
-    m3g = j3 * acc[..., 2:3] - wrench[..., 2:3]
-    return BodyWrenches(f1x, f1y, m1a, f2x, f2y, m2a, f3x, f3y, m3g)
+    f2x = m2 * (accs.gamma10 * g.ux - c2 * (e2 * g.ey + w2 * w2 * g.ex) - gx)
+    f2y = m2 * (accs.gamma10 * g.uy + c2 * (e2 * g.ex - w2 * w2 * g.ey) - gy)
+    return _LegWrench(
+        f1x,
+        f1y,
+        c1 * kin._cross(g.ux, g.uy, f1x, f1y),
+        f2x,
+        f2y,
+        j2 * e2 + c2 * kin._cross(g.ex, g.ey, f2x, f2y),
+    )
+
+
+def _platform_wrench(params: RobotParams, motion: PlatformMotion, wrench):
+    """Eq. (10) for the platform, about its centre G; the external wrench acts at G."""
+    acc = motion.acc
+    m3, j3 = params.platform_mass, params.platform_inertia
+    fx = m3 * (acc[..., 0] - params.gravity[..., 0]) - wrench[..., 0]
+    fy = m3 * (acc[..., 1] - params.gravity[..., 1]) - wrench[..., 1]
+    return fx, fy, j3 * acc[..., 2] - wrench[..., 2]
 
 
 def body_wrenches(params: RobotParams, motion: PlatformMotion, wrench=None) -> BodyWrenches:
@@ -151,77 +168,108 @@ def body_wrenches(params: RobotParams, motion: PlatformMotion, wrench=None) -> B
     params = kin.check_params(params)
     motion = _check_motion(motion)
     geo = kin.leg_geometry(params, motion.pose)
-    return _body_wrenches(params, geo, motion, _check_wrench(wrench, motion.pose))
+    legs = [_leg_wrench(params, i, g, motion) for i, g in enumerate(geo)]
+    stacked = [kin.stack_legs(v) for v in zip(*legs, strict=True)]
+    return BodyWrenches(*stacked, *_platform_wrench(params, motion, _check_wrench(wrench, motion.pose)))
 
 
-def _virtual_work_loads(params: RobotParams, geo: kin.Geometry, w: BodyWrenches):
-    ux, uy, ex, ey = geo.ux, geo.uy, geo.ex, geo.ey
-    nx, ny = -uy, ux  # n = u^perp
-    px, py = -ey, ex  # e^perp
-    # Eq. (11): recursion along each leg with the platform in that leg's chain (world frame).
-    F3x, F3y = jnp.broadcast_to(w.platform_fx, ex.shape), jnp.broadcast_to(w.platform_fy, ex.shape)
-    M3 = w.platform_m - kin._cross(geo.sx, geo.sy, F3x, F3y)  # platform wrench about A3
-    F2x, F2y = w.rod_fx + F3x, w.rod_fy + F3y
-    M2 = w.rod_m + M3 + geo.l2 * kin._cross(ex, ey, F3x, F3y)
-    F1x, F1y = w.slider_fx + F2x, w.slider_fy + F2y
-    M1 = w.slider_m + M2 + geo.l1 * kin._cross(ux, uy, F2x, F2y)
-    M2rod = w.rod_m  # the other legs' chains hold the rod only (their sliders stay still)
+class _Chain(NamedTuple):
+    """Eq. (11) for leg j with the platform in its chain, and eq. (7)'s unit response."""
 
-    # Eq. (7) for a unit value of e_j . b_j in leg j: platform twist (columns of J_p^-1) and the
-    # absolute rod rates of every leg i, omega[..., i, j]; the rods of the legs that are not
-    # opened turn about their fixed A2.
-    kx, ky, kw, _ = kin._platform_inverse(geo)
-    es = kin._dot(ex, ey, geo.sx, geo.sy)
-    omega = (
-        px[..., :, None] * kx[..., None, :]
-        + py[..., :, None] * ky[..., None, :]
-        + es[..., :, None] * kw[..., None, :]
-    ) / geo.l2[..., :, None]
-    omega_own = jnp.diagonal(omega, axis1=-2, axis2=-1)
-    others = jnp.sum(omega * M2rod[..., :, None], axis=-2) - omega_own * M2rod
+    g: kin.LegGeometry
+    F1x: jax.Array  # F_1, M_1: slider + rod + platform, about A1
+    F1y: jax.Array
+    M1: jax.Array
+    F2x: jax.Array  # F_2, M_2: rod + platform, about A2
+    F2y: jax.Array
+    M2: jax.Array
+    F3x: jax.Array  # F_3, M_3: platform, about A3
+    F3y: jax.Array
+    M3: jax.Array
+    others: jax.Array  # sum over the other legs i of omega_ij M_2^i (rod only, about a still A2)
+    omega_own: jax.Array  # rod j's rate per unit e_j . b_j
+    kw: jax.Array  # platform rate per unit e_j . b_j
 
-    def virtual_power(b, v_a1=(0.0, 0.0), w10=0.0, s21=(0.0, 0.0), s32=(0.0, 0.0)):
-        """Eqs. (12)-(17): power of F_k, M_k in the virtual motion opening one joint of leg j.
 
-        ``b`` is the velocity the opening gives A3 of leg j with the rod frozen (eq. 7's
-        right-hand contribution); ``v_a1``, ``w10`` the slider's twist about A1; ``s21``,
-        ``s32`` the relative translations opened at A2 and A3.
-        """
-        h = kin._dot(ex, ey, *b)
-        w3 = h * kw
-        w2 = h * omega_own - kin._dot(px, py, *b) / geo.l2  # omega_2 of the opened leg
-        return (
-            kin._dot(*v_a1, F1x, F1y)
-            + w10 * M1
-            + kin._dot(*s21, F2x, F2y)
-            + (w2 - w10) * M2  # omega21 M2
-            + kin._dot(*s32, F3x, F3y)
-            + (w3 - w2) * M3  # omega32 M3
-            + h * others  # omega21 M2 of the other two legs
+def _virtual_power(c: _Chain, b, v_a1=None, w10=None, s21=None, s32=None):
+    """Eqs. (12)-(17): power of ``F_k``, ``M_k`` in the virtual motion of set (8) that opens one
+    joint of leg j with unit relative velocity.
+
+    ``b`` is the velocity the opening gives A3 of leg j with rod j frozen (eq. 7); ``v_a1``,
+    ``w10`` are the slider's twist about A1; ``s21``, ``s32`` the relative translations opened
+    at A2 and A3.
+    """
+    g = c.g
+    h = kin._dot(g.ex, g.ey, *b)
+    w3 = h * c.kw  # platform
+    w2 = h * c.omega_own - kin._cross(g.ex, g.ey, *b) / g.l2  # rod j (absolute)
+    w21 = w2 if w10 is None else w2 - w10
+    power = w21 * c.M2 + (w3 - w2) * c.M3 + h * c.others
+    if v_a1 is not None:
+        power = power + kin._dot(*v_a1, c.F1x, c.F1y)
+    if w10 is not None:
+        power = power + w10 * c.M1
+    if s21 is not None:
+        power = power + kin._dot(*s21, c.F2x, c.F2y)
+    if s32 is not None:
+        power = power + kin._dot(*s32, c.F3x, c.F3y)
+    return power
+
+
+def _virtual_work_loads(geo: kin.Geometry, legs: list[_LegWrench], platform, cols) -> list[PaperLoads]:
+    """Eqs. (11)-(17) for each leg j; ``cols`` are the columns of ``J_p^-1``."""
+    p3x, p3y, p3m = platform
+    # Eq. (7) for a unit value of e_j . b_j in leg j: the platform twist is column j of J_p^-1 and
+    # rod i turns at omega[i][j] (rods of the legs not opened turn about their fixed A2).
+    omega = [
+        [(-g.ey * kx + g.ex * ky + kin._dot(g.ex, g.ey, g.sx, g.sy) * kw) / g.l2 for kx, ky, kw in cols]
+        for g in geo
+    ]
+    out = []
+    for j, (g, w) in enumerate(zip(geo, legs, strict=True)):
+        M3 = p3m - kin._cross(g.sx, g.sy, p3x, p3y)
+        F2x, F2y = w.rod_fx + p3x, w.rod_fy + p3y
+        M2 = w.rod_m + M3 + g.l2 * kin._cross(g.ex, g.ey, p3x, p3y)
+        F1x, F1y = w.slider_fx + F2x, w.slider_fy + F2y
+        M1 = w.slider_m + M2 + g.l1 * kin._cross(g.ux, g.uy, F2x, F2y)
+        others = sum(omega[i][j] * legs[i].rod_m for i in range(3) if i != j)
+        c = _Chain(g, F1x, F1y, M1, F2x, F2y, M2, p3x, p3y, M3, others, omega[j][j], cols[j][2])
+        u, n, e, ep = (g.ux, g.uy), (-g.uy, g.ux), (g.ex, g.ey), (-g.ey, g.ex)
+        out.append(
+            PaperLoads(
+                f10=_virtual_power(c, u, v_a1=u),
+                f10y=_virtual_power(c, n, v_a1=n),  # eq. (12)
+                m10=_virtual_power(c, (g.l1 * n[0], g.l1 * n[1]), w10=1.0),  # eq. (13)
+                f21x=_virtual_power(c, u, s21=u),  # eq. (14)
+                f21y=_virtual_power(c, n, s21=n),  # eq. (15)
+                f32x=_virtual_power(c, e, s32=e),  # eq. (16)
+                f32y=_virtual_power(c, ep, s32=ep),  # eq. (17)
+            )
         )
+    return out
 
-    u, n, e, ep = (ux, uy), (nx, ny), (ex, ey), (px, py)
-    return PaperLoads(
-        f10=virtual_power(u, v_a1=u),
-        f10y=virtual_power(n, v_a1=n),  # eq. (12)
-        m10=virtual_power((geo.l1 * nx, geo.l1 * ny), w10=1.0),  # eq. (13)
-        f21x=virtual_power(u, s21=u),  # eq. (14)
-        f21y=virtual_power(n, s21=n),  # eq. (15)
-        f32x=virtual_power(e, s32=e),  # eq. (16)
-        f32y=virtual_power(ep, s32=ep),  # eq. (17)
+
+def _to_world(geo: kin.Geometry, legs: list[PaperLoads], flags) -> JointLoads:
+    """Stack per-leg paper components into ``JointLoads`` with world-frame joint forces."""
+    st = kin.stack_legs
+    f21 = [
+        (p.f21x * g.ux - p.f21y * g.uy, p.f21x * g.uy + p.f21y * g.ux) for g, p in zip(geo, legs, strict=True)
+    ]
+    f32 = [
+        (p.f32x * g.ex - p.f32y * g.ey, p.f32x * g.ey + p.f32y * g.ex) for g, p in zip(geo, legs, strict=True)
+    ]
+    return JointLoads(
+        actuator=st([p.f10 for p in legs]),
+        guide_normal=st([p.f10y for p in legs]),
+        guide_moment=st([p.m10 for p in legs]),
+        slider_rod=jnp.stack([st([f[0] for f in f21]), st([f[1] for f in f21])], -1),
+        rod_platform=jnp.stack([st([f[0] for f in f32]), st([f[1] for f in f32])], -1),
+        flags=flags,
     )
 
 
-def _to_world(geo: kin.Geometry, p: PaperLoads, flags) -> JointLoads:
-    nx, ny = -geo.uy, geo.ux
-    px, py = -geo.ey, geo.ex
-    slider_rod = jnp.stack([p.f21x * geo.ux + p.f21y * nx, p.f21x * geo.uy + p.f21y * ny], -1)
-    rod_platform = jnp.stack([p.f32x * geo.ex + p.f32y * px, p.f32x * geo.ey + p.f32y * py], -1)
-    return JointLoads(p.f10, p.f10y, p.m10, slider_rod, rod_platform, flags)
-
-
 def _mask(loads: JointLoads) -> JointLoads:
-    ok = jnp.all(loads.flags == 0, axis=-1)
+    ok = loads.valid
     return JointLoads(
         *(jnp.where(ok.reshape(ok.shape + (1,) * (x.ndim - ok.ndim)), x, jnp.nan) for x in loads[:5]),
         loads.flags,
@@ -250,14 +298,16 @@ def inverse_dynamics(
     if method not in METHODS:
         raise ValueError(f"inverse_dynamics: unknown method {method!r}; expected one of {METHODS}")
     geo = kin.leg_geometry(params, motion.pose)
-    flags = kin._diagnostics(params, geo, serial_tol, parallel_tol).flags
+    cols, det = kin._platform_inverse(geo)
+    flags = kin._diagnostics(params, geo, det, serial_tol, parallel_tol).flags
     if method == "newton_euler":
         from .newton_euler import newton_euler_loads
 
         loads = newton_euler_loads(params, motion, wrench)._replace(flags=flags)
     else:
-        paper = _virtual_work_loads(params, geo, _body_wrenches(params, geo, motion, wrench))
-        loads = _to_world(geo, paper, flags)
+        legs = [_leg_wrench(params, i, g, motion) for i, g in enumerate(geo)]
+        platform = _platform_wrench(params, motion, wrench)
+        loads = _to_world(geo, _virtual_work_loads(geo, legs, platform, cols), flags)
     return _mask(loads)
 
 
@@ -266,12 +316,13 @@ def paper_components(params: RobotParams, pose, loads: JointLoads) -> PaperLoads
     ``f32`` along the rod and its left normal (frame T2)."""
     geo = kin.leg_geometry(kin.check_params(params), pose)
     f21, f32 = loads.slider_rod, loads.rod_platform
+    st = kin.stack_legs
     return PaperLoads(
         f10=loads.actuator,
         f10y=loads.guide_normal,
         m10=loads.guide_moment,
-        f21x=kin._dot(geo.ux, geo.uy, f21[..., 0], f21[..., 1]),
-        f21y=kin._cross(geo.ux, geo.uy, f21[..., 0], f21[..., 1]),
-        f32x=kin._dot(geo.ex, geo.ey, f32[..., 0], f32[..., 1]),
-        f32y=kin._cross(geo.ex, geo.ey, f32[..., 0], f32[..., 1]),
+        f21x=st([kin._dot(g.ux, g.uy, f21[..., i, 0], f21[..., i, 1]) for i, g in enumerate(geo)]),
+        f21y=st([kin._cross(g.ux, g.uy, f21[..., i, 0], f21[..., i, 1]) for i, g in enumerate(geo)]),
+        f32x=st([kin._dot(g.ex, g.ey, f32[..., i, 0], f32[..., i, 1]) for i, g in enumerate(geo)]),
+        f32y=st([kin._cross(g.ex, g.ey, f32[..., i, 0], f32[..., i, 1]) for i, g in enumerate(geo)]),
     )

@@ -24,6 +24,8 @@ from .model import RobotParams
 
 __all__ = [
     "Geometry",
+    "LegGeometry",
+    "stack_legs",
     "LegCoordinates",
     "RelativeRates",
     "RelativeAccelerations",
@@ -105,8 +107,8 @@ def _safe(mask, x, fill=1.0):
 # -- geometry and inverse kinematics (eqs. 4-5) --------------------------------------------------
 
 
-class Geometry(NamedTuple):
-    """Positions and directions of every leg at a pose; each field ``(..., 3)`` (legs last)."""
+class LegGeometry(NamedTuple):
+    """Positions and directions of one leg at a pose; each field has the batch shape ``(...)``."""
 
     ux: jax.Array  # guide direction u
     uy: jax.Array
@@ -123,43 +125,50 @@ class Geometry(NamedTuple):
     reachable: jax.Array  # bool: the leg's inverse kinematics has a real root
 
 
-def leg_geometry(params: RobotParams, pose) -> Geometry:
-    """Eq. (5) solved in closed form for every leg, with the points and directions dynamics needs.
+Geometry = tuple[LegGeometry, LegGeometry, LegGeometry]
 
-    Unreachable legs get placeholder (finite) values and ``reachable = False``; callers mask them.
+
+def stack_legs(values) -> jax.Array:
+    """Three per-leg arrays ``(...)`` as one ``(..., 3)`` array (legs A, B, C last)."""
+    return jnp.stack(jnp.broadcast_arrays(*values), axis=-1)
+
+
+def leg_geometry(params: RobotParams, pose) -> Geometry:
+    """Eq. (5) solved in closed form for each leg, with the points and directions dynamics needs.
+
+    The legs are unrolled (one array per leg quantity) and the platform vertices use one sine and
+    cosine of phi per pose (angle addition). Unreachable legs get placeholder finite values and
+    ``reachable = False``; callers mask them.
     """
     pose = check_vector3("pose", pose)
-    x, y, phi = pose[..., 0:1], pose[..., 1:2], pose[..., 2:3]
-    l0 = params.base_radius[..., None]
-    r = params.platform_radius[..., None]
-    l1, l2 = params.slider_length, params.rod_length
-    ux, uy = jnp.cos(params.guide_angles), jnp.sin(params.guide_angles)
-    a0x, a0y = l0 * jnp.cos(params.base_angles), l0 * jnp.sin(params.base_angles)
-    beta = phi + params.platform_angles
-    sx, sy = r * jnp.cos(beta), r * jnp.sin(beta)
-    a3x, a3y = x + sx, y + sy
-    dx, dy = a3x - a0x, a3y - a0y
-    du = _dot(dx, dy, ux, uy)
-    disc = du * du - (dx * dx + dy * dy) + l2 * l2
-    reachable = disc > 0
-    root = jnp.sqrt(_safe(reachable, disc))
-    s = du - root  # l1 + lambda (working mode of the central configuration)
-    ex, ey = (dx - s * ux) / l2, (dy - s * uy) / l2
-    return Geometry(
-        ux=jnp.broadcast_to(ux, ex.shape),
-        uy=jnp.broadcast_to(uy, ey.shape),
-        ex=ex,
-        ey=ey,
-        sx=sx,
-        sy=sy,
-        a1x=a0x + (s - l1) * ux,
-        a1y=a0y + (s - l1) * uy,
-        lam=s - l1,
-        l1=jnp.broadcast_to(l1, s.shape),
-        l2=jnp.broadcast_to(l2, s.shape),
-        ue=root / l2,
-        reachable=reachable,
-    )
+    x, y, phi = pose[..., 0], pose[..., 1], pose[..., 2]
+    cphi, sphi = jnp.cos(phi), jnp.sin(phi)
+    l0, r = params.base_radius, params.platform_radius
+    legs = []
+    for i in range(3):
+        alpha, psi, gamma = (
+            a[..., i] for a in (params.guide_angles, params.base_angles, params.platform_angles)
+        )
+        l1, l2 = params.slider_length[..., i], params.rod_length[..., i]
+        ux, uy = jnp.cos(alpha), jnp.sin(alpha)
+        rcg, rsg = r * jnp.cos(gamma), r * jnp.sin(gamma)
+        sx, sy = cphi * rcg - sphi * rsg, sphi * rcg + cphi * rsg
+        a0x, a0y = l0 * jnp.cos(psi), l0 * jnp.sin(psi)
+        dx, dy = x + sx - a0x, y + sy - a0y  # d = A3 - A0
+        du = _dot(dx, dy, ux, uy)
+        disc = du * du - (dx * dx + dy * dy) + l2 * l2
+        reachable = disc > 0
+        root = jnp.sqrt(_safe(reachable, disc))
+        s = du - root  # l1 + lambda (working mode of the central configuration)
+        ex, ey = (dx - s * ux) / l2, (dy - s * uy) / l2
+        lam = s - l1
+        ux, uy, l1, l2 = (jnp.broadcast_to(v, s.shape) for v in (ux, uy, l1, l2))
+        legs.append(
+            LegGeometry(
+                ux, uy, ex, ey, sx, sy, a0x + lam * ux, a0y + lam * uy, lam, l1, l2, root / l2, reachable
+            )
+        )
+    return tuple(legs)
 
 
 class LegCoordinates(NamedTuple):
@@ -171,25 +180,22 @@ class LegCoordinates(NamedTuple):
     reachable: jax.Array  # bool
 
 
-def _joint_angles(params: RobotParams, geo: Geometry, phi):
-    c0 = params.guide_angles + math.pi / 6
-    cx, cy = jnp.cos(c0), jnp.sin(c0)
-    phi21 = jnp.arctan2(_cross(cx, cy, geo.ex, geo.ey), _dot(cx, cy, geo.ex, geo.ey))
-    return phi21, phi - phi21
-
-
 def inverse_kinematics(params: RobotParams, pose) -> LegCoordinates:
     """Eqs. (4)-(5): ``lambda_10``, ``phi21``, ``phi32`` of each leg for a platform pose."""
     params = check_params(params)
     pose = check_vector3("pose", pose)
     geo = leg_geometry(params, pose)
-    phi21, phi32 = _joint_angles(params, geo, pose[..., 2:3])
-    nan = jnp.nan
-    ok = geo.reachable
+    phi21 = []
+    for i, g in enumerate(geo):
+        c0 = params.guide_angles[..., i] + math.pi / 6
+        cx, cy = jnp.cos(c0), jnp.sin(c0)
+        phi21.append(jnp.arctan2(_cross(cx, cy, g.ex, g.ey), _dot(cx, cy, g.ex, g.ey)))
+    phi21 = stack_legs(phi21)
+    ok = stack_legs([g.reachable for g in geo])
     return LegCoordinates(
-        lam=jnp.where(ok, geo.lam, nan),
-        phi21=jnp.where(ok, phi21, nan),
-        phi32=jnp.where(ok, phi32, nan),
+        lam=jnp.where(ok, stack_legs([g.lam for g in geo]), jnp.nan),
+        phi21=jnp.where(ok, phi21, jnp.nan),
+        phi32=jnp.where(ok, pose[..., 2:3] - phi21, jnp.nan),
         reachable=ok,
     )
 
@@ -232,71 +238,70 @@ class RelativeAccelerations(NamedTuple):
     eps32: jax.Array
 
 
-def _solve_leg(geo: Geometry, rhs_x, rhs_y):
-    """Solve ``a u + b l2 e_perp = rhs`` per leg (the 2x2 block of eqs. 6, 7 and 9)."""
-    ue = _safe(geo.ue > 0, geo.ue)
-    a = _dot(geo.ex, geo.ey, rhs_x, rhs_y) / ue
-    b = _cross(geo.ex, geo.ey, rhs_x - a * geo.ux, rhs_y - a * geo.uy) / geo.l2
+def _solve_leg(g: LegGeometry, rhs_x, rhs_y):
+    """Solve ``a u + b l2 e_perp = rhs`` for one leg (the 2x2 block of eqs. 6, 7 and 9)."""
+    a = _dot(g.ex, g.ey, rhs_x, rhs_y) / _safe(g.ue > 0, g.ue)
+    b = _cross(g.ex, g.ey, rhs_x - a * g.ux, rhs_y - a * g.uy) / g.l2
     return a, b
 
 
-def _relative_velocities(geo: Geometry, vel) -> RelativeRates:
-    vx, vy, w = vel[..., 0:1], vel[..., 1:2], vel[..., 2:3]
-    # velocity of the vertex A3 as a platform point: vG + phi' k x sigma
-    v10, omega21 = _solve_leg(geo, vx - w * geo.sy, vy + w * geo.sx)
+def _relative_velocities(g: LegGeometry, vel) -> RelativeRates:
+    """Eq. (6) for one leg: the vertex A3 moves as a platform point, vG + phi' k x sigma."""
+    vx, vy, w = vel[..., 0], vel[..., 1], vel[..., 2]
+    v10, omega21 = _solve_leg(g, vx - w * g.sy, vy + w * g.sx)
     return RelativeRates(v10, omega21, w - omega21)
 
 
-def _relative_accelerations(geo: Geometry, vel, acc, rates: RelativeRates) -> RelativeAccelerations:
-    ax, ay, wd = acc[..., 0:1], acc[..., 1:2], acc[..., 2:3]
+def _relative_accelerations(g: LegGeometry, acc, rates: RelativeRates) -> RelativeAccelerations:
+    """Eq. (9) for one leg, with its misprints corrected (gamma10 multiplies u1, and
+    eps21 + eps32 = phi''); p = G - A2 = l2 e - sigma, q = G - A3 = -sigma."""
+    ax, ay, wd = acc[..., 0], acc[..., 1], acc[..., 2]
     w21, w32 = rates.omega21, rates.omega32
-    # p = G - A2 = l2 e - sigma, q = G - A3 = -sigma (eq. 9 with its misprints corrected:
-    # gamma10 multiplies u1, and eps21 + eps32 = phi'')
-    px, py = geo.l2 * geo.ex - geo.sx, geo.l2 * geo.ey - geo.sy
+    px, py = g.l2 * g.ex - g.sx, g.l2 * g.ey - g.sy
     cq = w32 * w32 + 2 * w21 * w32
-    rx = ax + w21 * w21 * px - cq * geo.sx - wd * geo.sy
-    ry = ay + w21 * w21 * py - cq * geo.sy + wd * geo.sx
-    gamma10, eps21 = _solve_leg(geo, rx, ry)
+    rx = ax + w21 * w21 * px - cq * g.sx - wd * g.sy
+    ry = ay + w21 * w21 * py - cq * g.sy + wd * g.sx
+    gamma10, eps21 = _solve_leg(g, rx, ry)
     return RelativeAccelerations(gamma10, eps21, wd - eps21)
 
 
 def relative_velocities(params: RobotParams, pose, vel) -> RelativeRates:
     """Eq. (6), solved per leg in closed form for ``v10``, ``omega21``, ``omega32``."""
     geo = leg_geometry(check_params(params), pose)
-    return _relative_velocities(geo, check_vector3("vel", vel))
+    vel = check_vector3("vel", vel)
+    return RelativeRates(*map(stack_legs, zip(*(_relative_velocities(g, vel) for g in geo), strict=True)))
 
 
 def relative_accelerations(params: RobotParams, pose, vel, acc) -> RelativeAccelerations:
     """Eq. (9), per leg: ``gamma10``, ``eps21``, ``eps32`` (misprints corrected, DESIGN.md 3)."""
     geo = leg_geometry(check_params(params), pose)
     vel, acc = check_vector3("vel", vel), check_vector3("acc", acc)
-    return _relative_accelerations(geo, vel, acc, _relative_velocities(geo, vel))
+    per_leg = (_relative_accelerations(g, acc, _relative_velocities(g, vel)) for g in geo)
+    return RelativeAccelerations(*map(stack_legs, zip(*per_leg, strict=True)))
 
 
 # -- Jacobians and virtual motions (eqs. 7-8) ---------------------------------------------------
 
 
-def _platform_rows(geo: Geometry):
-    """Rows ``(e_x, e_y, sigma x e)`` of the platform Jacobian, one per leg."""
-    return geo.ex, geo.ey, _cross(geo.sx, geo.sy, geo.ex, geo.ey)
+def _platform_row(g: LegGeometry):
+    """Row ``(e_x, e_y, sigma x e)`` of the platform Jacobian for one leg."""
+    return g.ex, g.ey, _cross(g.sx, g.sy, g.ex, g.ey)
 
 
 def _platform_inverse(geo: Geometry):
     """Columns of ``J_p^{-1}`` (closed-form adjugate) and ``det J_p``.
 
-    Returns ``(kx, ky, kw, det)``; ``(kx[..., j], ky[..., j], kw[..., j])`` is the platform twist
-    ``(vG, omega)`` produced by a unit value of ``e_j . b_j`` in leg j and zero in the others.
+    Column j, ``(kx, ky, kw)``, is the platform twist ``(vG, omega)`` produced by a unit value of
+    ``e_j . b_j`` in leg j and zero in the others (eq. 7 with the rods eliminated).
     """
-    rx, ry, rw = _platform_rows(geo)
-    # column j of the inverse = (row_{j+1} x row_{j+2}) / det
-    r1 = [jnp.roll(c, -1, axis=-1) for c in (rx, ry, rw)]
-    r2 = [jnp.roll(c, -2, axis=-1) for c in (rx, ry, rw)]
-    cx = r1[1] * r2[2] - r1[2] * r2[1]
-    cy = r1[2] * r2[0] - r1[0] * r2[2]
-    cw = r1[0] * r2[1] - r1[1] * r2[0]
-    det = jnp.sum(rx * cx, axis=-1, keepdims=True)
+    rows = [_platform_row(g) for g in geo]
+    cols = []
+    for j in range(3):
+        (ax, ay, aw), (bx, by, bw) = rows[(j + 1) % 3], rows[(j + 2) % 3]
+        cols.append((ay * bw - aw * by, aw * bx - ax * bw, ax * by - ay * bx))
+    det = sum(r * c for r, c in zip(rows[0], cols[0], strict=True))
     inv = 1.0 / _safe(det != 0, det)
-    return cx * inv, cy * inv, cw * inv, det
+    return [tuple(c * inv for c in col) for col in cols], det
 
 
 def platform_jacobian(params: RobotParams, pose):
@@ -306,7 +311,8 @@ def platform_jacobian(params: RobotParams, pose):
     Parallel singularity: ``det J_p = 0``; serial singularity: ``d_i = 0``.
     """
     geo = leg_geometry(check_params(params), pose)
-    return jnp.stack(_platform_rows(geo), axis=-1), geo.ue
+    rows = [stack_legs(_platform_row(g)) for g in geo]
+    return jnp.stack(rows, axis=-2), stack_legs([g.ue for g in geo])
 
 
 def inverse_jacobian(params: RobotParams, pose):
@@ -324,25 +330,28 @@ class Diagnostics(NamedTuple):
     flags: jax.Array  # (..., 3) int32 bit flags (FLAG_*)
 
 
-def _diagnostics(params: RobotParams, geo: Geometry, serial_tol, parallel_tol) -> Diagnostics:
-    rx, ry, rw = _platform_rows(geo)
-    rw = rw / params.platform_radius[..., None]  # make the moment column dimensionless
-    norms = jnp.sqrt(rx * rx + ry * ry + rw * rw)
-    det = (
-        rx[..., 0] * (ry[..., 1] * rw[..., 2] - rw[..., 1] * ry[..., 2])
-        - ry[..., 0] * (rx[..., 1] * rw[..., 2] - rw[..., 1] * rx[..., 2])
-        + rw[..., 0] * (rx[..., 1] * ry[..., 2] - ry[..., 1] * rx[..., 2])
-    )
-    parallel = jnp.abs(det) / jnp.prod(norms, axis=-1)
-    reach = geo.reachable
-    all_reach = jnp.all(reach, axis=-1, keepdims=True)
+def _diagnostics(params: RobotParams, geo: Geometry, det, serial_tol, parallel_tol) -> Diagnostics:
+    """Reach, margins and flags; ``det`` is ``det J_p`` from :func:`_platform_inverse`.
+
+    The parallel margin is ``|det J_p D|`` over the product of the row norms of ``J_p D``, with
+    ``D = diag(1, 1, 1/r)`` making the moment column dimensionless (Hadamard: within [0, 1]).
+    """
+    r = params.platform_radius
+    norms = 1.0
+    for g in geo:
+        c = _cross(g.sx, g.sy, g.ex, g.ey) / r
+        norms = norms * jnp.sqrt(1.0 + c * c)  # |e| = 1
+    parallel = jnp.abs(det / r) / norms
+    reach = stack_legs([g.reachable for g in geo])
+    ue = stack_legs([g.ue for g in geo])
+    all_reach = jnp.all(reach, axis=-1)
     flags = jnp.where(reach, 0, FLAG_UNREACHABLE)
-    flags = flags | jnp.where(reach & (geo.ue <= serial_tol), FLAG_SERIAL, 0)
-    flags = flags | jnp.where(all_reach & (parallel[..., None] <= parallel_tol), FLAG_PARALLEL, 0)
+    flags = flags | jnp.where(reach & (ue <= serial_tol), FLAG_SERIAL, 0)
+    flags = flags | jnp.where((all_reach & (parallel <= parallel_tol))[..., None], FLAG_PARALLEL, 0)
     return Diagnostics(
         reachable=reach,
-        serial_margin=jnp.where(reach, geo.ue, jnp.nan),
-        parallel_margin=jnp.where(jnp.all(reach, axis=-1), parallel, jnp.nan),
+        serial_margin=jnp.where(reach, ue, jnp.nan),
+        parallel_margin=jnp.where(all_reach, parallel, jnp.nan),
         flags=flags.astype(jnp.int32),
     )
 
@@ -350,7 +359,8 @@ def _diagnostics(params: RobotParams, geo: Geometry, serial_tol, parallel_tol) -
 def diagnostics(params: RobotParams, pose, *, serial_tol=SERIAL_TOL, parallel_tol=PARALLEL_TOL):
     """Each leg's reach, the serial margin ``u . e`` and the parallel margin of a pose."""
     params = check_params(params)
-    return _diagnostics(params, leg_geometry(params, pose), serial_tol, parallel_tol)
+    geo = leg_geometry(params, pose)
+    return _diagnostics(params, geo, _platform_inverse(geo)[1], serial_tol, parallel_tol)
 
 
 # -- forward kinematics -------------------------------------------------------------------------
@@ -374,7 +384,7 @@ def forward_kinematics(params: RobotParams, lam, initial_pose=None, *, iteration
     initial_pose = check_vector3("initial_pose", initial_pose).astype(dtype)
 
     def residual(pose):
-        return leg_geometry(params, pose).lam - lam
+        return stack_legs([g.lam for g in leg_geometry(params, pose)]) - lam
 
     def solve(f, x0):
         def step(_, x):
@@ -388,8 +398,7 @@ def forward_kinematics(params: RobotParams, lam, initial_pose=None, *, iteration
         return jnp.linalg.solve(jax.jacfwd(g)(y), y)
 
     pose = jax.lax.custom_root(residual, initial_pose, solve, tangent_solve)
-    geo = leg_geometry(params, pose)
-    scale = jnp.max(params.rod_length)
-    tol = (1e-10 if dtype == jnp.float64 else 1e-5) * scale
-    converged = jnp.all(geo.reachable) & (jnp.max(jnp.abs(geo.lam - lam)) <= tol)
+    legs = inverse_kinematics(params, pose)
+    tol = (1e-10 if dtype == jnp.float64 else 1e-5) * jnp.max(params.rod_length)
+    converged = jnp.all(legs.reachable) & (jnp.max(jnp.abs(legs.lam - lam)) <= tol)
     return pose, converged

@@ -30,19 +30,21 @@ class _Positions(NamedTuple):
 
 
 def _positions(params: RobotParams, pose) -> _Positions:
-    geo = kin.leg_geometry(params, pose)
-    c1 = params.slider_com
-    a2x = geo.a1x + geo.l1 * geo.ux
-    a2y = geo.a1y + geo.l1 * geo.uy
-    c2 = params.rod_com
-    return _Positions(
-        geo.a1x + c1 * geo.ux,
-        geo.a1y + c1 * geo.uy,
-        a2x + c2 * geo.ex,
-        a2y + c2 * geo.ey,
-        jnp.arctan2(geo.ey, geo.ex),
-        geo.lam,
-    )
+    legs = []
+    for i, g in enumerate(kin.leg_geometry(params, pose)):
+        c1, c2 = params.slider_com[..., i], params.rod_com[..., i]
+        a2x, a2y = g.a1x + g.l1 * g.ux, g.a1y + g.l1 * g.uy
+        legs.append(
+            (
+                g.a1x + c1 * g.ux,
+                g.a1y + c1 * g.uy,
+                a2x + c2 * g.ex,
+                a2y + c2 * g.ey,
+                jnp.arctan2(g.ey, g.ex),
+                g.lam,
+            )
+        )
+    return _Positions(*(kin.stack_legs(v) for v in zip(*legs, strict=True)))
 
 
 class BodyStates(NamedTuple):
@@ -79,10 +81,12 @@ def newton_euler_loads(params: RobotParams, motion: PlatformMotion, wrench):
     st = body_states(params, motion)
     pose, acc = motion.pose, motion.acc
     geo = kin.leg_geometry(params, pose)
-    ux, uy, ex, ey, sx, sy = geo.ux, geo.uy, geo.ex, geo.ey, geo.sx, geo.sy
+    ux, uy, ex, ey, sx, sy, l1, l2 = (
+        kin.stack_legs([getattr(g, f) for g in geo]) for f in ("ux", "uy", "ex", "ey", "sx", "sy", "l1", "l2")
+    )
     gx, gy = params.gravity[..., 0:1], params.gravity[..., 1:2]
     m1, m2, c1, c2 = params.slider_mass, params.rod_mass, params.slider_com, params.rod_com
-    l1, l2, j2 = geo.l1, geo.l2, params.rod_inertia
+    j2 = params.rod_inertia
     m3, j3 = params.platform_mass, params.platform_inertia
     batch = jnp.broadcast_shapes(ux.shape, pose.shape)[:-1]
     dtype = ux.dtype

@@ -1,0 +1,70 @@
+"""Accuracy of the paper's virtual-work method against the independent formulations (float64).
+
+Usage: python benchmarks/accuracy.py [--designs 200] [--poses 256]
+
+Over random designs (per-leg geometry, masses, centres of mass, inertias, gravity direction),
+random well-posed poses, velocities, accelerations and external wrenches (the generators of the
+test suite), prints the largest relative difference between ``method="virtual_work"`` and
+``method="newton_euler"`` (max over the 21 components, relative to the largest load of the pose)
+and the largest power-balance residual (actuator + wrench power - d/dt energy, relative to the
+total absolute actuator power), plus the same on the paper's two examples.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import sys
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+import prr3jax as pj  # noqa: E402
+from tests.helpers import load_vector, random_motion, random_params, well_posed  # noqa: E402
+
+
+def _errors(params, motion, wrench):
+    vw = pj.inverse_dynamics(params, motion, wrench=wrench)
+    ne = pj.inverse_dynamics(params, motion, wrench=wrench, method="newton_euler")
+    a, b = load_vector(vw), load_vector(ne)
+    rel = np.max(np.abs(a - b), -1) / np.maximum(np.max(np.abs(b), -1), 1.0)
+    v10 = pj.relative_velocities(params, motion.pose, motion.vel).v10
+    act = vw.actuator * v10
+    power = jnp.sum(act, -1) + jnp.sum(wrench * motion.vel, -1)
+    resid = np.abs(np.asarray(power - pj.energy_rate(params, motion)))
+    scale = np.maximum(np.asarray(jnp.sum(jnp.abs(act), -1)), 1.0)
+    return float(rel.max()), float((resid / scale).max()), float(resid.max())
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--designs", type=int, default=200)
+    ap.add_argument("--poses", type=int, default=256)
+    args = ap.parse_args()
+    worst = [0.0, 0.0, 0.0]
+    count = 0
+    for seed in range(args.designs):
+        rng = np.random.default_rng(10_000 + seed)
+        params = random_params(rng)
+        motion = random_motion(rng, args.poses)
+        keep = well_posed(params, motion.pose)
+        motion = pj.PlatformMotion(*(np.asarray(a)[keep] for a in motion))
+        wrench = rng.normal(0, 1, (int(keep.sum()), 3)) * np.array([20.0, 20.0, 2.0])
+        count += int(keep.sum())
+        worst = [max(w, e) for w, e in zip(worst, _errors(params, motion, wrench), strict=True)]
+    print(f"random: {args.designs} designs, {count} well-posed poses")
+    print(f"  max relative |virtual_work - newton_euler|: {worst[0]:.2e}")
+    print(f"  max power-balance residual: {worst[1]:.2e} relative, {worst[2]:.2e} W absolute")
+    t = jnp.linspace(0.0, 3.0, 301)
+    for example in ("translation", "rotation"):
+        motion = pj.paper_motion(t, example)
+        rel, prel, pabs = _errors(pj.paper_params(), motion, jnp.zeros((301, 3)))
+        print(f"paper {example}: max relative difference {rel:.2e}, power residual {pabs:.2e} W")
+
+
+if __name__ == "__main__":
+    main()
