@@ -142,7 +142,7 @@ def leg_geometry(params: RobotParams, pose) -> Geometry:
     """
     pose = check_vector3("pose", pose)
     x, y, phi = pose[..., 0], pose[..., 1], pose[..., 2]
-    cphi, sphi = jnp.cos(phi), jnp.sin(phi)
+    cphi, sphi = jax.lax.optimization_barrier((jnp.cos(phi), jnp.sin(phi)))
     l0, r = params.base_radius, params.platform_radius
     legs = []
     for i in range(3):
