@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import warnings
 
+import jax
 import numpy as np
 
 from . import kinematics as kin
@@ -16,6 +17,10 @@ from .model import LEG_NAMES, RobotParams
 from .motion import PlatformMotion
 
 __all__ = ["WorkspaceError", "NearSingularityWarning", "check_motion"]
+
+
+# A host-side check: compiled once per shape instead of dispatching op by op.
+_diagnostics_jit = jax.jit(kin.diagnostics)
 
 
 class WorkspaceError(ValueError):
@@ -53,7 +58,7 @@ def check_motion(
     if not np.all(np.isfinite(pose_np)):
         idx = tuple(int(i) for i in np.argwhere(~np.isfinite(pose_np))[0])
         raise ValueError(f"pose: non-finite value {pose_np[idx]!r} at index {idx}")
-    diag = kin.diagnostics(params, pose_np, serial_tol=serial_tol, parallel_tol=parallel_tol)
+    diag = _diagnostics_jit(params, pose_np, serial_tol=serial_tol, parallel_tol=parallel_tol)
     flags = np.asarray(diag.flags)
     flat = flags.reshape(-1, 3)
     bad = np.flatnonzero(np.any(flat != 0, axis=-1))

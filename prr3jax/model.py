@@ -94,7 +94,7 @@ def _check_field(name: str, value: jax.Array) -> jax.Array:
                 where = f" (index {idx})"
             need = "finite and > 0" if requirement == "positive" else "finite"
             raise ValueError(
-                f"RobotParams.{name}{where}: value {arr[idx]!r} is not physical; it must be {need}"
+                f"RobotParams.{name}{where}: value {arr[idx].item():g} is not physical; it must be {need}"
             )
     return value
 

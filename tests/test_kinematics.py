@@ -70,6 +70,7 @@ def _ik_coords(params, pose):
 @pytest.mark.parametrize("seed", RNG_SEEDS)
 def test_rates_eq6_and_accelerations_eq9_equal_autodiff(seed):
     params, motion = _cases(seed, 16)
+
     def f(q):
         return _ik_coords(params, q)
 
