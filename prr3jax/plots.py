@@ -1,0 +1,176 @@
+"""Figures in the style of the paper's Figs. 2-13, and a drawing of the robot.
+
+Built on :class:`matplotlib.figure.Figure` (no ``pyplot``, so no global figure state); the
+``plot_*`` and :func:`draw_robot` functions draw on axes the caller owns.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from .kinematics import inverse_kinematics
+from .model import LEG_NAMES, RobotParams
+
+if TYPE_CHECKING:
+    from .simulate import Simulation
+
+__all__ = [
+    "QUANTITIES",
+    "Quantity",
+    "caption",
+    "figure_stems",
+    "plot_legs",
+    "quantity_figure",
+    "overview_figure",
+    "save_example_figures",
+    "draw_robot",
+]
+
+
+class Quantity(NamedTuple):
+    """How a per-leg series is named on a figure; ``#`` in ``symbol`` stands for the leg."""
+
+    symbol: str
+    kind: str
+    unit: str
+
+
+QUANTITIES = {
+    "f10": Quantity("f_{10}^#", "Actuator forces", "N"),
+    "f10y": Quantity("f_{10y}^#", "Joint forces", "N"),
+    "m10": Quantity("m_{10}^#", "Joint torques", "N m"),
+    "f21x": Quantity("f_{21x}^#", "Joint forces", "N"),
+    "f21y": Quantity("f_{21y}^#", "Joint forces", "N"),
+    "f32x": Quantity("f_{32x}^#", "Joint forces", "N"),
+    "f32y": Quantity("f_{32y}^#", "Joint forces", "N"),
+    "p10": Quantity("f_{10}^# v_{10}^#", "Actuator powers", "W"),
+    "lam": Quantity(r"\lambda_{10}^#", "Slider displacements", "m"),
+}
+#: The loads of the paper's Figs. 2-7 (translation) and 8-13 (rotation), in its order.
+PAPER_FIGURE_LOADS = ("f10y", "m10", "f21x", "f21y", "f32x", "f32y")
+PAPER_FIRST_FIGURE = {"translation": 2, "rotation": 8}
+#: Extra figures: the actuator forces and powers reported by the paper's reference [9].
+ACTUATOR_FIGURES = {"f10": "actuator_forces", "p10": "actuator_powers"}
+LEG_STYLES = (
+    {"color": "tab:blue", "linestyle": "-"},
+    {"color": "tab:red", "linestyle": "--"},
+    {"color": "tab:green", "linestyle": "-."},
+)
+
+
+def _symbol(name: str, leg: str | None = None) -> str:
+    symbol = QUANTITIES[name].symbol
+    return f"${symbol.replace('#', leg)}$" if leg else f"${symbol.replace('^#', '')}$"
+
+
+def figure_number(example: str, name: str) -> int | None:
+    """The paper's figure number of a load in an example, or None."""
+    if example in PAPER_FIRST_FIGURE and name in PAPER_FIGURE_LOADS:
+        return PAPER_FIRST_FIGURE[example] + PAPER_FIGURE_LOADS.index(name)
+    return None
+
+
+def caption(name: str, example: str) -> str:
+    """The paper's caption, e.g. ``Fig. 2 – Joint forces f10y^A, f10y^B, f10y^C``."""
+    text = f"{QUANTITIES[name].kind} " + ", ".join(_symbol(name, leg) for leg in LEG_NAMES)
+    number = figure_number(example, name)
+    return f"Fig. {number} – {text}" if number else text
+
+
+def figure_stems(example: str) -> dict[str, str]:
+    """File name stems of an example's figures by quantity: ``fig02_f10y`` ... for the paper's
+    examples, ``f10y`` ... otherwise, then ``actuator_forces``, ``actuator_powers``, ``overview``."""
+    stems = {}
+    for name in PAPER_FIGURE_LOADS:
+        number = figure_number(example, name)
+        stems[name] = f"fig{number:02d}_{name}" if number else name
+    stems.update(ACTUATOR_FIGURES)
+    stems["overview"] = "overview"
+    return stems
+
+
+def plot_legs(ax, t, values, name: str, *, legend: bool = True) -> None:
+    """Plot ``values`` (N, 3) of quantity ``name`` for legs A, B, C against ``t`` [s]."""
+    values = np.asarray(values)
+    for i, leg in enumerate(LEG_NAMES):
+        ax.plot(t, values[:, i], label=_symbol(name, leg), linewidth=1.5, **LEG_STYLES[i])
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(f"{_symbol(name)} [{QUANTITIES[name].unit}]")
+    ax.set_xlim(t[0], t[-1])
+    ax.grid(True, linewidth=0.5, alpha=0.5)
+    if legend:
+        ax.legend(loc="best", fontsize="small")
+
+
+def quantity_figure(sim: Simulation, name: str) -> Figure:
+    """One quantity of the three legs against time, titled with the paper's caption."""
+    fig = Figure(figsize=(6.4, 4.2), layout="constrained")
+    ax = fig.add_subplot()
+    plot_legs(ax, sim.t, sim.series[name], name)
+    ax.set_title(f"{caption(name, sim.example)}\n{sim.example} example", fontsize="medium")
+    return fig
+
+
+OVERVIEW_PANELS = ("f10", "f10y", "m10", "f21x", "f21y", "f32x", "f32y", "p10", "lam")
+
+
+def overview_figure(sim: Simulation) -> Figure:
+    """Every load, the actuator power and the slider displacements of one example in a grid."""
+    fig = Figure(figsize=(12, 9), layout="constrained")
+    axes = fig.subplots(3, 3, sharex=True)
+    for ax, name in zip(axes.flat, OVERVIEW_PANELS, strict=True):
+        plot_legs(ax, sim.t, sim.series[name], name, legend=name == OVERVIEW_PANELS[0])
+        number = figure_number(sim.example, name)
+        ax.set_title(f"{_symbol(name)}" + (f" (Fig. {number})" if number else ""), fontsize="medium")
+        if ax not in axes[-1]:
+            ax.set_xlabel("")
+    fig.suptitle(f"3-PRR robot, {sim.example} example: joint loads per leg")
+    return fig
+
+
+def save_example_figures(sim: Simulation, directory: Path, fmt: str = "png", dpi: int = 150) -> list[Path]:
+    """Write every figure of :func:`figure_stems` into ``directory``; returns the paths."""
+    paths = []
+    for name, stem in figure_stems(sim.example).items():
+        fig = overview_figure(sim) if name == "overview" else quantity_figure(sim, name)
+        path = Path(directory) / f"{stem}.{fmt}"
+        fig.savefig(path, dpi=dpi, format=fmt)
+        paths.append(path)
+    return paths
+
+
+def draw_robot(ax, params: RobotParams, pose, *, color: str = "k", labels: bool = True):
+    """Draw the robot at ``pose`` = (x, y, phi): guides (the base triangle's edges), sliders
+    A1A2, rods A2A3 and the platform A3B3C3 (DESIGN.md section 1, eq. 5)."""
+    p = params.as_dict()
+    pose = np.asarray(pose, dtype=float)
+    legs = inverse_kinematics(params, pose)
+    lam, phi21 = np.asarray(legs.lam), np.asarray(legs.phi21)
+    u = np.stack([np.cos(p["guide_angles"]), np.sin(p["guide_angles"])], -1)
+    a0 = p["base_radius"] * np.stack([np.cos(p["base_angles"]), np.sin(p["base_angles"])], -1)
+    a1 = a0 + lam[:, None] * u
+    a2 = a1 + p["slider_length"][:, None] * u
+    theta = p["guide_angles"] + math.pi / 6 + phi21
+    a3 = a2 + p["rod_length"][:, None] * np.stack([np.cos(theta), np.sin(theta)], -1)
+    base = np.vstack([a0, a0[:1]])
+    ax.plot(base[:, 0], base[:, 1], color="0.6", linewidth=1, zorder=1)
+    for i in range(3):
+        ax.plot(*np.stack([a1[i], a2[i]]).T, color=color, linewidth=5, solid_capstyle="butt")
+        ax.plot(*np.stack([a2[i], a3[i]]).T, color=color, linewidth=2)
+    ax.fill(a3[:, 0], a3[:, 1], facecolor=color, alpha=0.15, edgecolor=color, linewidth=1.5)
+    ax.plot(*np.concatenate([a2, a3]).T, "o", color=color, markersize=4, markerfacecolor="white")
+    ax.plot(pose[0], pose[1], "+", color=color)
+    if labels:
+        for i, leg in enumerate(LEG_NAMES):
+            for k, point in zip((0, 2, 3), (a0[i], a2[i], a3[i]), strict=True):
+                ax.annotate(
+                    f"${leg}_{k}$", point, xytext=(4, 4), textcoords="offset points", fontsize="small"
+                )
+    ax.set_aspect("equal")
+    ax.set_xlabel("$x_0$ [m]")
+    ax.set_ylabel("$y_0$ [m]")
