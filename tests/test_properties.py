@@ -1,0 +1,127 @@
+"""Property-based tests (hypothesis) over random designs and motions.
+
+120 designs x 128 poses (> 10^4 poses in total), drawn over a box that is partly out of reach and
+crosses singularities: no exception escapes; where a pose is reachable and away from singularities
+every load is finite and the two methods agree; elsewhere the flags say why and the loads are NaN.
+"""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import prr3jax as pj
+from tests.helpers import load_vector
+
+POSES = 128
+
+positive = st.floats(0.05, 20.0, allow_nan=False)
+leg_factor = st.tuples(*(st.floats(0.5, 1.6) for _ in range(3)))
+
+
+@st.composite
+def designs(draw):
+    p = pj.paper_params().as_dict()
+    f = lambda: np.array(draw(leg_factor))  # noqa: E731
+    g = draw(st.floats(0, 2 * np.pi))
+    l1, l2 = p["slider_length"] * f(), p["rod_length"] * f()
+    return pj.RobotParams(
+        base_radius=p["base_radius"] * draw(st.floats(0.7, 1.3)),
+        base_angles=p["base_angles"] + 0.2 * (f() - 1),
+        guide_angles=p["guide_angles"] + 0.2 * (f() - 1),
+        platform_radius=p["platform_radius"] * draw(st.floats(0.6, 1.5)),
+        platform_angles=p["platform_angles"] + 0.2 * (f() - 1),
+        slider_length=l1,
+        rod_length=l2,
+        slider_mass=p["slider_mass"] * f() * draw(positive),
+        slider_com=l1 * (f() - 0.5),
+        rod_mass=p["rod_mass"] * f() * draw(positive),
+        rod_com=l2 * (f() - 0.5),
+        rod_inertia=p["rod_inertia"] * f() * draw(positive),
+        platform_mass=draw(positive),
+        platform_inertia=p["platform_inertia"] * draw(positive),
+        gravity=draw(st.floats(0, 20)) * np.array([np.cos(g), np.sin(g)]),
+    )
+
+
+@st.composite
+def motions(draw):
+    seed = draw(st.integers(0, 2**31 - 1))
+    rng = np.random.default_rng(seed)
+    pose = np.column_stack([rng.uniform(-0.2, 0.2, (POSES, 2)), rng.uniform(-1.2, 1.2, POSES)])
+    vel = rng.normal(0, 1, (POSES, 3)) * np.array([0.3, 0.3, 2.0])
+    acc = rng.normal(0, 1, (POSES, 3)) * np.array([3.0, 3.0, 20.0])
+    wrench = rng.normal(0, 1, (POSES, 3)) * np.array([30.0, 30.0, 3.0])
+    return pj.PlatformMotion(pose, vel, acc), wrench
+
+
+@jax.jit
+def evaluate(params, motion, wrench):
+    vw = pj.inverse_dynamics(params, motion, wrench=wrench)
+    ne = pj.inverse_dynamics(params, motion, wrench=wrench, method="newton_euler")
+    return vw, ne, pj.diagnostics(params, motion.pose), pj.inverse_kinematics(params, motion.pose)
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True)
+@given(params=designs(), case=motions())
+def test_loads_are_right_or_flagged(params, case):
+    motion, wrench = case
+    vw, ne, diag, legs = jax.device_get(evaluate(params, motion, wrench))
+    flags = np.asarray(vw.flags)
+    valid = np.all(flags == 0, axis=-1)
+    a, b = load_vector(vw), load_vector(ne)
+    # the flags say why: unreachable legs carry the bit, and only those
+    np.testing.assert_array_equal((flags & pj.FLAG_UNREACHABLE) > 0, ~np.asarray(legs.reachable))
+    np.testing.assert_array_equal(flags, np.asarray(diag.flags))
+    # flagged poses are NaN in every load of both methods; valid ones are finite
+    assert np.all(np.isnan(a[~valid])) and np.all(np.isnan(b[~valid]))
+    assert np.all(np.isfinite(a[valid]))
+    # away from singularities the paper's method equals Newton-Euler
+    serial = np.nan_to_num(np.asarray(diag.serial_margin), nan=0.0).min(-1)
+    well = valid & (serial > 0.05) & (np.nan_to_num(np.asarray(diag.parallel_margin)) > 0.05)
+    rel = np.max(np.abs(a - b), -1) / np.maximum(np.max(np.abs(b), -1), 1.0)
+    assert np.all(rel[well] < 1e-9), f"max relative difference {rel[well].max():.2e}"
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(
+    field=st.sampled_from([f for f in pj.PARAM_FIELDS if f != "gravity"]),
+    value=st.one_of(st.floats(max_value=0.0), st.just(np.nan), st.just(np.inf)),
+)
+def test_non_physical_parameters_raise_naming_the_field(field, value):
+    kind_positive = field not in {"base_angles", "guide_angles", "platform_angles", "slider_com", "rod_com"}
+    if not kind_positive and np.isfinite(value):
+        return  # angles and offsets may be zero or negative
+    with pytest.raises(ValueError, match=field):
+        pj.paper_params().replace(**{field: value})
+
+
+GRAD_MOTION = pj.paper_motion(np.linspace(0.0, 3.0, 16), "translation")
+
+
+@jax.jit
+def masked_objective_grad(params, ok):
+    def objective(p):
+        loads = pj.inverse_dynamics(p, GRAD_MOTION)
+        return jnp.sum(jnp.where(ok[:, None], loads.actuator, 0.0) ** 2)
+
+    return jax.grad(objective)(params)
+
+
+@settings(max_examples=30, deadline=None, derandomize=True)
+@given(params=designs())
+def test_gradients_finite_for_reachable_designs(params):
+    ok = np.asarray(pj.inverse_dynamics(params, GRAD_MOTION).valid)
+    grads = masked_objective_grad(params, ok)
+    assert all(np.all(np.isfinite(np.asarray(g))) for g in jax.tree_util.tree_leaves(grads))
+
+
+def test_the_pose_box_exercises_both_branches():
+    """The motions drawn above are partly valid and partly flagged (about 1/3 valid for the paper's
+    robot), so both branches of the property are exercised."""
+    rng = np.random.default_rng(0)
+    pose = np.column_stack([rng.uniform(-0.2, 0.2, (4096, 2)), rng.uniform(-1.2, 1.2, 4096)])
+    valid = np.all(np.asarray(pj.diagnostics(pj.paper_params(), pose).flags) == 0, -1)
+    assert 0.1 < valid.mean() < 0.9
