@@ -23,8 +23,11 @@ def main() -> None:
     ap.add_argument("--sizes", type=int, nargs="+", default=[1_000, 100_000, 1_000_000])
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--dtype", choices=["float32", "float64"], default="float64")
+    ap.add_argument("--devices", type=int, default=1, help="host devices to shard over (XLA flag)")
     ap.add_argument("--methods", nargs="+", default=["virtual_work"])
     args = ap.parse_args()
+    if args.devices > 1:
+        os.environ["XLA_FLAGS"] = f"--xla_force_host_platform_device_count={args.devices}"
     jax.config.update("jax_enable_x64", args.dtype == "float64")
     import jax.numpy as jnp
     import numpy as np

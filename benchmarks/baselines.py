@@ -1,0 +1,74 @@
+"""prr3jax against the per-pose NumPy loop of the same method (benchmarks/numpy_baseline.py).
+
+Usage: python benchmarks/baselines.py [--loop-poses 300] [--batch 100000] [--repeats 5]
+
+Both run in this process on the paper's rotation example sampled at random times, float64. Prints
+the median time per pose of each, their ratio, and the largest difference between them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import pathlib
+import platform
+import statistics
+import sys
+import time
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+import numpy_baseline  # noqa: E402
+
+import prr3jax as pj  # noqa: E402
+
+
+def _median_time(fn, repeats):
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--loop-poses", type=int, default=300)
+    ap.add_argument("--batch", type=int, default=100_000)
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args()
+    print(
+        f"machine: {platform.machine()}, {os.cpu_count()} cpus, jax {jax.__version__}, numpy {np.__version__}"
+    )
+    params = pj.paper_params()
+    p = {k: np.asarray(v) for k, v in params.as_dict().items()}
+    rng = np.random.default_rng(0)
+    small = pj.paper_motion(rng.uniform(0, 3, args.loop_poses), "general")
+    small = pj.PlatformMotion(*(np.asarray(a) * 0.5 for a in small))  # stay inside the workspace
+    big = pj.paper_motion(jnp.asarray(rng.uniform(0, 3, args.batch)), "rotation")
+
+    ref = numpy_baseline.loads(p, *small)
+    paper = pj.paper_components(params, small.pose, pj.inverse_dynamics(params, small))
+    mine = np.stack([np.asarray(x) for x in paper], -1)
+    diff = np.max(np.abs(mine - ref)) / np.max(np.abs(ref))
+
+    t_loop = (
+        _median_time(lambda: numpy_baseline.loads(p, *small), max(1, args.repeats // 2)) / args.loop_poses
+    )
+    fn = jax.jit(lambda m: pj.inverse_dynamics(params, m)).lower(big).compile()
+    jax.block_until_ready(fn(big))
+    t_jax = _median_time(lambda: jax.block_until_ready(fn(big)), args.repeats) / args.batch
+    print(f"{'implementation':<40}{'us/pose':>10}{'poses/s':>12}")
+    print(f"{'NumPy loop, one pose at a time':<40}{t_loop * 1e6:>10.2f}{1 / t_loop:>12.3g}")
+    print(f"{'prr3jax, jit, batch of ' + str(args.batch):<40}{t_jax * 1e6:>10.3f}{1 / t_jax:>12.3g}")
+    print(f"speed-up: {t_loop / t_jax:.0f}x; max relative difference of the 21 loads: {diff:.1e}")
+
+
+if __name__ == "__main__":
+    main()
