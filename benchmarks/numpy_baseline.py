@@ -66,7 +66,7 @@ def loads_one_pose(p: dict, pose, vel, acc) -> np.ndarray:
             (e, 0 * u, 0, 0 * u, e),
             (_perp(e), 0 * u, 0, 0 * u, _perp(e)),
         ]
-        for k, (b, va1, w10, s21, s32) in enumerate(openings):
+        for k, (b, va1, w10, s21, _s32) in enumerate(openings):
             # eq. (7): vG + w3 sigma_i^perp - w2_i rho_i^perp = b delta_ij, unknowns (vG, w3, w2_A..C)
             A = np.zeros((6, 6))
             rhs = np.zeros(6)
