@@ -173,98 +173,54 @@ def body_wrenches(params: RobotParams, motion: PlatformMotion, wrench=None) -> B
     return BodyWrenches(*stacked, *_platform_wrench(params, motion, _check_wrench(wrench, motion.pose)))
 
 
-class _Chain(NamedTuple):
-    """Eq. (11) for leg j with the platform in its chain, and eq. (7)'s unit response."""
+def _virtual_work_loads(geo: kin.Geometry, legs: list[_LegWrench], platform, cols) -> JointLoads:
+    """Eqs. (11)-(17) for every leg j; ``cols`` are the columns of ``J_p^-1`` (eq. 7).
 
-    g: kin.LegGeometry
-    F1x: jax.Array  # F_1, M_1: slider + rod + platform, about A1
-    F1y: jax.Array
-    M1: jax.Array
-    F2x: jax.Array  # F_2, M_2: rod + platform, about A2
-    F2y: jax.Array
-    M2: jax.Array
-    F3x: jax.Array  # F_3, M_3: platform, about A3
-    F3y: jax.Array
-    M3: jax.Array
-    others: jax.Array  # sum over the other legs i of omega_ij M_2^i (rod only, about a still A2)
-    omega_own: jax.Array  # rod j's rate per unit e_j . b_j
-    kw: jax.Array  # platform rate per unit e_j . b_j
+    Each load component of leg j is the virtual power of ``F_k``, ``M_k`` in its virtual motion of
+    set (8): ``P = v_A1 . F1 + w10 M1 + s21 . F2 + s32 . F3 + w21 M2 + w32 M3 + sum_{i != j}
+    w21^i M2^i``, where the opening gives vertex A3 of leg j the velocity ``b`` with rod j frozen
+    (``b = u, n, l1 n, u, n, e, e_perp`` for f10, f10y, m10, f21x, f21y, f32x, f32y), the
+    slider the twist ``(v_A1, w10)`` about A1, and the joints the relative translations ``s21``,
+    ``s32``. By eq. (7) every rate is linear in ``b``, so the rotation terms (the paper's braces)
+    sum to ``b . W_j`` with one vector ``W_j`` per leg:
 
-
-def _virtual_power(c: _Chain, b, v_a1=None, w10=None, s21=None, s32=None):
-    """Eqs. (12)-(17): power of ``F_k``, ``M_k`` in the virtual motion of set (8) that opens one
-    joint of leg j with unit relative velocity.
-
-    ``b`` is the velocity the opening gives A3 of leg j with rod j frozen (eq. 7); ``v_a1``,
-    ``w10`` are the slider's twist about A1; ``s21``, ``s32`` the relative translations opened
-    at A2 and A3.
+    ``f10 = u . (W + F1)``, ``f10y = n . (W + F1)`` (12), ``m10 = l1 n . W + M1 - M2`` (13),
+    ``f21 = W + F2`` (14, 15) and ``f32 = W + F3`` (16, 17), in base components.
     """
-    g = c.g
-    h = kin._dot(g.ex, g.ey, *b)
-    w3 = h * c.kw  # platform
-    w2 = h * c.omega_own - kin._cross(g.ex, g.ey, *b) / g.l2  # rod j (absolute)
-    w21 = w2 if w10 is None else w2 - w10
-    power = w21 * c.M2 + (w3 - w2) * c.M3 + h * c.others
-    if v_a1 is not None:
-        power = power + kin._dot(*v_a1, c.F1x, c.F1y)
-    if w10 is not None:
-        power = power + w10 * c.M1
-    if s21 is not None:
-        power = power + kin._dot(*s21, c.F2x, c.F2y)
-    if s32 is not None:
-        power = power + kin._dot(*s32, c.F3x, c.F3y)
-    return power
-
-
-def _virtual_work_loads(geo: kin.Geometry, legs: list[_LegWrench], platform, cols) -> list[PaperLoads]:
-    """Eqs. (11)-(17) for each leg j; ``cols`` are the columns of ``J_p^-1``."""
     p3x, p3y, p3m = platform
-    # Eq. (7) for a unit value of e_j . b_j in leg j: the platform twist is column j of J_p^-1 and
-    # rod i turns at omega[i][j] (rods of the legs not opened turn about their fixed A2).
-    omega = [
-        [(-g.ey * kx + g.ex * ky + kin._dot(g.ex, g.ey, g.sx, g.sy) * kw) / g.l2 for kx, ky, kw in cols]
-        for g in geo
-    ]
-    out = []
+    loads = {k: [] for k in ("actuator", "guide_normal", "guide_moment", "f21x", "f21y", "f32x", "f32y")}
     for j, (g, w) in enumerate(zip(geo, legs, strict=True)):
-        M3 = p3m - kin._cross(g.sx, g.sy, p3x, p3y)
-        F2x, F2y = w.rod_fx + p3x, w.rod_fy + p3y
+        # Eq. (11): recursion along leg j, with the platform in its chain (world components).
+        M3 = p3m - kin._cross(g.sx, g.sy, p3x, p3y)  # platform, about A3
+        F2x, F2y = w.rod_fx + p3x, w.rod_fy + p3y  # rod + platform, about A2
         M2 = w.rod_m + M3 + g.l2 * kin._cross(g.ex, g.ey, p3x, p3y)
-        F1x, F1y = w.slider_fx + F2x, w.slider_fy + F2y
+        F1x, F1y = w.slider_fx + F2x, w.slider_fy + F2y  # slider + rod + platform, about A1
         M1 = w.slider_m + M2 + g.l1 * kin._cross(g.ux, g.uy, F2x, F2y)
-        others = sum(omega[i][j] * legs[i].rod_m for i in range(3) if i != j)
-        c = _Chain(g, F1x, F1y, M1, F2x, F2y, M2, p3x, p3y, M3, others, omega[j][j], cols[j][2])
-        u, n, e, ep = (g.ux, g.uy), (-g.uy, g.ux), (g.ex, g.ey), (-g.ey, g.ex)
-        out.append(
-            PaperLoads(
-                f10=_virtual_power(c, u, v_a1=u),
-                f10y=_virtual_power(c, n, v_a1=n),  # eq. (12)
-                m10=_virtual_power(c, (g.l1 * n[0], g.l1 * n[1]), w10=1.0),  # eq. (13)
-                f21x=_virtual_power(c, u, s21=u),  # eq. (14)
-                f21y=_virtual_power(c, n, s21=n),  # eq. (15)
-                f32x=_virtual_power(c, e, s32=e),  # eq. (16)
-                f32y=_virtual_power(c, ep, s32=ep),  # eq. (17)
-            )
-        )
-    return out
-
-
-def _to_world(geo: kin.Geometry, legs: list[PaperLoads], flags) -> JointLoads:
-    """Stack per-leg paper components into ``JointLoads`` with world-frame joint forces."""
+        # Eq. (7) per unit e_j . b: platform twist = column j of J_p^-1; rod i turns at
+        # omega_i = e_i_perp . (vG + w3 k x sigma_i) / l2_i about its still A2 (i != j).
+        kx, ky, kw = cols[j]
+        omega = [(-gi.ey * kx + gi.ex * ky + kin._dot(gi.ex, gi.ey, gi.sx, gi.sy) * kw) / gi.l2 for gi in geo]
+        others = sum(omega[i] * legs[i].rod_m for i in range(3) if i != j)
+        # rod j turns at h omega_j - (e x b) / l2 and the platform at h kw, with h = e . b:
+        # the rotation terms w21 M2 + w32 M3 + sum w21^i M2^i equal alpha (e . b) - beta (e x b).
+        alpha = omega[j] * (M2 - M3) + kw * M3 + others
+        beta = (M2 - M3) / g.l2
+        wx, wy = alpha * g.ex + beta * g.ey, alpha * g.ey - beta * g.ex
+        loads["actuator"].append(kin._dot(g.ux, g.uy, wx + F1x, wy + F1y))
+        loads["guide_normal"].append(kin._cross(g.ux, g.uy, wx + F1x, wy + F1y))
+        loads["guide_moment"].append(g.l1 * kin._cross(g.ux, g.uy, wx, wy) + M1 - M2)
+        loads["f21x"].append(wx + F2x)
+        loads["f21y"].append(wy + F2y)
+        loads["f32x"].append(wx + p3x)
+        loads["f32y"].append(wy + p3y)
     st = kin.stack_legs
-    f21 = [
-        (p.f21x * g.ux - p.f21y * g.uy, p.f21x * g.uy + p.f21y * g.ux) for g, p in zip(geo, legs, strict=True)
-    ]
-    f32 = [
-        (p.f32x * g.ex - p.f32y * g.ey, p.f32x * g.ey + p.f32y * g.ex) for g, p in zip(geo, legs, strict=True)
-    ]
     return JointLoads(
-        actuator=st([p.f10 for p in legs]),
-        guide_normal=st([p.f10y for p in legs]),
-        guide_moment=st([p.m10 for p in legs]),
-        slider_rod=jnp.stack([st([f[0] for f in f21]), st([f[1] for f in f21])], -1),
-        rod_platform=jnp.stack([st([f[0] for f in f32]), st([f[1] for f in f32])], -1),
-        flags=flags,
+        actuator=st(loads["actuator"]),
+        guide_normal=st(loads["guide_normal"]),
+        guide_moment=st(loads["guide_moment"]),
+        slider_rod=jnp.stack([st(loads["f21x"]), st(loads["f21y"])], -1),
+        rod_platform=jnp.stack([st(loads["f32x"]), st(loads["f32y"])], -1),
+        flags=None,
     )
 
 
@@ -307,7 +263,7 @@ def inverse_dynamics(
     else:
         legs = [_leg_wrench(params, i, g, motion) for i, g in enumerate(geo)]
         platform = _platform_wrench(params, motion, wrench)
-        loads = _to_world(geo, _virtual_work_loads(geo, legs, platform, cols), flags)
+        loads = _virtual_work_loads(geo, legs, platform, cols)._replace(flags=flags)
     return _mask(loads)
 
 
