@@ -16,6 +16,7 @@ from .dynamics import PaperLoads as PaperLoads
 from .dynamics import body_wrenches as body_wrenches
 from .dynamics import inverse_dynamics as inverse_dynamics
 from .dynamics import paper_components as paper_components
+from .kinematics import FLAG_NONFINITE as FLAG_NONFINITE
 from .kinematics import FLAG_PARALLEL as FLAG_PARALLEL
 from .kinematics import FLAG_SERIAL as FLAG_SERIAL
 from .kinematics import FLAG_UNREACHABLE as FLAG_UNREACHABLE

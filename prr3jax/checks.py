@@ -52,12 +52,19 @@ def check_motion(
 
     Returns the diagnostics of all poses.
     """
+    named = (
+        zip(("pose", "vel", "acc"), pose, strict=True)
+        if isinstance(pose, PlatformMotion)
+        else [("pose", pose)]
+    )
+    for name, value in named:
+        arr = np.asarray(kin.check_vector3(name, value))
+        if not np.all(np.isfinite(arr)):
+            idx = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
+            raise ValueError(f"{name}: non-finite value {arr[idx].item()} at index {idx} (x, y, phi last)")
     if isinstance(pose, PlatformMotion):
         pose = pose.pose
     pose_np = np.asarray(kin.check_vector3("pose", pose))
-    if not np.all(np.isfinite(pose_np)):
-        idx = tuple(int(i) for i in np.argwhere(~np.isfinite(pose_np))[0])
-        raise ValueError(f"pose: non-finite value {pose_np[idx]!r} at index {idx}")
     diag = _diagnostics_jit(params, pose_np, serial_tol=serial_tol, parallel_tol=parallel_tol)
     flags = np.asarray(diag.flags)
     flat = flags.reshape(-1, 3)

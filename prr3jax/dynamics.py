@@ -256,6 +256,8 @@ def inverse_dynamics(
     geo = kin.leg_geometry(params, motion.pose)
     cols, det = kin._platform_inverse(geo)
     flags = kin._diagnostics(params, geo, det, serial_tol, parallel_tol).flags
+    finite = jnp.all(jnp.isfinite(jnp.concatenate(jnp.broadcast_arrays(*motion, wrench), -1)), -1)
+    flags = flags | jnp.where(finite, 0, kin.FLAG_NONFINITE)[..., None]
     if method == "newton_euler":
         from .newton_euler import newton_euler_loads
 

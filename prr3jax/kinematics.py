@@ -33,6 +33,7 @@ __all__ = [
     "FLAG_UNREACHABLE",
     "FLAG_SERIAL",
     "FLAG_PARALLEL",
+    "FLAG_NONFINITE",
     "describe_flags",
     "leg_geometry",
     "inverse_kinematics",
@@ -49,6 +50,7 @@ __all__ = [
 FLAG_UNREACHABLE = 1  # no real root of the inverse kinematics for this leg
 FLAG_SERIAL = 2  # rod (nearly) perpendicular to its guide: u . e <= serial_tol
 FLAG_PARALLEL = 4  # platform Jacobian (nearly) singular: set on every leg
+FLAG_NONFINITE = 8  # a pose, velocity, acceleration or wrench component is NaN or infinite
 
 SERIAL_TOL = 1e-9
 PARALLEL_TOL = 1e-9
@@ -63,6 +65,8 @@ def describe_flags(flag: int) -> str:
         words.append("serial singularity (rod perpendicular to its guide)")
     if flag & FLAG_PARALLEL:
         words.append("parallel singularity (platform Jacobian singular)")
+    if flag & FLAG_NONFINITE:
+        words.append("non-finite input (NaN or inf in the pose, velocity, acceleration or wrench)")
     return "; ".join(words) if words else "ok"
 
 

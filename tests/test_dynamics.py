@@ -257,3 +257,23 @@ def test_check_motion_warns_near_a_singularity():
     params = pj.paper_params()
     with pytest.warns(pj.NearSingularityWarning, match="serial"):
         pj.check_motion(params, jnp.array([0.0, 0.0, 0.0]), warn_margin=0.9)
+
+
+def test_non_finite_input_is_an_error_eagerly_and_nan_with_flags_under_jit():
+    params = pj.paper_params()
+    pose = jnp.array([[0.0, 0.0, 0.0], [jnp.nan, 0.0, 0.0], [0.0, jnp.inf, 0.0]])
+    with pytest.raises(ValueError, match=r"pose: non-finite value nan at index \(1, 0\)"):
+        pj.check_motion(params, pose)
+    motion = pj.PlatformMotion(pose, jnp.zeros_like(pose), jnp.zeros_like(pose))
+    loads = jax.jit(pj.inverse_dynamics)(params, motion)
+    v = load_vector(loads)
+    assert np.all(np.isfinite(v[0])) and np.all(np.isnan(v[1:]))
+    assert np.all(np.asarray(loads.flags[1:]) & pj.FLAG_NONFINITE)
+    # a non-finite velocity, acceleration or wrench is flagged too, never a silent NaN
+    still = pj.PlatformMotion(jnp.zeros((3, 3)), jnp.zeros((3, 3)).at[1, 2].set(jnp.nan), jnp.zeros((3, 3)))
+    wrench = jnp.zeros((3, 3)).at[2, 0].set(jnp.inf)
+    loads = jax.jit(pj.inverse_dynamics)(params, still, wrench=wrench)
+    np.testing.assert_array_equal(np.asarray(loads.flags)[:, 0], [0, pj.FLAG_NONFINITE, pj.FLAG_NONFINITE])
+    assert np.all(np.isnan(load_vector(loads)[1:])) and np.all(np.isfinite(load_vector(loads)[0]))
+    with pytest.raises(ValueError, match=r"vel: non-finite value nan at index \(1, 2\)"):
+        pj.check_motion(params, still)
