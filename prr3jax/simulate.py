@@ -14,7 +14,7 @@ import os
 import shutil
 import tempfile
 import tomllib
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import jax
@@ -39,6 +39,7 @@ __all__ = [
     "load_columns",
     "peak_table",
     "write_results",
+    "write_atomically",
 ]
 
 #: Examples of the paper's application section, in its order (Figs. 2-7, then 8-13).
@@ -189,13 +190,27 @@ def write_results(
     figure_format: str | None = "png",
     dpi: int = 150,
 ) -> list[Path]:
-    """Write ``<out>/<example>/`` (table and figures) for each simulation, atomically.
+    """Write ``<out>/<example>/`` (table and figures) for each simulation, atomically
+    (:func:`write_atomically`). ``figure_format=None`` writes no figures. Returns the example
+    directories."""
 
-    Everything is first written into a temporary sibling of ``out``; each example directory is
-    then moved into place, replacing an earlier one only once the whole run is written. A failure
-    or interrupt leaves no partial files and earlier results untouched. ``figure_format=None``
-    writes no figures. Returns the example directories.
-    """
+    def write(staging: Path) -> list[str]:
+        for sim in simulations:
+            directory = staging / sim.example
+            directory.mkdir()
+            write_table(load_columns(sim), directory, data_format)
+            if figure_format is not None:
+                plots.save_example_figures(sim, directory, figure_format, dpi)
+        return [sim.example for sim in simulations]
+
+    return write_atomically(out, write)
+
+
+def write_atomically(out: str | os.PathLike, write: Callable[[Path], Sequence[str]]) -> list[Path]:
+    """Run ``write(staging)``, which creates entries (files or directories) in a temporary sibling
+    of ``out`` and returns their names, then move each into ``out``, replacing an earlier one only
+    once everything is written. A failure or interrupt leaves no partial files and earlier results
+    untouched; an ``OSError`` becomes :class:`OutputError`. Returns the paths in ``out``."""
     out = Path(os.path.abspath(out))
     if out.exists() and not out.is_dir():
         raise OutputError(f"cannot write to {out}: it is a file, not a directory")
@@ -205,17 +220,9 @@ def write_results(
     except OSError as exc:
         raise OutputError(f"cannot write to {out}: {_reason(exc)}") from exc
     try:
-        for sim in simulations:
-            directory = staging / sim.example
-            directory.mkdir()
-            write_table(load_columns(sim), directory, data_format)
-            if figure_format is not None:
-                plots.save_example_figures(sim, directory, figure_format, dpi)
+        names = write(staging)
         out.mkdir(exist_ok=True)
-        targets = []
-        for sim in simulations:
-            targets.append(_move_into_place(staging / sim.example, out / sim.example, staging))
-        return targets
+        return [_move_into_place(staging / name, out / name, staging) for name in names]
     except OSError as exc:
         raise OutputError(f"cannot write to {out}: {_reason(exc)}") from exc
     finally:

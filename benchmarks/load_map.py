@@ -1,0 +1,65 @@
+"""Poses per second of :func:`prr3jax.load_map` (all 21 loads and the diagnostics) on a grid.
+
+Usage: python benchmarks/load_map.py [--grid 1000 1000 8] [--repeats 3] [--dtype float64] [--peaks]
+
+The first call compiles and runs (compile time = first call - median run); then the median of
+``--repeats`` full maps is reported. ``--peaks`` times :func:`prr3jax.peak_map` instead.
+Target (issue 4): 5 M poses/s for a 1000 x 1000 x 8 map in float64.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import time
+
+import jax
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--grid", type=int, nargs=3, default=[1000, 1000, 8], metavar=("NX", "NY", "NPHI"))
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--dtype", choices=["float32", "float64"], default="float64")
+    ap.add_argument("--peaks", action="store_true", help="time peak_map (per-(x, y) peaks only)")
+    args = ap.parse_args()
+    jax.config.update("jax_enable_x64", args.dtype == "float64")
+    import numpy as np
+
+    import prr3jax as pj
+    from prr3jax import workspace
+
+    nx, ny, nphi = args.grid
+    x, y = np.linspace(-0.2, 0.2, nx), np.linspace(-0.2, 0.2, ny)
+    phi = np.radians(np.linspace(-20, 20, nphi))
+    params = jax.tree_util.tree_map(lambda a: a.astype(args.dtype), pj.paper_params())
+    fn = pj.peak_map if args.peaks else pj.load_map
+    n = nx * ny * nphi
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cpus, "
+        f"jax {jax.__version__} on {len(jax.devices())} x {jax.devices()[0].platform}, dtype {args.dtype}"
+    )
+    chunk = workspace.MEMORY_BUDGET // workspace.BYTES_PER_POSE
+    print(f"{fn.__name__}: {nx} x {ny} x {nphi} = {n:,} poses, chunks of ~{chunk:,} poses")
+
+    def run():
+        return jax.block_until_ready(fn(params, x, y, phi, progress=False))
+
+    t0 = time.perf_counter()
+    run()  # compiles the chunk function (one shape for every chunk), then runs
+    first = time.perf_counter() - t0
+    times = []
+    for _ in range(args.repeats):
+        t0 = time.perf_counter()
+        result = run()
+        times.append(time.perf_counter() - t0)
+        del result
+    med = statistics.median(times)
+    print(f"first call {first:.2f} s, so compile ~ {first - med:.2f} s")
+    print(f"median of {args.repeats}: {med:.2f} s -> {n / med / 1e6:.2f} M poses/s (target 5)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,509 @@
+"""Workspace load maps: every joint load of the paper's eqs. (10)-(17) over a grid of poses.
+
+:func:`load_map` evaluates :func:`~prr3jax.inverse_dynamics` and :func:`~prr3jax.diagnostics` on
+the grid ``meshgrid(x, y, phi, indexing="ij")`` with the same velocity, acceleration and external
+wrench at every point (all ``None``: the static map under gravity). :func:`peak_map` keeps only
+the peaks over orientations of each ``(x, y)`` point, so grids of 10^8 poses fit in memory;
+:func:`dynamic_envelope` takes, at each pose, the worst actuator force over a set of platform
+accelerations. Out-of-reach or singular poses are NaN in the loads, ``False`` in ``reachable``
+and flagged in ``diagnostics`` (DESIGN.md section 1).
+
+**Chunks.** The grid is flattened over ``(x, y)`` and evaluated ``chunk_size`` poses at a time
+(whole ``phi`` rows; by default from a working-memory budget of about 1 GiB), by one compiled
+function per chunk shape, so memory stays bounded whatever the grid. The full output of
+:func:`load_map` costs about 230 bytes per pose in float64 (2 GB for 10^7 poses); above
+``max_output_bytes`` it refuses and points to :func:`peak_map`, whose output is per ``(x, y)``.
+
+**Devices.** Each chunk is laid over a :class:`jax.sharding.Mesh` of ``devices`` (default
+``jax.devices()``) with ``NamedSharding(mesh, PartitionSpec("poses"))`` on the flattened-point
+axis (the chunk is padded to a multiple of the device count). Each pose is computed
+independently, so results do not depend on the number of devices. The returned arrays are jax
+Arrays on the same mesh, sharded along the first grid axis the device count divides (else
+replicated).
+
+**Several hosts.** The same code runs under ``jax.distributed``: call
+``jax.distributed.initialize()`` in every process, then ``load_map(..., devices=jax.devices())``
+builds a global mesh over all hosts' devices. For a global input, each process contributes its
+addressable shard (``jax.make_array_from_process_local_data``) and reads back only
+``array.addressable_shards``; this module's host-side assembly gathers whole chunks, so on
+several hosts use it per process on its own part of the grid (e.g. split ``x``), or adapt
+``_evaluate`` to keep the chunks as global arrays. Not tested on several hosts.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from .dynamics import JointLoads, inverse_dynamics
+from .kinematics import PARALLEL_TOL, SERIAL_TOL, Diagnostics, diagnostics
+from .model import RobotParams
+from .motion import PlatformMotion
+from .progress import progress as progress_bar
+
+__all__ = ["LoadMap", "PeakMap", "Envelope", "load_map", "peak_map", "dynamic_envelope"]
+
+#: Working memory per pose of a compiled chunk (float64, XLA temporaries included): about 560 B
+#: measured with ``compiled.memory_analysis()`` (900 B for a 16-direction envelope), doubled.
+BYTES_PER_POSE = 1024
+MEMORY_BUDGET = 2**30
+MAX_OUTPUT_BYTES = 4 * 2**30
+AXIS = "poses"
+
+
+# -- results ------------------------------------------------------------------------------------
+
+
+class PeakMap(NamedTuple):
+    """Peaks over the orientations ``phi`` of each ``(x, y)`` point (grid ``(..., nx, ny)``).
+
+    A point counts as reachable if any orientation is valid; peaks are over its valid
+    orientations (NaN where none is). ``actuator`` (..., nx, ny, 3): max ``|f10|`` per leg, at
+    orientations ``actuator_phi``; ``joint_force`` (..., nx, ny): the largest joint force
+    magnitude ``max_i max(|f21_i|, |f32_i|)``, at ``joint_force_phi`` (``None`` for an
+    envelope); ``serial_margin``, ``parallel_margin``: their minima over the orientations where
+    every leg is reachable (and over legs).
+    """
+
+    x: jax.Array
+    y: jax.Array
+    phi: jax.Array
+    reachable: jax.Array
+    actuator: jax.Array
+    actuator_phi: jax.Array
+    joint_force: jax.Array | None
+    joint_force_phi: jax.Array | None
+    serial_margin: jax.Array
+    parallel_margin: jax.Array
+
+
+class LoadMap(NamedTuple):
+    """Joint loads on the grid ``meshgrid(x, y, phi, indexing="ij")``, shape ``(..., nx, ny, nphi)``
+    in front (``...``: designs). NaN loads where ``reachable`` is False or the pose is singular."""
+
+    x: jax.Array
+    y: jax.Array
+    phi: jax.Array
+    reachable: jax.Array  # (..., nx, ny, nphi) bool: every leg has an inverse-kinematics root
+    loads: JointLoads
+    diagnostics: Diagnostics
+
+    def over_orientations(self, values) -> jax.Array:
+        """NaN-aware ``max |values|`` over the ``phi`` axis (NaN where no orientation is valid)."""
+        return jnp.nanmax(jnp.abs(values), axis=self.reachable.ndim - 1)
+
+    def over_legs(self, values) -> jax.Array:
+        """``max |values|`` over the leg axis (which follows the grid axes)."""
+        return jnp.max(jnp.abs(values), axis=self.reachable.ndim)
+
+    def joint_force(self) -> jax.Array:
+        """Largest joint force magnitude of each pose, ``max_i max(|f21_i|, |f32_i|)`` [N]."""
+        return _joint_force(self.loads)
+
+    def peaks(self, phi_index: int | None = None) -> PeakMap:
+        """Peaks over all orientations, or the map at one orientation ``phi[phi_index]``."""
+        m = self if phi_index is None else _select_phi(self, phi_index)
+        return _peaks(m.x, m.y, m.phi, m.loads.actuator, m.joint_force(), m.diagnostics)
+
+
+class Envelope(NamedTuple):
+    """Worst case over platform accelerations ``accelerations`` (K, 3), per pose of the grid:
+    ``actuator`` (..., nx, ny, nphi, 3) = ``max_k |f10|``, attained for ``accelerations[worst]``."""
+
+    x: jax.Array
+    y: jax.Array
+    phi: jax.Array
+    reachable: jax.Array
+    actuator: jax.Array
+    worst: jax.Array
+    accelerations: jax.Array
+    diagnostics: Diagnostics
+
+    def peaks(self, phi_index: int | None = None) -> PeakMap:
+        """Peaks of the envelope over all orientations, or at ``phi[phi_index]``."""
+        m = self if phi_index is None else _select_phi(self, phi_index)
+        return _peaks(m.x, m.y, m.phi, m.actuator, None, m.diagnostics)
+
+
+def _select_phi(m, k: int):
+    """The map restricted to orientation ``phi[k]`` (keeping a phi axis of length 1)."""
+    lead = m.reachable.ndim - 1
+    take = lambda a: jax.lax.slice_in_dim(a, k, k + 1, axis=lead)  # noqa: E731
+    keep = ("x", "y", "phi", "accelerations")
+    fields = {n: jax.tree.map(take, v) for n, v in m._asdict().items() if n not in keep}
+    return m._replace(phi=m.phi[k : k + 1], **fields)
+
+
+def _joint_force(loads: JointLoads) -> jax.Array:
+    mag = jnp.maximum(
+        jnp.linalg.norm(loads.slider_rod, axis=-1), jnp.linalg.norm(loads.rod_platform, axis=-1)
+    )
+    return jnp.max(mag, axis=-1)
+
+
+def _max_abs(values, axis):
+    """NaN-aware ``max |values|`` over ``axis`` (NaN where all are NaN) and its index."""
+    a = jnp.abs(values)
+    filled = jnp.where(jnp.isnan(a), -jnp.inf, a)
+    peak = jnp.max(filled, axis=axis)
+    return jnp.where(peak > -jnp.inf, peak, jnp.nan), jnp.argmax(filled, axis=axis)
+
+
+def _peak_over_phi(values, phi, axis):
+    """:func:`_max_abs` over the ``phi`` axis, and the ``phi`` where it occurs (NaN if none)."""
+    peak, k = _max_abs(values, axis)
+    return peak, jnp.where(jnp.isnan(peak), jnp.nan, phi[k])
+
+
+def _peaks(x, y, phi, actuator, joint_force, diag: Diagnostics) -> PeakMap:
+    """Reduce a full map (``phi`` axis at position ``lead = reachable.ndim - 1``) to :class:`PeakMap`."""
+    lead = diag.flags.ndim - 2  # the phi axis
+    valid = jnp.all(diag.flags == 0, axis=-1)
+    reach = jnp.all(diag.reachable, axis=-1)
+    act, act_phi = _peak_over_phi(jnp.where(valid[..., None], actuator, jnp.nan), phi, lead)
+    jf = jf_phi = None
+    if joint_force is not None:
+        jf, jf_phi = _peak_over_phi(jnp.where(valid, joint_force, jnp.nan), phi, lead)
+    return PeakMap(
+        x=x,
+        y=y,
+        phi=phi,
+        reachable=jnp.any(valid, axis=lead),
+        actuator=act,
+        actuator_phi=act_phi,
+        joint_force=jf,
+        joint_force_phi=jf_phi,
+        serial_margin=jnp.nanmin(
+            jnp.where(reach[..., None], diag.serial_margin, jnp.nan), axis=(lead, lead + 1)
+        ),
+        parallel_margin=jnp.nanmin(diag.parallel_margin, axis=lead),
+    )
+
+
+# -- per-chunk computations (jitted once per shape, by the host-side driver) ---------------------
+
+
+def _motion(pose, vel, acc) -> PlatformMotion:
+    return PlatformMotion(pose, jnp.broadcast_to(vel, pose.shape), jnp.broadcast_to(acc, pose.shape))
+
+
+def _full(params, pose, vel, acc, wrench, tols):
+    serial_tol, parallel_tol = tols
+    loads = inverse_dynamics(
+        params, _motion(pose, vel, acc), wrench=wrench, serial_tol=serial_tol, parallel_tol=parallel_tol
+    )
+    return loads, diagnostics(params, pose, serial_tol=serial_tol, parallel_tol=parallel_tol)
+
+
+def _envelope(params, pose, vel, accs, wrench, tols):
+    """``max_k |f10|`` over the rows of ``accs`` (K, 3), one ``vmap`` over them."""
+    serial_tol, parallel_tol = tols
+
+    def actuator(a):
+        motion = _motion(pose, vel, a)
+        return inverse_dynamics(
+            params, motion, wrench=wrench, serial_tol=serial_tol, parallel_tol=parallel_tol
+        ).actuator
+
+    peak, worst = _max_abs(jax.vmap(actuator)(accs), 0)
+    return (
+        peak,
+        worst.astype(jnp.int32),
+        diagnostics(params, pose, serial_tol=serial_tol, parallel_tol=parallel_tol),
+    )
+
+
+def _peak(params, pose, vel, acc, wrench, tols):
+    """:func:`_full` reduced over the ``phi`` axis (-2 of ``pose``) of each (x, y) point."""
+    loads, diag = _full(params, pose, vel, acc, wrench, tols)
+    return _peaks(None, None, pose[0, :, 2], loads.actuator, _joint_force(loads), diag)._replace(
+        x=None, y=None, phi=None
+    )
+
+
+_KERNELS = {"full": _full, "envelope": _envelope, "peak": _peak}
+
+
+@functools.cache
+def _kernel(kind: str, designs: bool):
+    fn = _KERNELS[kind]
+    if designs:
+        fn = jax.vmap(fn, in_axes=(0, None, None, None, None, None))
+    return jax.jit(fn)
+
+
+# -- input checks -------------------------------------------------------------------------------
+
+
+def _check_params(params) -> tuple[RobotParams, bool]:
+    if not isinstance(params, RobotParams):
+        raise TypeError(
+            f"params: expected prr3jax.RobotParams (or a stack of them), got {type(params).__name__}"
+        )
+    ndim = jnp.ndim(params.platform_mass)
+    if ndim > 1:
+        raise ValueError(
+            f"params: expected one design or a 1-D stack of designs, got batch shape "
+            f"{jnp.shape(params.platform_mass)}"
+        )
+    return params, ndim == 1
+
+
+def _check_axis(name: str, values, dtype) -> np.ndarray:
+    a = np.asarray(values)
+    if a.ndim != 1 or a.size == 0:
+        raise ValueError(f"{name}: expected a non-empty 1-D array of grid values, got shape {a.shape}")
+    if not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
+        raise TypeError(f"{name}: expected real numbers, got dtype {a.dtype}")
+    a = a.astype(dtype)
+    if not np.all(np.isfinite(a)):
+        raise ValueError(
+            f"{name}: non-finite value {a[~np.isfinite(a)][0]!r} at index "
+            f"{int(np.flatnonzero(~np.isfinite(a))[0])}"
+        )
+    if np.any(np.diff(a) <= 0):
+        k = int(np.flatnonzero(np.diff(a) <= 0)[0])
+        raise ValueError(
+            f"{name}: values must be strictly increasing, got {a[k]!r} then {a[k + 1]!r} at index {k + 1}"
+        )
+    return a
+
+
+def _check_vector(name: str, value, dtype, shape=(3,)) -> np.ndarray:
+    if value is None:
+        return np.zeros(shape, dtype)
+    a = np.asarray(value)
+    if a.shape != shape:
+        raise ValueError(f"{name}: expected shape {shape}, got {a.shape}")
+    if not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
+        raise TypeError(f"{name}: expected real numbers, got dtype {a.dtype}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name}: expected finite values, got {a.tolist()}")
+    return a.astype(dtype)
+
+
+def _check_devices(devices) -> list:
+    devices = jax.devices() if devices is None else list(devices)
+    if not devices or not all(isinstance(d, jax.Device) for d in devices):
+        raise ValueError(f"devices: expected a non-empty sequence of jax devices, got {devices!r}")
+    return devices
+
+
+# -- the host-side driver -----------------------------------------------------------------------
+
+
+class _Grid(NamedTuple):
+    params: RobotParams
+    designs: bool
+    x: np.ndarray
+    y: np.ndarray
+    phi: np.ndarray
+    vel: np.ndarray
+    acc: np.ndarray
+    wrench: np.ndarray
+    mesh: Mesh
+    tols: np.ndarray  # (serial_tol, parallel_tol)
+
+
+def _grid(params, x, y, phi, vel, acc, wrench, devices, serial_tol, parallel_tol) -> _Grid:
+    params, designs = _check_params(params)
+    dtype = jnp.asarray(params.platform_mass).dtype
+    axes = [_check_axis(n, v, dtype) for n, v in (("x", x), ("y", y), ("phi", phi))]
+    vectors = [_check_vector(n, v, dtype) for n, v in (("vel", vel), ("acc", acc), ("wrench", wrench))]
+    mesh = Mesh(np.array(_check_devices(devices)), (AXIS,))
+    tols = []
+    for name, tol in (("serial_tol", serial_tol), ("parallel_tol", parallel_tol)):
+        if not (np.ndim(tol) == 0 and np.isfinite(tol) and 0 <= tol < 1):
+            raise ValueError(f"{name}: expected a margin in [0, 1), got {tol!r}")
+        tols.append(tol)
+    return _Grid(params, designs, *axes, *vectors, mesh, np.asarray(tols, dtype))
+
+
+def _chunk_points(g: _Grid, chunk_size, per_pose: int) -> int:
+    """(x, y) points per chunk: ``chunk_size`` poses (default from the memory budget), whole phi
+    rows, a multiple of the device count."""
+    if chunk_size is None:
+        chunk_size = MEMORY_BUDGET // (BYTES_PER_POSE * per_pose)
+    elif isinstance(chunk_size, bool) or not isinstance(chunk_size, int | np.integer) or chunk_size < 1:
+        raise ValueError(
+            f"chunk_size: expected a positive integer number of poses or None, got {chunk_size!r}"
+        )
+    ndev = g.mesh.devices.size
+    points = min(max(1, int(chunk_size) // g.phi.size), g.x.size * g.y.size)
+    return -(-points // ndev) * ndev
+
+
+def _evaluate(g: _Grid, kind: str, extra, chunk_size, show, per_pose: int = 1):
+    """Run kernel ``kind`` over the grid in chunks; host arrays ``(designs?, nx, ny, ...)``."""
+    nx, ny, nphi = g.x.size, g.y.size, g.phi.size
+    ndesigns = jnp.shape(g.params.platform_mass)[0] if g.designs else 1
+    points = _chunk_points(g, chunk_size, per_pose * ndesigns)
+    replicated = NamedSharding(g.mesh, PartitionSpec())
+    args = jax.device_put((g.params, g.vel, extra, g.wrench, g.tols), replicated)
+    sharded = NamedSharding(g.mesh, PartitionSpec(AXIS))
+    fn = _kernel(kind, g.designs)
+    total = nx * ny
+    starts = range(0, total, points)
+    lead = int(g.designs)
+
+    def chunk_poses(start):
+        idx = np.minimum(np.arange(start, start + points), total - 1)  # pad with the last point
+        ix, iy = np.divmod(idx, ny)
+        pose = np.empty((points, nphi, 3), g.x.dtype)
+        pose[..., 0], pose[..., 1], pose[..., 2] = g.x[ix, None], g.y[iy, None], g.phi[None, :]
+        return jax.device_put(pose, sharded)
+
+    def run(start):
+        p, v, e, w, t = args
+        return start, fn(p, chunk_poses(start), v, e, w, t)
+
+    pose_shape = jax.ShapeDtypeStruct((points, nphi, 3), g.x.dtype)
+    shapes = jax.eval_shape(fn, args[0], pose_shape, *args[1:])
+    out = jax.tree.map(lambda s: np.empty(s.shape[:lead] + (total,) + s.shape[lead + 1 :], s.dtype), shapes)
+
+    def store(start, result):
+        n = min(points, total - start)
+        head = (slice(None),) * lead
+        for o, r in zip(jax.tree.leaves(out), jax.tree.leaves(result), strict=True):
+            o[head + (slice(start, start + n),)] = np.asarray(r)[head + (slice(0, n),)]
+
+    pending = None
+    for start in progress_bar(starts, total=len(starts), desc=f"load map ({kind})", enable=show):
+        nxt = run(start)  # dispatched asynchronously: computes while the previous chunk is copied
+        if pending is not None:
+            store(*pending)
+        pending = nxt
+    store(*pending)
+    return jax.tree.map(lambda o: o.reshape(o.shape[:lead] + (nx, ny) + o.shape[lead + 1 :]), out)
+
+
+def _lay_out(tree, g: _Grid):
+    """Host arrays as jax Arrays on the mesh, sharded along the first grid axis the device count
+    divides (x, y or phi), else replicated."""
+    ndev, lead = g.mesh.devices.size, int(g.designs)
+    sizes = (g.x.size, g.y.size, g.phi.size)
+
+    def put(a):
+        spec = [None] * a.ndim
+        for k, n in enumerate(sizes):
+            if lead + k < a.ndim and a.shape[lead + k] == n and n % ndev == 0:
+                spec[lead + k] = AXIS
+                break
+        return jax.device_put(a, NamedSharding(g.mesh, PartitionSpec(*spec)))
+
+    return jax.tree.map(put, tree)
+
+
+def _axes(g: _Grid):
+    return jax.device_put((g.x, g.y, g.phi), NamedSharding(g.mesh, PartitionSpec()))
+
+
+def load_map(
+    params: RobotParams,
+    x,
+    y,
+    phi,
+    *,
+    vel=None,
+    acc=None,
+    wrench=None,
+    chunk_size: int | None = None,
+    devices: Sequence[jax.Device] | None = None,
+    progress: bool | None = None,
+    max_output_bytes: int = MAX_OUTPUT_BYTES,
+    serial_tol: float = SERIAL_TOL,
+    parallel_tol: float = PARALLEL_TOL,
+) -> LoadMap:
+    """All joint loads (eqs. 10-17) on the grid ``meshgrid(x, y, phi, indexing="ij")``.
+
+    ``x``, ``y`` [m] and ``phi`` [rad] are strictly increasing 1-D axes; ``vel``, ``acc``
+    (``(3,)`` = (x', y', phi'), (x'', y'', phi'')) and ``wrench`` (``(3,)`` = (Fx, Fy, Mz about
+    G)) are the same at every point (``None``: zero, so the static map under gravity). A stack of
+    designs (``params.platform_mass.ndim == 1``) gives maps with a leading design axis.
+    ``chunk_size`` poses are evaluated at a time (default: from a ~1 GiB budget); ``progress``
+    shows a bar over chunks (``None``: when there are several). Outputs above
+    ``max_output_bytes`` raise ``ValueError``: use :func:`peak_map` for such grids.
+    ``serial_tol`` / ``parallel_tol``: poses whose serial margin ``u.e`` or parallel margin is at
+    or below them are flagged and NaN (raise them, e.g. to 0.05, so that the huge loads next to
+    the singular curves do not dominate a map).
+    """
+    g = _grid(params, x, y, phi, vel, acc, wrench, devices, serial_tol, parallel_tol)
+    per_pose = 25 * g.x.dtype.itemsize + 2 * 3 * 4 + 3  # 25 floats, two int32 flag triples, reach
+    size = g.x.size * g.y.size * g.phi.size * (jnp.shape(g.params.platform_mass)[0] if g.designs else 1)
+    if size * per_pose > max_output_bytes:
+        raise ValueError(
+            f"x, y, phi: a full map of {size:,} poses needs {size * per_pose / 2**30:.1f} GiB, over "
+            f"max_output_bytes = {max_output_bytes / 2**30:.1f} GiB; use peak_map() for the peaks over "
+            "orientations, or a coarser grid"
+        )
+    loads, diag = _lay_out(_evaluate(g, "full", g.acc, chunk_size, progress), g)
+    return LoadMap(*_axes(g), jnp.all(diag.reachable, axis=-1), loads, diag)
+
+
+def peak_map(
+    params: RobotParams,
+    x,
+    y,
+    phi,
+    *,
+    vel=None,
+    acc=None,
+    wrench=None,
+    chunk_size: int | None = None,
+    devices: Sequence[jax.Device] | None = None,
+    progress: bool | None = None,
+    serial_tol: float = SERIAL_TOL,
+    parallel_tol: float = PARALLEL_TOL,
+) -> PeakMap:
+    """``load_map(...).peaks()`` without holding the full map: the peaks over ``phi`` of each
+    ``(x, y)`` point are taken chunk by chunk, so the output is per ``(x, y)`` point only."""
+    g = _grid(params, x, y, phi, vel, acc, wrench, devices, serial_tol, parallel_tol)
+    out = _lay_out(_evaluate(g, "peak", g.acc, chunk_size, progress), g)
+    return out._replace(x=_axes(g)[0], y=_axes(g)[1], phi=_axes(g)[2])
+
+
+def dynamic_envelope(
+    params: RobotParams,
+    x,
+    y,
+    phi,
+    *,
+    acc_magnitude: float,
+    directions=16,
+    vel=None,
+    wrench=None,
+    chunk_size: int | None = None,
+    devices: Sequence[jax.Device] | None = None,
+    progress: bool | None = None,
+    serial_tol: float = SERIAL_TOL,
+    parallel_tol: float = PARALLEL_TOL,
+) -> Envelope:
+    """Worst actuator force per leg over platform accelerations of magnitude ``acc_magnitude``.
+
+    ``directions`` is a number K of unit directions ``(cos 2 pi k/K, sin 2 pi k/K, 0)`` in the
+    (x'', y'') plane, or an array (K, 3) of directions (x'', y'', phi'') taken as given (so an
+    angular part is in rad/s^2 per m/s^2). The accelerations ``acc_magnitude * directions`` are
+    evaluated in one ``vmap`` inside each chunk.
+    """
+    g = _grid(params, x, y, phi, vel, None, wrench, devices, serial_tol, parallel_tol)
+    if not (np.ndim(acc_magnitude) == 0 and np.isfinite(acc_magnitude) and acc_magnitude >= 0):
+        raise ValueError(f"acc_magnitude: expected a finite number >= 0 [m/s^2], got {acc_magnitude!r}")
+    if isinstance(directions, int | np.integer) and not isinstance(directions, bool):
+        if directions < 1:
+            raise ValueError(f"directions: expected a number >= 1 or an array (K, 3), got {directions}")
+        angle = 2 * math.pi * np.arange(directions) / directions
+        directions = np.stack([np.cos(angle), np.sin(angle), np.zeros(directions)], axis=-1)
+    d = np.asarray(directions)
+    if d.ndim != 2 or d.shape[0] == 0:
+        raise ValueError(f"directions: expected a number or an array (K, 3), got shape {d.shape}")
+    accs = _check_vector("directions", d, g.x.dtype, (d.shape[0], 3)) * g.x.dtype.type(acc_magnitude)
+    work = max(1, len(accs) // 8)  # working memory per pose, in units of BYTES_PER_POSE
+    act, worst, diag = _lay_out(_evaluate(g, "envelope", accs, chunk_size, progress, work), g)
+    return Envelope(*_axes(g), jnp.all(diag.reachable, axis=-1), act, worst, jnp.asarray(accs), diag)
