@@ -9,6 +9,13 @@ Newton-Euler. Routines are pure; callers ``jax.jit`` / ``jax.vmap`` / ``jax.grad
 from .checks import NearSingularityWarning as NearSingularityWarning
 from .checks import WorkspaceError as WorkspaceError
 from .checks import check_motion as check_motion
+from .design import Constraints as Constraints
+from .design import DesignError as DesignError
+from .design import design_params as design_params
+from .design import make_problem as make_problem
+from .design import optimize as optimize
+from .design import paper_design as paper_design
+from .design import sweep as sweep
 from .dynamics import METHODS as METHODS
 from .dynamics import BodyWrenches as BodyWrenches
 from .dynamics import JointLoads as JointLoads
@@ -43,5 +50,11 @@ from .motion import motion_from_function as motion_from_function
 from .motion import paper_motion as paper_motion
 from .newton_euler import energy_rate as energy_rate
 from .newton_euler import mechanical_energy as mechanical_energy
+from .workspace import Envelope as Envelope
+from .workspace import LoadMap as LoadMap
+from .workspace import PeakMap as PeakMap
+from .workspace import dynamic_envelope as dynamic_envelope
+from .workspace import load_map as load_map
+from .workspace import peak_map as peak_map
 
 __version__ = "0.1.0"

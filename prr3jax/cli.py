@@ -99,6 +99,146 @@ def add_simulate_parser(subparsers) -> None:
     parser.set_defaults(func=run_simulate)
 
 
+def add_loadmap_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "loadmap",
+        help="joint loads over the workspace: peak-load heatmaps and where the peaks occur",
+        description=(
+            "Every joint load (eqs. 10-17, float64) on an x-y grid at the given orientations, with "
+            "one platform acceleration at every pose (default: the static map under gravity). "
+            "Writes <out>/loadmap.npz (axes, loads, reach and singularity margins, peaks over phi) "
+            "and the heatmaps actuator_peak.png and joint_force_peak.png, then prints each peak "
+            "and the pose (x, y, phi) where it occurs. Files are replaced only when the whole run "
+            "succeeded."
+        ),
+        epilog=(
+            "Exit status: 0 done, 2 bad input (options, parameters file, no reachable pose, "
+            "unwritable --out; nothing written), 130 interrupted, 1 internal error."
+        ),
+    )
+    parser.add_argument(
+        "--extent",
+        nargs=4,
+        type=float,
+        default=(-0.2, 0.2, -0.2, 0.2),
+        metavar=("XMIN", "XMAX", "YMIN", "YMAX"),
+        help="grid extent in m (default: %(default)s, covering the paper's workspace)",
+    )
+    parser.add_argument(
+        "--grid",
+        nargs=2,
+        type=_int_at_least(2),
+        default=(201, 201),
+        metavar=("NX", "NY"),
+        help="grid points along x and y, ends included (>= 2; default %(default)s)",
+    )
+    parser.add_argument(
+        "--phi",
+        nargs="+",
+        type=float,
+        default=(0.0,),
+        metavar="DEG",
+        help="platform orientations in degrees, increasing; peaks are over all (default 0)",
+    )
+    parser.add_argument(
+        "--acc",
+        nargs=3,
+        type=float,
+        default=None,
+        metavar=("AX", "AY", "ALPHA"),
+        help="platform acceleration at every pose, m/s^2 and rad/s^2 (default: static, zero)",
+    )
+    parser.add_argument(
+        "--margin",
+        type=float,
+        default=0.05,
+        help="mask poses whose serial margin u.e or normalised parallel margin is at or below this, "
+        "so the loads next to singular curves do not dominate the map (0 <= M < 1; default %(default)s)",
+    )
+    parser.add_argument(
+        "--params", metavar="FILE.toml", help="TOML file overriding fields of the paper's robot (as simulate)"
+    )
+    parser.add_argument(
+        "--out", default="prr3jax-loadmap", metavar="DIR", help="output directory (default %(default)s)"
+    )
+    parser.add_argument(
+        "--dpi", type=_int_at_least(1), default=150, help="resolution of the heatmaps (default %(default)s)"
+    )
+    parser.add_argument("--debug", action="store_true", help="show Python tracebacks on errors")
+    parser.set_defaults(func=run_loadmap)
+
+
+def _check_loadmap_args(args) -> None:
+    """Raise ``SimulationError`` naming the first bad option (before anything is computed)."""
+    import math
+
+    xmin, xmax, ymin, ymax = args.extent
+    if not all(math.isfinite(v) for v in args.extent) or not (xmin < xmax and ymin < ymax):
+        raise sim.SimulationError(f"--extent: expected finite XMIN < XMAX and YMIN < YMAX, got {args.extent}")
+    if not all(math.isfinite(v) for v in args.phi) or any(
+        b <= a for a, b in zip(args.phi, args.phi[1:], strict=False)
+    ):
+        raise sim.SimulationError(
+            f"--phi: expected finite, strictly increasing angles in degrees, got {args.phi}"
+        )
+    if args.acc is not None and not all(math.isfinite(v) for v in args.acc):
+        raise sim.SimulationError(f"--acc: expected finite AX AY ALPHA, got {args.acc}")
+    if not (math.isfinite(args.margin) and 0 <= args.margin < 1):
+        raise sim.SimulationError(f"--margin: expected a number in [0, 1), got {args.margin}")
+
+
+def add_optimize_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "optimize",
+        help="gradient-based design sizing (optax): minimise the peak actuator force",
+        description=(
+            "Size the robot by Adam on design variables scaled by their bounds (prr3jax.design). "
+            "Default problem: the paper's robot over its translation and rotation examples; variables "
+            "base radius, platform radius, slider length, rod length and rod tube outer diameter "
+            "within [0.6 x, 1.4 x] of the paper's; objective the peak |actuator force|; constraints "
+            "every pose reachable, u.e >= 0.3 and a parallel margin >= 0.2. Writes <out>/result.json "
+            "(the best feasible design) and <out>/convergence.png, in float64."
+        ),
+        epilog="Exit status: 0 done, 2 bad input (config, infeasible start, unwritable --out), 1 internal.",
+    )
+    parser.add_argument(
+        "--config",
+        metavar="FILE.toml",
+        help="problem file: objective, [variables] name = [lower, upper], [design], [task] "
+        "(examples, samples), [constraints], steps (see prr3jax.design.load_problem)",
+    )
+    parser.add_argument("--steps", type=_int_at_least(0), help="optimiser steps (default: config, else 200)")
+    parser.add_argument(
+        "--samples", type=_int_at_least(2), help="time samples per example over 0..3 s (default 61)"
+    )
+    parser.add_argument(
+        "--out", default="prr3jax-optimize", metavar="DIR", help="output directory (default %(default)s)"
+    )
+    parser.add_argument("--debug", action="store_true", help="show Python tracebacks on errors")
+    parser.set_defaults(func=run_optimize)
+
+
+def run_optimize(args) -> int:
+    from . import design
+
+    overrides = {"samples": args.samples} if args.samples else {}
+    steps = 200
+    if args.config:
+        problem = design.load_problem(args.config, **overrides)
+        steps = design.config_steps(args.config, steps)
+    else:
+        problem = design.make_problem(**overrides)
+    result = design.optimize(problem, args.steps if args.steps is not None else steps)
+    paths = design.write_result(result, args.out)
+    init, best = result.initial, result.optimized
+    unit = design.OBJECTIVES[problem.objective][0]
+    print(f"prr3jax optimize: {args.config or 'default problem'}, {problem.objective}, float64")
+    print(f"initial   {init['objective']:.6g} {unit} (peak |f10| {init['peak_actuator_force']:.6g} N)")
+    print(f"optimized {best['objective']:.6g} {unit} (peak |f10| {best['peak_actuator_force']:.6g} N)")
+    print(f"-> {', '.join(os.path.relpath(p) for p in paths)}")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="prr3jax",
@@ -106,6 +246,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     add_simulate_parser(subparsers)
+    add_loadmap_parser(subparsers)
+    add_optimize_parser(subparsers)
     return parser
 
 
@@ -122,6 +264,62 @@ def run_simulate(args) -> int:
         print(f"\n{result.example}: peak |value| per leg @ time of peak")
         print(sim.peak_table(result))
         print(f"-> {os.path.relpath(directory)}/ ({len(files)} files: {', '.join(files)})")
+    return EXIT_OK
+
+
+def run_loadmap(args) -> int:
+    import numpy as np
+
+    from . import plots, workspace
+
+    _check_loadmap_args(args)
+    params = sim.load_params(args.params) if args.params else paper_params()
+    xmin, xmax, ymin, ymax = args.extent
+    x, y = np.linspace(xmin, xmax, args.grid[0]), np.linspace(ymin, ymax, args.grid[1])
+    phi = np.radians(args.phi)
+    try:
+        result = workspace.load_map(
+            params, x, y, phi, acc=args.acc, serial_tol=args.margin, parallel_tol=args.margin
+        )
+    except ValueError as exc:  # a grid too large for a full map
+        raise sim.SimulationError(f"--grid/--phi: {exc}") from exc
+    peaks = result.peaks()
+    if not np.any(np.asarray(peaks.reachable)):
+        raise sim.SimulationError(
+            "--extent/--phi: no pose of the grid is reachable and away from singularities"
+        )
+    arrays = {"x": x, "y": y, "phi": phi, "reachable": result.reachable}
+    arrays.update(result.loads._asdict())
+    arrays.update(
+        serial_margin=result.diagnostics.serial_margin, parallel_margin=result.diagnostics.parallel_margin
+    )
+    arrays.update({f"peak_{k}": v for k, v in peaks._asdict().items() if k not in ("x", "y", "phi")})
+
+    def write(staging):
+        np.savez(staging / "loadmap.npz", **{k: np.asarray(v) for k, v in arrays.items()})
+        return ["loadmap.npz"] + [
+            p.name for p in plots.save_load_map_figures(peaks, staging, "png", args.dpi)
+        ]
+
+    paths = sim.write_atomically(args.out, write)
+    motion = "static" if args.acc is None else f"acc = {tuple(args.acc)}"
+    print(
+        f"prr3jax loadmap: {args.params or 'paper_params()'}, {args.grid[0]} x {args.grid[1]} x {phi.size} "
+        f"poses, {motion}, float64; reachable and regular: {float(np.mean(result.loads.valid)):.1%}"
+    )
+    rows = [
+        (f"|f10| leg {leg}", peaks.actuator[..., i], peaks.actuator_phi[..., i])
+        for i, leg in enumerate("ABC")
+    ]
+    rows.append(("max joint force", peaks.joint_force, peaks.joint_force_phi))
+    for name, values, at in rows:
+        values, at = np.asarray(values), np.asarray(at)
+        i, j = np.unravel_index(np.nanargmax(values), values.shape)
+        print(
+            f"  peak {name:<16}{values[i, j]:12.4f} N at x = {x[i]:.4f} m, y = {y[j]:.4f} m, "
+            f"phi = {np.degrees(at[i, j]):.2f} deg"
+        )
+    print(f"-> {os.path.relpath(paths[0].parent)}/ ({', '.join(p.name for p in paths)})")
     return EXIT_OK
 
 

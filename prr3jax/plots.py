@@ -18,6 +18,7 @@ from .model import LEG_NAMES, RobotParams
 
 if TYPE_CHECKING:
     from .simulate import Simulation
+    from .workspace import PeakMap
 
 __all__ = [
     "QUANTITIES",
@@ -29,6 +30,11 @@ __all__ = [
     "overview_figure",
     "save_example_figures",
     "draw_robot",
+    "plot_load_map",
+    "actuator_map_figure",
+    "joint_force_map_figure",
+    "save_load_map_figures",
+    "convergence_figure",
 ]
 
 
@@ -174,3 +180,124 @@ def draw_robot(ax, params: RobotParams, pose, *, color: str = "k", labels: bool 
     ax.set_aspect("equal")
     ax.set_xlabel("$x_0$ [m]")
     ax.set_ylabel("$y_0$ [m]")
+
+
+def convergence_figure(history, *, objective: str = "objective", unit: str = "", baselines=None) -> Figure:
+    """Design optimisation (:func:`prr3jax.design.optimize`): the exact objective and the best
+    feasible one against evaluations spent, with ``baselines`` (label -> dict with
+    ``evaluations`` and ``best_objective``), and the constraint violation per step."""
+    fig = Figure(figsize=(10, 4), layout="constrained")
+    ax, axv = fig.subplots(1, 2)
+    evals = np.asarray(history["evaluations"])
+    ax.plot(evals, history["objective"], color="tab:blue", alpha=0.35, label="iterate (exact)")
+    best = history["best_objective"]
+    ax.step(evals, best, where="post", color="tab:blue", linewidth=2, label="best feasible (Adam)")
+    colors = ("tab:orange", "tab:green", "tab:red", "tab:purple")
+    for (label, base), color in zip((baselines or {}).items(), colors, strict=False):
+        ax.step(base["evaluations"], base["best_objective"], where="post", color=color, label=label)
+    ax.set_xlabel("objective evaluations (gradient step = 2)")
+    ax.set_ylabel(f"{objective} [{unit}]" if unit else objective)
+    ax.legend(fontsize="small")
+    axv.plot(np.arange(len(evals)), history["violation"], color="tab:red")
+    axv.set_xlabel("step")
+    axv.set_ylabel("max normalised constraint violation")
+    for a in (ax, axv):
+        a.grid(True, linewidth=0.5, alpha=0.5)
+    fig.suptitle("Design sizing: convergence")
+    return fig
+
+
+# -- workspace load maps (prr3jax.workspace) ----------------------------------------------------
+
+#: Margins below which a pose is drawn as near a serial (u.e) or parallel singularity.
+SINGULAR_LEVEL = 0.05
+
+
+def _colour_max(values) -> float:
+    """95th percentile of the finite values: near-singular peaks would flatten the colour scale."""
+    finite = values[np.isfinite(values)]
+    return float(np.percentile(finite, 95)) if finite.size else 1.0
+
+
+def plot_load_map(ax, peaks: PeakMap, values, *, label: str, vmax=None, unit: str = "N"):
+    """Heatmap of ``values`` (nx, ny) on the (x, y) grid of ``peaks``: unreachable points grey,
+    the workspace boundary (black), and the curves where the serial margin ``u.e`` (white,
+    dotted) or the parallel margin (red, dashed) fall to :data:`SINGULAR_LEVEL`. Returns the mesh."""
+    import matplotlib
+
+    x, y = np.asarray(peaks.x), np.asarray(peaks.y)
+    values = np.asarray(values)
+    vmax = _colour_max(values) if vmax is None else vmax
+    cmap = matplotlib.colormaps["viridis"].with_extremes(bad="0.75")
+    mesh = ax.pcolormesh(
+        x, y, np.ma.masked_invalid(values.T), cmap=cmap, vmin=0, vmax=vmax, shading="nearest"
+    )
+    if x.size > 1 and y.size > 1:
+        curves = (
+            (np.asarray(peaks.reachable, float), 0.5, {"colors": "k", "linewidths": 1.2}),
+            (np.asarray(peaks.serial_margin), SINGULAR_LEVEL, {"colors": "w", "linestyles": ":"}),
+            (np.asarray(peaks.parallel_margin), SINGULAR_LEVEL, {"colors": "tab:red", "linestyles": "--"}),
+        )
+        for field, level, style in curves:
+            field = np.ma.masked_invalid(field.T)
+            if field.count() and field.min() < level < field.max():
+                ax.contour(x, y, field, levels=[level], **style)
+    ax.set_title(label, fontsize="medium")
+    ax.set_aspect("equal")
+    ax.set_xlabel("$x$ [m]")
+    ax.set_ylabel("$y$ [m]")
+    return mesh
+
+
+def _map_legend(fig, peaks: PeakMap, ncols: int = 4) -> None:
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    phi = np.degrees(np.asarray(peaks.phi))
+    span = f"in [{phi[0]:g}°, {phi[-1]:g}°]" if phi.size > 1 else f"= {phi[0]:g}°"
+    where = f"peak over $\\varphi$ {span}" if phi.size > 1 else f"$\\varphi$ {span}"
+    handles = [
+        Patch(facecolor="0.75", label="out of reach / singular"),
+        Line2D([], [], color="k", label="workspace boundary"),
+        Line2D([], [], color="0.5", linestyle=":", label=f"serial margin u·e = {SINGULAR_LEVEL}"),
+        Line2D([], [], color="tab:red", linestyle="--", label=f"parallel margin = {SINGULAR_LEVEL}"),
+    ]
+    fig.legend(handles=handles, loc="outside lower center", ncols=ncols, fontsize="small", title=where)
+
+
+def actuator_map_figure(peaks: PeakMap, *, title: str = "Peak actuator force $|f_{10}|$") -> Figure:
+    """Three heatmaps, legs A, B, C, of the peak actuator force over the workspace (one colour scale)."""
+    fig = Figure(figsize=(13, 5), layout="constrained")
+    axes = fig.subplots(1, 3, sharex=True, sharey=True)
+    act = np.asarray(peaks.actuator)
+    vmax = _colour_max(act)
+    for i, (ax, leg) in enumerate(zip(axes, LEG_NAMES, strict=True)):
+        mesh = plot_load_map(ax, peaks, act[..., i], label=f"leg {leg}: $|f_{{10}}^{leg}|$", vmax=vmax)
+    fig.colorbar(mesh, ax=axes, label="$|f_{10}|$ [N]", extend="max", shrink=0.8)
+    fig.suptitle(title)
+    _map_legend(fig, peaks)
+    return fig
+
+
+def joint_force_map_figure(peaks: PeakMap, *, title: str = "Largest joint force") -> Figure:
+    """Heatmap of the largest joint force ``max_i max(|f21_i|, |f32_i|)`` over the workspace."""
+    fig = Figure(figsize=(7, 6.2), layout="constrained")
+    ax = fig.add_subplot()
+    mesh = plot_load_map(ax, peaks, peaks.joint_force, label=r"$\max_i\,(|f_{21}^i|, |f_{32}^i|)$")
+    fig.colorbar(mesh, ax=ax, label="joint force [N]", extend="max", shrink=0.8)
+    fig.suptitle(title)
+    _map_legend(fig, peaks, ncols=2)
+    return fig
+
+
+def save_load_map_figures(peaks: PeakMap, directory, fmt: str = "png", dpi: int = 150) -> list[Path]:
+    """Write ``actuator_peak.<fmt>`` and (unless ``peaks`` is an envelope) ``joint_force_peak.<fmt>``."""
+    figures = {"actuator_peak": actuator_map_figure(peaks)}
+    if peaks.joint_force is not None:
+        figures["joint_force_peak"] = joint_force_map_figure(peaks)
+    paths = []
+    for stem, fig in figures.items():
+        path = Path(directory) / f"{stem}.{fmt}"
+        fig.savefig(path, dpi=dpi, format=fmt)
+        paths.append(path)
+    return paths

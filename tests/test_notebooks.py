@@ -14,7 +14,11 @@ TIMEOUT_S = 180  # per cell; the whole notebook takes well under a minute
 
 
 def test_there_are_notebooks():
-    assert [p.name for p in NOTEBOOKS] == ["01_paper_reproduction.ipynb"]
+    assert [p.name for p in NOTEBOOKS] == [
+        "01_paper_reproduction.ipynb",
+        "02_workspace_load_maps.ipynb",
+        "03_design_sizing.ipynb",
+    ]
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)

@@ -1,0 +1,60 @@
+"""Gradient (Adam) versus gradient-free (differential evolution) design sizing, equal budgets.
+
+The default problem of ``prr3jax optimize``. One evaluation = the objective over the whole task;
+an Adam step costs 2 (forward + reverse pass), a DE trial design 1. Run:
+
+    python benchmarks/design_baseline.py [--steps 200] [--budget-factor 1] [--seeds 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import jax
+import numpy as np
+
+jax.config.update("jax_enable_x64", True)
+
+from prr3jax import design  # noqa: E402
+
+
+def best_at(evaluations, best, budget):
+    """Best feasible objective reached within ``budget`` evaluations (NaN if none)."""
+    spent = np.asarray(evaluations) <= budget
+    return float(np.nanmin(np.where(spent, best, np.nan))) if spent.any() else float("nan")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=200)
+    parser.add_argument("--budget-factor", type=float, default=1.0, help="DE budget / Adam's")
+    parser.add_argument("--seeds", type=int, default=3)
+    args = parser.parse_args()
+    problem = design.make_problem()
+    t0 = time.perf_counter()
+    adam = design.optimize(problem, args.steps, show_progress=False)
+    t_adam = time.perf_counter() - t0
+    budget = int(args.budget_factor * adam.history["evaluations"][-1])
+    runs, t0 = [], time.perf_counter()
+    for seed in range(args.seeds):
+        runs.append(design.differential_evolution(problem, budget, seed=seed))
+    t_de = (time.perf_counter() - t0) / args.seeds
+    print(f"initial peak |f10|: {problem.scale:.4f} N; Adam {args.steps} steps; DE budget {budget}")
+    print(
+        f"{'evaluations':>12} {'Adam':>10} "
+        + " ".join(f"{'DE seed ' + str(s):>10}" for s in range(args.seeds))
+    )
+    for b in np.unique(np.linspace(0, budget, 9).astype(int)[1:]):
+        row = [best_at(adam.history["evaluations"], adam.history["best_objective"], b)]
+        row += [best_at(r["evaluations"], r["best_objective"], b) for r in runs]
+        print(f"{b:>12d} " + " ".join(f"{v:>10.4f}" for v in row))
+    print(f"wall time (incl. compile): Adam {t_adam:.1f} s, DE {t_de:.1f} s per seed")
+    print(
+        "Adam optimum:",
+        {n: round(float(v), 5) for n, v in zip(problem.variables, adam.optimized["x"], strict=True)},
+    )
+
+
+if __name__ == "__main__":
+    main()

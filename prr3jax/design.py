@@ -1,0 +1,668 @@
+"""Gradient-based design sizing of the 3-PRR robot with optax (issue 5).
+
+A *design* is a dict of scalars (:data:`DESIGN_FIELDS`): geometry shared by the three legs,
+the rods' cross-section and material, the platform plate and the slider mass. :func:`design_params`
+maps it, differentiably, to :class:`~prr3jax.RobotParams` (the mass model). A :class:`Problem`
+picks some fields as variables with bounds, a task (platform motions sampled in time), an
+objective (:data:`OBJECTIVES`) and :class:`Constraints`; :func:`optimize` runs optax's Adam on the
+variables scaled to [0, 1] by their bounds; :func:`differential_evolution` is the gradient-free
+baseline and :func:`sweep` evaluates thousands of designs at once (``jax.vmap``).
+
+Constraint handling: the bounds by projection (clip to [0, 1] after each step), the reach,
+serial, parallel, buckling and stress constraints by a smooth quadratic penalty on normalised
+violations, summed over the task samples. Iterates may leave the feasible set; the reported
+optimum is the best *feasible* iterate (never an infeasible or singular one), so the result of
+:func:`optimize` is feasible whenever the start is, which :func:`make_problem` requires.
+
+Evaluations are counted as objective evaluations over the whole task: a forward pass is one, a
+gradient step (one forward and one reverse pass) is two.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import functools
+import json
+import math
+import os
+import tomllib
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from .dynamics import inverse_dynamics
+from .kinematics import diagnostics, leg_geometry, relative_velocities, stack_legs
+from .model import PARAM_FIELDS, RobotParams, paper_params
+from .motion import PAPER_DURATION, PAPER_EXAMPLES, PlatformMotion, paper_motion
+from .progress import progress
+from .simulate import SimulationError, write_atomically
+
+__all__ = [
+    "DesignError",
+    "DESIGN_FIELDS",
+    "OBJECTIVES",
+    "paper_design",
+    "rod_section",
+    "design_params",
+    "Task",
+    "paper_task",
+    "Constraints",
+    "Problem",
+    "make_problem",
+    "load_problem",
+    "config_steps",
+    "evaluate",
+    "sweep",
+    "optimize",
+    "OptimizationResult",
+    "differential_evolution",
+    "result_json",
+    "write_result",
+]
+
+STEEL_DENSITY = 7850.0  # kg/m^3
+STEEL_MODULUS = 210e9  # Pa
+PLATE_AREA = 3 * math.sqrt(3) / 4  # equilateral plate of edge r sqrt(3): area = PLATE_AREA r^2
+
+
+class DesignError(SimulationError, ValueError):
+    """A bad design problem (unknown name, empty bounds, infeasible start); the message names it."""
+
+
+# -- mass model ---------------------------------------------------------------------------------
+
+
+def paper_design() -> dict[str, float]:
+    """The paper's robot as a design: steel tube rods of 40 mm outer diameter with the wall that
+    gives ``m2 = 1.5`` kg, a steel plate of the thickness that gives ``m3 = 3`` kg."""
+    r, l2, d = 0.1, 0.2, 0.04
+    area = 1.5 / (STEEL_DENSITY * l2)
+    return {
+        "base_radius": 0.3,
+        "platform_radius": r,
+        "slider_length": r * math.sqrt(3),
+        "rod_length": l2,
+        "rod_outer_diameter": d,
+        "rod_wall": (d - math.sqrt(d * d - 4 * area / math.pi)) / 2,
+        "rod_density": STEEL_DENSITY,
+        "rod_modulus": STEEL_MODULUS,
+        "plate_thickness": 3.0 / (STEEL_DENSITY * PLATE_AREA * r * r),
+        "plate_density": STEEL_DENSITY,
+        "slider_mass": 1.0,
+    }
+
+
+DESIGN_FIELDS = tuple(paper_design())
+
+
+def rod_section(design: Mapping) -> tuple[jax.Array, jax.Array]:
+    """Area and second moment of area of the rod's tube (solid bar when ``rod_wall >= d/2``)."""
+    d = jnp.asarray(design["rod_outer_diameter"])
+    di = jnp.maximum(d - 2 * design["rod_wall"], 0.0)
+    return math.pi / 4 * (d**2 - di**2), math.pi / 64 * (d**4 - di**4)
+
+
+def design_params(design: Mapping) -> RobotParams:
+    """The mass model: ``RobotParams`` of a design, differentiable in every design field.
+
+    Rod: ``m2 = rho A l2``, centre ``c2 = l2/2``, ``J2 = m2 l2^2/12`` (slender bar about its
+    centre; the section's own term ``m2 d^2/16`` is neglected). Plate: equilateral of edge
+    ``a = r sqrt(3)``, ``m3 = rho t (sqrt(3)/4) a^2``, ``J3 = m3 a^2/12 = m3 r^2/4`` about G.
+    Slider: given mass, centre ``c1 = l1/2``. Angles and gravity are the paper's.
+    """
+    unknown = set(design) - set(DESIGN_FIELDS)
+    if unknown:
+        raise DesignError(f"unknown design field(s) {sorted(unknown)}; known: {', '.join(DESIGN_FIELDS)}")
+    paper = paper_params()
+    r, l1, l2 = design["platform_radius"], design["slider_length"], design["rod_length"]
+    m2 = design["rod_density"] * rod_section(design)[0] * l2
+    m3 = design["plate_density"] * design["plate_thickness"] * PLATE_AREA * r**2
+    ones = jnp.ones(3)
+    return RobotParams(
+        base_radius=design["base_radius"],
+        base_angles=paper.base_angles,
+        guide_angles=paper.guide_angles,
+        platform_radius=r,
+        platform_angles=paper.platform_angles,
+        slider_length=l1 * ones,
+        rod_length=l2 * ones,
+        slider_mass=design["slider_mass"] * ones,
+        slider_com=l1 / 2 * ones,
+        rod_mass=m2 * ones,
+        rod_com=l2 / 2 * ones,
+        rod_inertia=m2 * l2**2 / 12 * ones,
+        platform_mass=m3,
+        platform_inertia=m3 * r**2 / 4,
+        gravity=paper.gravity,
+    )
+
+
+# -- task, loads and objectives -----------------------------------------------------------------
+
+
+class Task(NamedTuple):
+    """Platform motions sampled at times ``t`` (N,): ``motion`` fields are (K, N, 3)."""
+
+    t: jax.Array
+    motion: PlatformMotion
+
+
+def paper_task(samples: int = 61, examples: Sequence[str] = ("translation", "rotation")) -> Task:
+    """The paper's example motions (eq. 3) at ``samples`` equally spaced times over 0..3 s."""
+    if samples < 2:
+        raise DesignError(f"task: samples must be >= 2, got {samples}")
+    for name in examples:
+        if name not in PAPER_EXAMPLES:
+            raise DesignError(f"task: unknown example {name!r}; expected one of {sorted(PAPER_EXAMPLES)}")
+    if not examples:
+        raise DesignError("task: no examples")
+    t = jnp.linspace(0.0, PAPER_DURATION, samples)
+    motions = [paper_motion(t, name) for name in examples]
+    return Task(t, PlatformMotion(*(jnp.stack(parts) for parts in zip(*motions, strict=True))))
+
+
+class _Quantities(NamedTuple):
+    """Per-sample loads of a design over a task, zero where a pose is invalid (NaN-free)."""
+
+    t: jax.Array  # (N,)
+    valid: jax.Array  # (K, N) the loads exist (reachable, not singular)
+    f10: jax.Array  # (K, N, 3) actuator forces
+    v10: jax.Array  # (K, N, 3) slider speeds
+    f21: jax.Array  # (K, N, 3) |f21|
+    f32: jax.Array  # (K, N, 3) |f32|
+    axial: jax.Array  # (K, N, 3) rod compression f32 . e (N; negative in tension)
+    area: jax.Array
+    p_cr: jax.Array  # Euler buckling load pi^2 E I / l2^2 (pinned-pinned)
+    reach: jax.Array  # (K, N, 3) 1 - (dist(A3, guide line) / l2)^2: (u.e)^2 when reachable, < 0 if not
+    parallel: jax.Array  # (K, N) parallel margin, 1 where not every leg reaches
+
+
+def _norm(v):
+    sq = jnp.sum(v * v, axis=-1)
+    return jnp.where(sq > 0, jnp.sqrt(jnp.where(sq > 0, sq, 1.0)), 0.0)
+
+
+def _quantities(task: Task, design: Mapping) -> _Quantities:
+    params = design_params(design)
+    pose, vel = task.motion.pose, task.motion.vel
+    loads = inverse_dynamics(params, task.motion)
+    ok = loads.valid
+    geo = leg_geometry(params, pose)
+    f32 = jnp.where(ok[..., None, None], loads.rod_platform, 0.0)
+    e = jnp.stack([stack_legs([g.ex for g in geo]), stack_legs([g.ey for g in geo])], -1)
+    # A1 - A0 is along u, so the distance of A3 = G + sigma from the guide line is |(A3 - A1) x u|
+    h = stack_legs(
+        [((pose[..., 0] + g.sx - g.a1x) * g.uy - (pose[..., 1] + g.sy - g.a1y) * g.ux) / g.l2 for g in geo]
+    )
+    area, inertia = rod_section(design)
+    pm = diagnostics(params, pose).parallel_margin
+    return _Quantities(
+        t=task.t,
+        valid=ok,
+        f10=jnp.where(ok[..., None], loads.actuator, 0.0),
+        v10=jnp.where(ok[..., None], relative_velocities(params, pose, vel).v10, 0.0),
+        f21=_norm(jnp.where(ok[..., None, None], loads.slider_rod, 0.0)),
+        f32=_norm(f32),
+        axial=jnp.sum(jnp.where(ok[..., None, None], f32 * e, 0.0), -1),
+        area=area,
+        p_cr=math.pi**2 * design["rod_modulus"] * inertia / design["rod_length"] ** 2,
+        reach=1 - h * h,
+        parallel=jnp.where(jnp.isnan(pm), 1.0, pm),
+    )
+
+
+def _peak(x, tau):
+    """``max(x)``, or its smooth upper bound ``tau logsumexp(x / tau)`` (within ``tau log x.size``)."""
+    x = jnp.ravel(x)
+    return jnp.max(x) if tau is None else tau * jax.nn.logsumexp(x / tau)
+
+
+#: name -> (unit, f(quantities, tau)); ``tau`` is the smooth-maximum temperature, None for exact.
+OBJECTIVES: dict[str, tuple[str, Callable]] = {
+    "peak_actuator_force": ("N", lambda q, tau: _peak(jnp.abs(q.f10), tau)),
+    "rms_actuator_force": ("N", lambda q, tau: jnp.sqrt(jnp.mean(q.f10**2))),
+    "actuator_energy": ("J", lambda q, tau: jnp.sum(jnp.trapezoid(jnp.abs(q.f10 * q.v10), q.t, axis=-2))),
+    "peak_rod_stress": ("Pa", lambda q, tau: _peak(jnp.abs(q.axial) / q.area, tau)),
+    "buckling_ratio": ("1", lambda q, tau: _peak(q.axial / q.p_cr, tau)),
+    "peak_bearing_force": ("N", lambda q, tau: _peak(jnp.concatenate([q.f21, q.f32]), tau)),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Constraints:
+    """Lower bounds on the margins over every task sample and leg (None: not imposed).
+
+    ``serial_margin``: ``u_i . e_i`` (> 0 also demands reach: the smooth measure is
+    ``1 - (dist(A3, guide)/l2)^2``, equal to ``(u.e)^2`` in reach and negative beyond);
+    ``parallel_margin``: :func:`~prr3jax.diagnostics`' parallel margin; ``buckling_factor``:
+    ``P_cr >= factor x`` the rod compression; ``max_rod_stress``: ``|f32 . e| / A <=`` this [Pa].
+    """
+
+    serial_margin: float = 0.3
+    parallel_margin: float | None = 0.2
+    buckling_factor: float | None = None
+    max_rod_stress: float | None = None
+
+    def violations(self, q: _Quantities) -> jax.Array:
+        """Normalised violations, >= 0, one per sample and constraint (0 where satisfied)."""
+        v = [jnp.maximum(1 - q.reach / self.serial_margin**2, 0.0)]
+        if self.parallel_margin is not None:
+            v.append(jnp.maximum(1 - q.parallel / self.parallel_margin, 0.0))
+        if self.buckling_factor is not None:
+            v.append(jnp.maximum(self.buckling_factor * q.axial / q.p_cr - 1, 0.0))
+        if self.max_rod_stress is not None:
+            v.append(jnp.maximum(jnp.abs(q.axial) / q.area / self.max_rod_stress - 1, 0.0))
+        return jnp.concatenate([jnp.ravel(x) for x in v])
+
+
+# -- the problem ----------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Problem:
+    """Minimise ``objective`` over ``variables`` within ``[lower, upper]``, the other design fields
+    fixed at ``design``, under ``constraints``, over ``task``.
+
+    ``temperature`` is the smooth maximum's, relative to ``scale`` (the exact objective of the
+    initial design); ``penalty`` weighs the sum of squared normalised violations against the
+    objective divided by ``scale``. A pytree (names, objective, constraints static), so problems
+    of one structure share compiled code.
+    """
+
+    variables: tuple[str, ...]
+    lower: np.ndarray
+    upper: np.ndarray
+    design: dict[str, float]
+    task: Task
+    task_spec: tuple = ()
+    objective: str = "peak_actuator_force"
+    constraints: Constraints = Constraints()
+    temperature: float = 0.005
+    penalty: float = 100.0
+    scale: float = 1.0
+
+    @property
+    def initial(self) -> np.ndarray:
+        return np.array([self.design[n] for n in self.variables])
+
+    def bounds_of(self, name: str) -> tuple[float, float]:
+        i = self.variables.index(name)
+        return float(self.lower[i]), float(self.upper[i])
+
+    def to_unit(self, x):
+        return (x - self.lower) / (self.upper - self.lower)
+
+    def from_unit(self, z):
+        return self.lower + z * (self.upper - self.lower)
+
+    def full_design(self, x) -> dict:
+        return {**self.design, **{n: x[..., i] for i, n in enumerate(self.variables)}}
+
+
+_DYNAMIC = ("lower", "upper", "design", "task", "temperature", "penalty", "scale")
+_STATIC = ("variables", "task_spec", "objective", "constraints")
+jax.tree_util.register_dataclass(Problem, data_fields=list(_DYNAMIC), meta_fields=list(_STATIC))
+
+
+def evaluate(problem: Problem, x) -> dict[str, jax.Array]:
+    """Exact objective, smooth objective, peak actuator force, margins and feasibility at ``x``
+    (physical variable values, ``(n,)``); pure, so ``jax.jit`` / ``jax.vmap`` apply."""
+    q = _quantities(problem.task, problem.full_design(x))
+    f = OBJECTIVES[problem.objective][1]
+    v = problem.constraints.violations(q)
+    serial = jnp.sign(q.reach) * jnp.sqrt(jnp.abs(q.reach))
+    return {
+        "objective": f(q, None),
+        "smooth_objective": f(q, problem.temperature * problem.scale),
+        "peak_actuator_force": jnp.max(jnp.abs(q.f10)),
+        "violation": jnp.max(v),
+        "penalty": jnp.sum(v * v),
+        "feasible": jnp.all(q.valid) & (jnp.max(v) <= 0),
+        "min_serial_margin": jnp.min(serial),
+        "min_parallel_margin": jnp.min(q.parallel),
+        "max_buckling_ratio": jnp.max(q.axial / q.p_cr),
+        "peak_rod_stress": jnp.max(jnp.abs(q.axial) / q.area),
+        "rod_mass": design_params(problem.full_design(x)).rod_mass[0],
+    }
+
+
+def _evaluate_unit(problem: Problem, z):
+    return evaluate(problem, problem.from_unit(z))
+
+
+def _loss(problem: Problem, z):
+    """Smooth objective / scale + penalty, and the metrics, at scaled variables ``z``."""
+    m = _evaluate_unit(problem, z)
+    return m["smooth_objective"] / problem.scale + problem.penalty * m["penalty"], m
+
+
+_evaluate_jit = jax.jit(evaluate)
+
+
+@functools.partial(jax.jit, static_argnames="batch_size")
+def _evaluate_many(problem: Problem, xs, batch_size: int = 512):
+    return jax.lax.map(lambda x: evaluate(problem, x), xs, batch_size=min(batch_size, xs.shape[0]))
+
+
+def sweep(problem: Problem, designs, batch_size: int = 512) -> dict[str, np.ndarray]:
+    """:func:`evaluate` at each row of ``designs`` ((M, n), physical values), vmapped in batches
+    of ``batch_size`` designs; returns NumPy arrays (M,) by metric name."""
+    designs = jnp.atleast_2d(jnp.asarray(designs, dtype=jnp.zeros(()).dtype))
+    if designs.shape[-1] != len(problem.variables):
+        raise DesignError(
+            f"sweep: designs must have shape (M, {len(problem.variables)}), got {designs.shape}"
+        )
+    return {k: np.asarray(v) for k, v in _evaluate_many(problem, designs, batch_size=batch_size).items()}
+
+
+def _check_bounds(variables: Mapping) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
+    if not variables:
+        raise DesignError("no design variables")
+    for name, bounds in variables.items():
+        if name not in DESIGN_FIELDS:
+            close = difflib.get_close_matches(name, DESIGN_FIELDS, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else f"; known: {', '.join(DESIGN_FIELDS)}"
+            raise DesignError(f"unknown design variable {name!r}{hint}")
+        lo, hi = (float(b) for b in bounds)
+        if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+            raise DesignError(f"design variable {name!r}: bounds [{lo:g}, {hi:g}] are empty or inverted")
+    arr = np.array([[float(b) for b in v] for v in variables.values()])
+    return tuple(variables), arr[:, 0], arr[:, 1]
+
+
+def make_problem(
+    variables: Mapping[str, Sequence[float] | None] | Sequence[str] = (
+        "base_radius",
+        "platform_radius",
+        "slider_length",
+        "rod_length",
+        "rod_outer_diameter",
+    ),
+    *,
+    objective: str = "peak_actuator_force",
+    constraints: Constraints = Constraints(),
+    design: Mapping[str, float] | None = None,
+    samples: int = 61,
+    examples: Sequence[str] = ("translation", "rotation"),
+    temperature: float = 0.005,
+    penalty: float = 100.0,
+) -> Problem:
+    """A checked :class:`Problem`. ``variables``: names (bounds ``[0.6 x, 1.4 x]`` of the initial
+    value) or ``name -> [lower, upper]`` (None for the default). ``design`` overrides fields of
+    :func:`paper_design` (the start). Raises :class:`DesignError` (a ``ValueError``) naming an
+    unknown variable or objective, empty bounds, or the constraint an infeasible start violates."""
+    base = paper_design()
+    for name, value in (design or {}).items():
+        if name not in DESIGN_FIELDS:
+            raise DesignError(f"unknown design field {name!r}; known: {', '.join(DESIGN_FIELDS)}")
+        base[name] = float(value)
+    if not isinstance(variables, Mapping):
+        variables = dict.fromkeys(variables)
+    for name in variables:
+        if name not in DESIGN_FIELDS:
+            _check_bounds({name: (0, 1)})
+    variables = {n: (0.6 * base[n], 1.4 * base[n]) if b is None else b for n, b in variables.items()}
+    names, lower, upper = _check_bounds(variables)
+    if objective not in OBJECTIVES:
+        raise DesignError(f"unknown objective {objective!r}; expected one of {', '.join(OBJECTIVES)}")
+    for field in dataclasses.fields(constraints):
+        value = getattr(constraints, field.name)
+        if value is not None and not (np.isfinite(value) and value > 0):
+            raise DesignError(f"constraint {field.name} must be a positive number, got {value!r}")
+    problem = Problem(
+        names,
+        lower,
+        upper,
+        base,
+        paper_task(samples, tuple(examples)),
+        (("examples", tuple(examples)), ("samples", samples)),
+        objective,
+        constraints,
+        temperature,
+        penalty,
+    )
+    x0 = problem.initial
+    outside = [n for n, v, lo, hi in zip(names, x0, lower, upper, strict=True) if not lo <= v <= hi]
+    if outside:
+        raise DesignError(f"the initial design lies outside the bounds of {', '.join(outside)}")
+    m = jax.device_get(_evaluate_jit(problem, jnp.asarray(x0)))
+    if not m["feasible"]:
+        raise DesignError(f"the initial design is infeasible: {_describe_infeasible(problem, m)}")
+    return dataclasses.replace(problem, scale=float(m["objective"]))
+
+
+def _describe_infeasible(problem: Problem, m) -> str:
+    c = problem.constraints
+    why = []
+    if m["min_serial_margin"] <= 0:
+        why.append("a task pose is out of reach")
+    elif m["min_serial_margin"] < c.serial_margin:
+        why.append(f"serial_margin {m['min_serial_margin']:.4g} < {c.serial_margin:g}")
+    if c.parallel_margin is not None and m["min_parallel_margin"] < c.parallel_margin:
+        why.append(f"parallel_margin {m['min_parallel_margin']:.4g} < {c.parallel_margin:g}")
+    if c.buckling_factor is not None and m["max_buckling_ratio"] * c.buckling_factor > 1:
+        why.append(
+            f"buckling_factor: P_cr / compression = {1 / m['max_buckling_ratio']:.4g} < {c.buckling_factor:g}"
+        )
+    if c.max_rod_stress is not None and m["peak_rod_stress"] > c.max_rod_stress:
+        why.append(f"max_rod_stress: {m['peak_rod_stress']:.4g} Pa > {c.max_rod_stress:g} Pa")
+    return "; ".join(why) or "a task pose is singular"
+
+
+def load_problem(path: str | os.PathLike, **overrides) -> Problem:
+    """A :class:`Problem` from a TOML file with optional keys ``objective``, ``temperature``,
+    ``penalty``, tables ``[variables]`` (``name = [lower, upper]``, or ``name = "default"``),
+    ``[design]`` (fixed values, e.g. ``rod_density = 2700``), ``[task]`` (``examples``,
+    ``samples``) and ``[constraints]`` (:class:`Constraints` fields; ``false`` drops one)."""
+    path = Path(path)
+    try:
+        table = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise DesignError(f"cannot read config file {path}: {exc.strerror or exc}") from exc
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise DesignError(f"{path}: not valid TOML: {exc}") from exc
+    known = {"objective", "temperature", "penalty", "variables", "design", "task", "constraints", "steps"}
+    task = dict(table.get("task", {}))
+    kwargs = {k: table[k] for k in ("objective", "temperature", "penalty") if k in table}
+    try:
+        for key in table:
+            if key not in known:
+                raise DesignError(f"unknown key {key!r}; expected one of {', '.join(sorted(known))}")
+        for key in task:
+            if key not in ("examples", "samples"):
+                raise DesignError(f"[task]: unknown key {key!r}; expected examples, samples")
+        cons = {k: (None if v is False else v) for k, v in table.get("constraints", {}).items()}
+        names = [f.name for f in dataclasses.fields(Constraints)]
+        for key in cons:
+            if key not in names:
+                raise DesignError(
+                    f"[constraints]: unknown constraint {key!r}; expected one of {', '.join(names)}"
+                )
+        if "variables" in table:
+            kwargs["variables"] = {k: None if v == "default" else v for k, v in table["variables"].items()}
+            for name, b in kwargs["variables"].items():
+                if b is not None and (not isinstance(b, list) or len(b) != 2):
+                    raise DesignError(f"design variable {name!r}: expected [lower, upper], got {b!r}")
+        kwargs.update(overrides)
+        return make_problem(constraints=Constraints(**cons), design=table.get("design"), **task, **kwargs)
+    except DesignError as exc:
+        raise DesignError(f"{path}: {exc}") from exc
+
+
+def config_steps(path: str | os.PathLike, default: int = 200) -> int:
+    """The ``steps`` key of a config file (checked), or ``default``."""
+    steps = tomllib.loads(Path(path).read_text(encoding="utf-8")).get("steps", default)
+    if not isinstance(steps, int) or isinstance(steps, bool) or steps < 0:
+        raise DesignError(f"{path}: steps must be an integer >= 0, got {steps!r}")
+    return steps
+
+
+# -- optimiser and baseline ---------------------------------------------------------------------
+
+
+class OptimizationResult(NamedTuple):
+    """``history``: per step (of the iterate before the step) the exact and smooth objective,
+    peak actuator force, constraint violation, feasibility and evaluations spent; ``initial`` and
+    ``optimized`` (the best feasible iterate): variable values ``x`` and :func:`evaluate` metrics."""
+
+    problem: Problem
+    history: dict[str, np.ndarray]
+    initial: dict
+    optimized: dict
+
+
+def _optimizer(learning_rate):
+    """Adam after clipping the gradient's norm to 1 (a penalty spike would otherwise inflate Adam's
+    second moment and stall the following steps)."""
+    return optax.chain(optax.clip_by_global_norm(1.0), optax.adam(learning_rate))
+
+
+_value_and_grad = jax.jit(jax.value_and_grad(_loss, argnums=1, has_aux=True))
+
+
+@jax.jit
+def _update(z, g, state, learning_rate):
+    """One Adam step projected onto the bounds (``z`` clipped to [0, 1])."""
+    updates, state = _optimizer(learning_rate).update(g, state, z)
+    return jnp.clip(optax.apply_updates(z, updates), 0.0, 1.0), state
+
+
+def optimize(
+    problem: Problem, steps: int = 200, learning_rate: float = 0.05, *, show_progress: bool | None = None
+) -> OptimizationResult:
+    """Adam on the variables scaled to [0, 1], projected onto the bounds after each step; keeps the
+    best feasible iterate. The value-and-gradient and the update are jit-compiled once per problem
+    structure (a second run, or another problem with the same names, does not recompile)."""
+    if steps < 0:
+        raise DesignError(f"steps must be >= 0, got {steps}")
+    z = jnp.asarray(problem.to_unit(problem.initial))
+    state = _optimizer(learning_rate).init(z)
+    records, best = [], None
+    for k in progress(range(steps + 1), total=steps + 1, desc="optimize", enable=show_progress):
+        if k < steps:
+            (_, m), g = _value_and_grad(problem, z)
+            z_next, state = _update(z, g, state, learning_rate)
+        else:  # the last iterate: one forward evaluation
+            m = _evaluate_jit(problem, problem.from_unit(z))
+        m = {key: np.asarray(v) for key, v in jax.device_get(m).items()}
+        m["evaluations"] = 2 * k + 1
+        records.append(m)
+        if m["feasible"] and (best is None or m["objective"] < best[1]["objective"]):
+            best = (np.asarray(problem.from_unit(z)), m)
+        if k < steps:
+            z = z_next
+    history = {key: np.array([r[key] for r in records]) for key in records[0]}
+    history["best_objective"] = np.fmin.accumulate(
+        np.where(history["feasible"], history["objective"], np.nan)
+    )
+    start = {"x": problem.initial, **records[0]}
+    return OptimizationResult(problem, history, start, {"x": best[0], **best[1]})
+
+
+def differential_evolution(
+    problem: Problem, budget: int, population: int = 16, *, seed: int = 0, mutation=0.7, crossover=0.9
+) -> dict[str, np.ndarray]:
+    """DE/rand/1/bin on the scaled variables, the start in the first population; a feasible design
+    beats an infeasible one, feasible ones compare by the exact objective, infeasible ones by
+    violation. One evaluation per design; stops before exceeding ``budget``. Returns
+    ``evaluations``, ``best_objective`` (best feasible so far, NaN before one is found), ``x``."""
+    rng = np.random.default_rng(seed)
+    n = len(problem.variables)
+
+    def score(z):
+        m = jax.device_get(_evaluate_many(problem, problem.from_unit(jnp.asarray(z))))
+        return np.where(m["feasible"], m["objective"] / problem.scale, 1e6 + m["violation"])
+
+    pop = rng.uniform(size=(population, n))
+    pop[0] = problem.to_unit(problem.initial)
+    fit = score(pop)
+    evals, best = [population], [np.min(fit)]
+    while evals[-1] + population <= budget:
+        idx = np.array(
+            [rng.choice(np.delete(np.arange(population), i), 3, replace=False) for i in range(population)]
+        )
+        mutant = np.clip(pop[idx[:, 0]] + mutation * (pop[idx[:, 1]] - pop[idx[:, 2]]), 0, 1)
+        cross = rng.uniform(size=(population, n)) < crossover
+        cross[np.arange(population), rng.integers(n, size=population)] = True
+        trial = np.where(cross, mutant, pop)
+        trial_fit = score(trial)
+        better = trial_fit <= fit
+        pop[better], fit[better] = trial[better], trial_fit[better]
+        evals.append(evals[-1] + population)
+        best.append(np.min(fit))
+    best = np.array(best)
+    return {
+        "evaluations": np.array(evals),
+        "best_objective": np.where(best < 1e6, best * problem.scale, np.nan),
+        "x": problem.from_unit(pop[np.argmin(fit)]),
+    }
+
+
+# -- results ------------------------------------------------------------------------------------
+
+
+def _numbers(x):
+    return np.asarray(x).tolist()
+
+
+def _summary(problem: Problem, point: dict) -> dict:
+    params = design_params(problem.full_design(jnp.asarray(point["x"])))
+    keys = ("objective", "violation", "min_serial_margin", "min_parallel_margin", "max_buckling_ratio")
+    return {
+        "variables": dict(zip(problem.variables, _numbers(point["x"]), strict=True)),
+        "params": {name: _numbers(getattr(params, name)) for name in PARAM_FIELDS},
+        "peak_actuator_force": float(point["peak_actuator_force"]),
+        "feasible": bool(point["feasible"]),
+        "constraints": {k: float(point[k]) for k in keys},
+        "rod_mass": float(point["rod_mass"]),
+    }
+
+
+def result_json(result: OptimizationResult) -> dict:
+    """The contents of ``result.json`` (plain numbers; NaN-free)."""
+    p = result.problem
+    h = result.history
+    keys = ("objective", "smooth_objective", "peak_actuator_force", "violation", "feasible", "evaluations")
+    task = dict(p.task_spec)
+    return {
+        "samples": task["samples"],
+        "task": {"examples": list(task["examples"]), "samples": task["samples"]},
+        "objective": p.objective,
+        "objective_unit": OBJECTIVES[p.objective][0],
+        "variables": list(p.variables),
+        "bounds": {
+            n: [float(lo), float(hi)] for n, lo, hi in zip(p.variables, p.lower, p.upper, strict=True)
+        },
+        "design": dict(p.design),
+        "constraints": dataclasses.asdict(p.constraints),
+        "temperature": p.temperature,
+        "penalty": p.penalty,
+        "steps": len(h["objective"]) - 1,
+        "feasible": bool(result.optimized["feasible"]),
+        "history": {k: _numbers(h[k]) for k in keys},
+        "initial": _summary(p, result.initial),
+        "optimized": _summary(p, result.optimized),
+    }
+
+
+def write_result(result: OptimizationResult, out: str | os.PathLike, dpi: int = 120) -> list[Path]:
+    """Write ``<out>/result.json`` and ``<out>/convergence.png`` atomically
+    (:func:`prr3jax.simulate.write_atomically`)."""
+    from . import plots
+
+    text = json.dumps(result_json(result), indent=2, allow_nan=False)
+
+    def write(staging: Path) -> list[str]:
+        (staging / "result.json").write_text(text + "\n", encoding="utf-8")
+        unit = OBJECTIVES[result.problem.objective][0]
+        fig = plots.convergence_figure(result.history, objective=result.problem.objective, unit=unit)
+        fig.savefig(staging / "convergence.png", dpi=dpi)
+        return ["result.json", "convergence.png"]
+
+    return write_atomically(out, write)

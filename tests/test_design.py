@@ -1,0 +1,215 @@
+"""Design sizing (issue 5): mass model, objective gradients, convergence, result.json, bad input.
+
+Expected loads are recomputed here through the public API (paper_motion, inverse_dynamics).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import math
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import prr3jax as pj
+from prr3jax import design
+from prr3jax.cli import main
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def problem():
+    return design.make_problem()
+
+
+def run_cli(argv):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(argv)
+    return code, out.getvalue(), err.getvalue()
+
+
+def task_peak(params, samples=61, examples=("translation", "rotation")):
+    """max |actuator force| over the task, from the library directly."""
+    t = np.linspace(0.0, 3.0, samples)
+    peaks = [
+        np.max(np.abs(np.asarray(pj.inverse_dynamics(params, pj.paper_motion(t, e)).actuator)))
+        for e in examples
+    ]
+    return max(peaks)
+
+
+# -- mass model ---------------------------------------------------------------------------------
+
+
+def test_paper_design_reproduces_paper_params():
+    got, want = pj.design_params(pj.paper_design()), pj.paper_params()
+    for name in pj.PARAM_FIELDS:
+        np.testing.assert_allclose(
+            getattr(got, name), getattr(want, name), rtol=1e-12, atol=1e-15, err_msg=name
+        )
+
+
+def test_mass_model_bar_and_plate_formulas():
+    d, l2, rho, r, t, rho3 = 0.03, 0.25, 2700.0, 0.12, 0.01, 1200.0
+    dz = {**pj.paper_design(), "rod_outer_diameter": d, "rod_wall": d, "rod_length": l2, "rod_density": rho}
+    dz.update(platform_radius=r, plate_thickness=t, plate_density=rho3)
+    p = pj.design_params(dz)
+    m2 = rho * math.pi * d**2 / 4 * l2  # solid bar
+    np.testing.assert_allclose(p.rod_mass, m2, rtol=1e-12)
+    np.testing.assert_allclose(p.rod_inertia, m2 * l2**2 / 12, rtol=1e-12)
+    np.testing.assert_allclose(p.rod_com, l2 / 2, rtol=1e-12)
+    a = r * math.sqrt(3)  # plate edge
+    m3 = rho3 * t * math.sqrt(3) / 4 * a**2
+    np.testing.assert_allclose(p.platform_mass, m3, rtol=1e-12)
+    np.testing.assert_allclose(p.platform_inertia, m3 * a**2 / 12, rtol=1e-12)  # = m3 r^2 / 4
+    area, inertia = design.rod_section({"rod_outer_diameter": 0.04, "rod_wall": 0.005})
+    np.testing.assert_allclose(area, math.pi / 4 * (0.04**2 - 0.03**2), rtol=1e-12)
+    np.testing.assert_allclose(inertia, math.pi / 64 * (0.04**4 - 0.03**4), rtol=1e-12)
+
+
+# -- objective and gradient ---------------------------------------------------------------------
+
+
+def test_loss_gradient_matches_central_differences(problem):
+    def loss(z, p):  # the optimiser's own compiled value-and-gradient
+        return design._value_and_grad(p, jnp.asarray(z))[0][0]
+
+    def grad(z, p):
+        return design._value_and_grad(p, jnp.asarray(z))[1]
+
+    z0 = problem.to_unit(problem.initial)
+    # the start, a point with an active penalty (serial margin violated) and one beyond reach
+    for z in (z0, np.array([0.6, 0.3, 0.5, 0.4, 0.4]), np.array([1.0, 0.0, 0.5, 0.0, 0.5])):
+        g = np.asarray(grad(jnp.asarray(z), problem))
+        assert np.all(np.isfinite(g))
+        h = 1e-6
+        fd = [(loss(z + h * e, problem) - loss(z - h * e, problem)) / (2 * h) for e in np.eye(len(z))]
+        np.testing.assert_allclose(g, fd, rtol=1e-5, atol=1e-8 * np.max(np.abs(g)))
+    m = design._evaluate_jit(problem, problem.from_unit(jnp.array([1.0, 0.0, 0.5, 0.0, 0.5])))
+    assert not m["feasible"] and m["min_serial_margin"] < 0  # out of reach, and still finite
+    assert all(np.isfinite(np.asarray(v)) for v in m.values())
+
+
+def test_smooth_peak_bounds_the_exact_peak(problem):
+    m = design._evaluate_jit(problem, jnp.asarray(problem.initial))
+    n = 2 * 61 * 3
+    tau = problem.temperature * problem.scale
+    assert m["objective"] <= m["smooth_objective"] <= m["objective"] + tau * math.log(n) + 1e-12
+    np.testing.assert_allclose(m["objective"], task_peak(pj.paper_params()), rtol=1e-12)
+
+
+# -- optimiser ----------------------------------------------------------------------------------
+
+
+def test_converges_to_the_lower_bound_of_plate_thickness():
+    """The peak actuator force grows with the platform mass, so the optimum is the lower bound."""
+    t0 = pj.paper_design()["plate_thickness"]
+    prob = design.make_problem({"plate_thickness": (0.5 * t0, 1.5 * t0)}, samples=11)
+    res = design.optimize(prob, steps=40, learning_rate=0.1, show_progress=False)
+    np.testing.assert_allclose(res.optimized["x"], [0.5 * t0], rtol=1e-12)
+    lower = pj.design_params({**pj.paper_design(), "plate_thickness": 0.5 * t0})
+    np.testing.assert_allclose(res.optimized["objective"], task_peak(lower, samples=11), rtol=1e-12)
+    assert res.optimized["objective"] < 0.9 * res.initial["objective"]
+
+
+def test_optimize_keeps_the_best_feasible_iterate(problem):
+    res = design.optimize(problem, steps=30, show_progress=False)
+    h = res.history
+    assert not h["feasible"].all(), "this run should visit infeasible iterates (the test would be vacuous)"
+    assert res.optimized["feasible"]
+    assert res.optimized["objective"] == np.min(h["objective"][h["feasible"]])
+    assert res.optimized["objective"] < 0.85 * res.initial["objective"]
+    assert list(h["evaluations"][:3]) == [1, 3, 5]
+
+
+def test_sweep_matches_evaluate_and_de_respects_budget(problem):
+    rng = np.random.default_rng(1)
+    xs = problem.from_unit(rng.uniform(size=(16, 5)))
+    s = pj.sweep(problem, xs)
+    one = design._evaluate_jit(problem, jnp.asarray(xs[3]))
+    np.testing.assert_allclose(s["objective"][3], one["objective"], rtol=1e-12)
+    de = design.differential_evolution(problem, budget=70, population=16)
+    assert de["evaluations"][-1] <= 70 and list(de["evaluations"]) == [16, 32, 48, 64]
+    assert np.all(np.diff(de["best_objective"]) <= 0)
+
+
+# -- CLI and result.json ------------------------------------------------------------------------
+
+
+def test_cli_writes_result_matching_library_loads(tmp_path):
+    out = tmp_path / "run"
+    code, stdout, _ = run_cli(["optimize", "--steps", "5", "--out", str(out)])
+    assert code == 0, stdout
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # no staging left behind
+    assert (out / "convergence.png").read_bytes()[:8] == PNG_MAGIC
+    text = (out / "result.json").read_text()
+    assert "NaN" not in text and "Infinity" not in text
+    result = json.loads(text)
+    assert result["samples"] == 61 and result["task"]["examples"] == ["translation", "rotation"]
+    assert result["objective"] == "peak_actuator_force" and result["feasible"] is True
+    assert set(result["bounds"]) == {
+        "base_radius",
+        "platform_radius",
+        "slider_length",
+        "rod_length",
+        "rod_outer_diameter",
+    }
+    assert len(result["history"]["objective"]) == 6
+    for key in ("initial", "optimized"):
+        entry = result[key]
+        params = pj.RobotParams(**{k: np.asarray(v) for k, v in entry["params"].items()})
+        assert entry["feasible"]
+        np.testing.assert_allclose(entry["peak_actuator_force"], task_peak(params), rtol=1e-12)
+        for name, (lo, hi) in result["bounds"].items():
+            assert lo <= entry["variables"][name] <= hi
+    initial = pj.RobotParams(**{k: np.asarray(v) for k, v in result["initial"]["params"].items()})
+    np.testing.assert_allclose(initial.rod_mass, pj.paper_params().rod_mass, rtol=1e-12)
+    assert result["optimized"]["peak_actuator_force"] < result["initial"]["peak_actuator_force"]
+
+
+# -- bad input ----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "kwargs, words",
+    [
+        ({"variables": {"rod_lenght": None}}, "rod_lenght"),
+        ({"variables": {"rod_length": (0.3, 0.1)}}, "rod_length"),
+        ({"variables": {"rod_length": (0.2, 0.2)}}, "empty or inverted"),
+        ({"objective": "peak_torque"}, "peak_torque"),
+        ({"design": {"rod_length": 0.15}}, "out of reach"),
+        ({"variables": {"rod_length": (0.3, 0.4)}}, "outside the bounds of rod_length"),
+    ],
+)
+def test_bad_problems_raise_value_error_naming_it(kwargs, words):
+    with pytest.raises(ValueError, match=words):
+        design.make_problem(**kwargs)
+
+
+def test_infeasible_start_names_the_constraint():
+    with pytest.raises(ValueError, match="serial_margin 0.27"):
+        design.make_problem(design={"rod_length": 0.175})
+
+
+@pytest.mark.parametrize(
+    "config, words",
+    [
+        ("[variables]\nbase_radus = [0.2, 0.4]\n", "base_radus"),
+        ('objective = "weight"\n', "weight"),
+        ("[variables]\nbase_radius = [0.4, 0.2]\n", "base_radius"),
+        ("[constraints]\ntwist = 1.0\n", "twist"),
+        ("objective = \n", "not valid TOML"),
+    ],
+)
+def test_cli_bad_config_exits_2_with_one_message(tmp_path, config, words):
+    path = tmp_path / "problem.toml"
+    path.write_text(config)
+    code, stdout, stderr = run_cli(["optimize", "--config", str(path), "--out", str(tmp_path / "o")])
+    assert code == 2
+    assert words in stderr and "Traceback" not in stderr and len(stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()
