@@ -8,7 +8,8 @@ virtual velocity, keeping every actuator and every other constraint closed; eq. 
 the virtual velocities of all bodies (the printed braces of (12)-(17) repeat one term loosely;
 here each component uses its own motion, DESIGN.md section 3).
 
-Sign conventions: ``F_k0 = m_k a_k - m_k g - f_ext`` and ``M_k0`` (about joint ``A_k``) are the
+Sign conventions: ``F_k0 = m_k a_k - m_k g - f_ext`` and ``M_k0`` (about joint ``A_k``; the
+platform's is computed about G and moved to ``A3`` of each leg in eq. 11) are the
 paper's ``-f_in - f*`` and ``-m_in - m*``; a constraint wrench ``(f, m)`` acting on body k
 produces power ``f . v + m omega`` in the opening motion, which equals ``sum_k F_k0 . v_k +
 M_k0 omega_k``. The virtual motion for ``f10y`` slides slider i along ``n_i``; for ``m10`` it
@@ -80,7 +81,8 @@ class PaperLoads(NamedTuple):
 
 
 class BodyWrenches(NamedTuple):
-    """Eq. (10)'s ``F_k0``, ``M_k0`` of slider (about A1), rod (about A2), platform (about G)."""
+    """Eq. (10)'s ``F_k0``, ``M_k0`` of slider (about A1), rod (about A2), platform (about G);
+    NaN for the legs out of reach."""
 
     slider_fx: jax.Array
     slider_fy: jax.Array
@@ -168,9 +170,8 @@ def body_wrenches(params: RobotParams, motion: PlatformMotion, wrench=None) -> B
     params = kin.check_params(params)
     motion = _check_motion(motion)
     geo = kin.leg_geometry(params, motion.pose)
-    legs = [_leg_wrench(params, i, g, motion) for i, g in enumerate(geo)]
-    stacked = [kin.stack_legs(v) for v in zip(*legs, strict=True)]
-    return BodyWrenches(*stacked, *_platform_wrench(params, motion, _check_wrench(wrench, motion.pose)))
+    legs = kin._stack_masked(geo, [_leg_wrench(params, i, g, motion) for i, g in enumerate(geo)])
+    return BodyWrenches(*legs, *_platform_wrench(params, motion, _check_wrench(wrench, motion.pose)))
 
 
 def _virtual_work_loads(geo: kin.Geometry, legs: list[_LegWrench], platform, cols) -> JointLoads:
@@ -246,18 +247,23 @@ def inverse_dynamics(
     ``method="virtual_work"`` (default) is the paper's eqs. (10)-(17); ``"newton_euler"`` solves
     the 21 per-body balance equations instead (independent check). ``wrench`` is an external
     ``(Fx, Fy, Mz about G)`` on the platform, ``(..., 3)``. Poses out of reach or closer to a
-    singularity than the tolerances give NaN loads and non-zero ``flags``.
+    singularity than the tolerances give NaN loads and non-zero ``flags``. The result's dtype is
+    the promotion of the params' and the motion's (cast both to float32 for a float32 run).
     """
     params = kin.check_params(params)
     motion = _check_motion(motion)
     wrench = _check_wrench(wrench, motion.pose)
     if method not in METHODS:
         raise ValueError(f"inverse_dynamics: unknown method {method!r}; expected one of {METHODS}")
-    geo = kin.leg_geometry(params, motion.pose)
-    cols, det = kin._platform_inverse(geo)
-    flags = kin._diagnostics(params, geo, det, serial_tol, parallel_tol).flags
+    # non-finite inputs are flagged, and replaced by zeros so that no NaN reaches a gradient
     finite = jnp.all(jnp.isfinite(jnp.concatenate(jnp.broadcast_arrays(*motion, wrench), -1)), -1)
+    motion = PlatformMotion(*(jnp.where(finite[..., None], a, 0) for a in motion))
+    wrench = jnp.where(finite[..., None], wrench, 0)
+    geo = kin.leg_geometry(params, motion.pose)
+    adjugate, det = kin._platform_adjugate(geo)
+    flags = kin._diagnostics(params, geo, det, serial_tol, parallel_tol).flags
     flags = flags | jnp.where(finite, 0, kin.FLAG_NONFINITE)[..., None]
+    cols = kin._platform_inverse(adjugate, det, jnp.all(flags == 0, axis=-1))
     if method == "newton_euler":
         from .newton_euler import newton_euler_loads
 

@@ -269,19 +269,27 @@ def _relative_accelerations(g: LegGeometry, acc, rates: RelativeRates) -> Relati
     return RelativeAccelerations(gamma10, eps21, wd - eps21)
 
 
+def _stack_masked(geo: Geometry, per_leg):
+    """Per-leg tuples of arrays as stacked ``(..., 3)`` arrays, NaN for legs out of reach."""
+    ok = stack_legs([g.reachable for g in geo])
+    return [jnp.where(ok, stack_legs(v), jnp.nan) for v in zip(*per_leg, strict=True)]
+
+
 def relative_velocities(params: RobotParams, pose, vel) -> RelativeRates:
-    """Eq. (6), solved per leg in closed form for ``v10``, ``omega21``, ``omega32``."""
+    """Eq. (6), solved per leg in closed form for ``v10``, ``omega21``, ``omega32``; NaN for legs
+    out of reach."""
     geo = leg_geometry(check_params(params), pose)
     vel = check_vector3("vel", vel)
-    return RelativeRates(*map(stack_legs, zip(*(_relative_velocities(g, vel) for g in geo), strict=True)))
+    return RelativeRates(*_stack_masked(geo, [_relative_velocities(g, vel) for g in geo]))
 
 
 def relative_accelerations(params: RobotParams, pose, vel, acc) -> RelativeAccelerations:
-    """Eq. (9), per leg: ``gamma10``, ``eps21``, ``eps32`` (misprints corrected, DESIGN.md 3)."""
+    """Eq. (9), per leg: ``gamma10``, ``eps21``, ``eps32`` (misprints corrected, DESIGN.md 3); NaN
+    for legs out of reach."""
     geo = leg_geometry(check_params(params), pose)
     vel, acc = check_vector3("vel", vel), check_vector3("acc", acc)
-    per_leg = (_relative_accelerations(g, acc, _relative_velocities(g, vel)) for g in geo)
-    return RelativeAccelerations(*map(stack_legs, zip(*per_leg, strict=True)))
+    per_leg = [_relative_accelerations(g, acc, _relative_velocities(g, vel)) for g in geo]
+    return RelativeAccelerations(*_stack_masked(geo, per_leg))
 
 
 # -- Jacobians and virtual motions (eqs. 7-8) ---------------------------------------------------
@@ -292,11 +300,12 @@ def _platform_row(g: LegGeometry):
     return g.ex, g.ey, _cross(g.sx, g.sy, g.ex, g.ey)
 
 
-def _platform_inverse(geo: Geometry):
-    """Columns of ``J_p^{-1}`` (closed-form adjugate) and ``det J_p``.
+def _platform_adjugate(geo: Geometry):
+    """Columns of the adjugate of ``J_p`` (closed form) and ``det J_p``.
 
-    Column j, ``(kx, ky, kw)``, is the platform twist ``(vG, omega)`` produced by a unit value of
-    ``e_j . b_j`` in leg j and zero in the others (eq. 7 with the rods eliminated).
+    Column j divided by ``det J_p``, ``(kx, ky, kw)``, is the platform twist ``(vG, omega)``
+    produced by a unit value of ``e_j . b_j`` in leg j and zero in the others (eq. 7 with the
+    rods eliminated); see :func:`_platform_inverse`.
     """
     rows = [_platform_row(g) for g in geo]
     cols = []
@@ -304,8 +313,14 @@ def _platform_inverse(geo: Geometry):
         (ax, ay, aw), (bx, by, bw) = rows[(j + 1) % 3], rows[(j + 2) % 3]
         cols.append((ay * bw - aw * by, aw * bx - ax * bw, ax * by - ay * bx))
     det = sum(r * c for r, c in zip(rows[0], cols[0], strict=True))
-    inv = 1.0 / _safe(det != 0, det)
-    return [tuple(c * inv for c in col) for col in cols], det
+    return cols, det
+
+
+def _platform_inverse(cols, det, ok):
+    """Columns of ``J_p^{-1}``; ``det`` is replaced by 1 where ``ok`` is false (the pose is
+    flagged), so that no huge or infinite value reaches the loads or their gradients."""
+    inv = 1.0 / _safe(ok, det)
+    return [tuple(c * inv for c in col) for col in cols]
 
 
 def platform_jacobian(params: RobotParams, pose):
@@ -315,12 +330,19 @@ def platform_jacobian(params: RobotParams, pose):
     Parallel singularity: ``det J_p = 0``; serial singularity: ``d_i = 0``.
     """
     geo = leg_geometry(check_params(params), pose)
+    jp, d = _platform_jacobian(geo)
+    ok = stack_legs([g.reachable for g in geo])
+    return jnp.where(ok[..., None], jp, jnp.nan), jnp.where(ok, d, jnp.nan)
+
+
+def _platform_jacobian(geo: Geometry):
     rows = [stack_legs(_platform_row(g)) for g in geo]
     return jnp.stack(rows, axis=-2), stack_legs([g.ue for g in geo])
 
 
 def inverse_jacobian(params: RobotParams, pose):
-    """``d lam / d pose`` (``(..., 3, 3)``): rows ``(e_i, sigma_i x e_i) / (u_i . e_i)``."""
+    """``d lam / d pose`` (``(..., 3, 3)``): rows ``(e_i, sigma_i x e_i) / (u_i . e_i)``; NaN rows
+    for legs out of reach."""
     jp, d = platform_jacobian(params, pose)
     return jp / d[..., None]
 
@@ -335,7 +357,7 @@ class Diagnostics(NamedTuple):
 
 
 def _diagnostics(params: RobotParams, geo: Geometry, det, serial_tol, parallel_tol) -> Diagnostics:
-    """Reach, margins and flags; ``det`` is ``det J_p`` from :func:`_platform_inverse`.
+    """Reach, margins and flags; ``det`` is ``det J_p`` from :func:`_platform_adjugate`.
 
     The parallel margin is ``|det J_p D|`` over the product of the row norms of ``J_p D``, with
     ``D = diag(1, 1, 1/r)`` making the moment column dimensionless (Hadamard: within [0, 1]).
@@ -364,7 +386,7 @@ def diagnostics(params: RobotParams, pose, *, serial_tol=SERIAL_TOL, parallel_to
     """Each leg's reach, the serial margin ``u . e`` and the parallel margin of a pose."""
     params = check_params(params)
     geo = leg_geometry(params, pose)
-    return _diagnostics(params, geo, _platform_inverse(geo)[1], serial_tol, parallel_tol)
+    return _diagnostics(params, geo, _platform_adjugate(geo)[1], serial_tol, parallel_tol)
 
 
 # -- forward kinematics -------------------------------------------------------------------------
@@ -392,7 +414,8 @@ def forward_kinematics(params: RobotParams, lam, initial_pose=None, *, iteration
 
     def solve(f, x0):
         def step(_, x):
-            jac = inverse_jacobian(params, x)
+            jp, d = _platform_jacobian(leg_geometry(params, x))  # unmasked: iterates may stray
+            jac = jp / d[..., None]
             dx = jnp.linalg.solve(jac, f(x))
             return x - jnp.where(jnp.all(jnp.isfinite(dx)), dx, 0.0)
 

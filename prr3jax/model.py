@@ -130,6 +130,7 @@ class RobotParams:
         for name in PARAM_FIELDS:
             value = _as_float_array(name, getattr(self, name))
             object.__setattr__(self, name, _check_field(name, value))
+        _check_design_axes(self)
 
     def replace(self, **changes: Any) -> RobotParams:
         """A copy with some fields changed (checked like a new ``RobotParams``)."""
@@ -141,6 +142,25 @@ class RobotParams:
     def as_dict(self) -> dict[str, np.ndarray]:
         """Fields as NumPy arrays, by name."""
         return {name: np.asarray(getattr(self, name)) for name in PARAM_FIELDS}
+
+
+def _check_design_axes(p: RobotParams) -> None:
+    """Every field must have the same leading (design-stack) shape, so that ``jax.vmap`` maps
+    over whole designs; a scalar field given three values is a likely mistake, named here."""
+    batch = {}
+    for name in PARAM_FIELDS:
+        shape = tuple(getattr(p, name).shape)
+        batch[name] = shape if _FIELD_SPECS[name][0] == "scalar" else shape[:-1]
+    shapes = set(batch.values())
+    if len(shapes) > 1:
+        common = max(shapes, key=lambda s: list(batch.values()).count(s))
+        odd = [n for n, s in batch.items() if s != common]
+        details = ", ".join(f"{n} {batch[n]}" for n in odd)
+        raise ValueError(
+            f"RobotParams: every field must have the same design-stack shape (here {common}); "
+            f"got {details}. base_radius, platform_radius, platform_mass and platform_inertia take "
+            "one value per design, the per-leg fields 3, gravity 2."
+        )
 
 
 def _flatten(p: RobotParams):

@@ -88,7 +88,7 @@ def newton_euler_loads(params: RobotParams, motion: PlatformMotion, wrench):
     m1, m2, c1, c2 = params.slider_mass, params.rod_mass, params.slider_com, params.rod_com
     j2 = params.rod_inertia
     m3, j3 = params.platform_mass, params.platform_inertia
-    batch = jnp.broadcast_shapes(ux.shape, pose.shape)[:-1]
+    batch = jnp.broadcast_shapes(ux.shape, pose.shape, wrench.shape)[:-1]
     dtype = ux.dtype
     zero = jnp.zeros(batch, dtype)
     A = jnp.zeros(batch + (21, 21), dtype)
@@ -143,7 +143,10 @@ def newton_euler_loads(params: RobotParams, motion: PlatformMotion, wrench):
 
 
 def mechanical_energy(params: RobotParams, pose, vel):
-    """Kinetic plus potential energy of all bodies (``V = -sum m g . c``), ``(...)``."""
+    """Kinetic plus potential energy of all bodies (``V = -sum m g . c``), ``(...)``; NaN where
+    a leg is out of reach."""
+    pose, vel = kin.check_vector3("pose", pose), kin.check_vector3("vel", vel)
+    ok = jnp.all(kin.stack_legs([g.reachable for g in kin.leg_geometry(params, pose)]), axis=-1)
     motion = PlatformMotion(pose, vel, jnp.zeros_like(pose))
     st = body_states(params, motion)
     gx, gy = params.gravity[..., 0:1], params.gravity[..., 1:2]
@@ -162,11 +165,11 @@ def mechanical_energy(params: RobotParams, pose, vel):
         + 0.5 * j3 * vel[..., 2] ** 2
         - m3 * (gx[..., 0] * pose[..., 0] + gy[..., 0] * pose[..., 1])
     )
-    return jnp.sum(legs, axis=-1) + platform
+    return jnp.where(ok, jnp.sum(legs, axis=-1) + platform, jnp.nan)
 
 
 def energy_rate(params: RobotParams, motion: PlatformMotion):
     """``d/dt`` of :func:`mechanical_energy` along the motion (forward-mode AD)."""
     p, v, a = motion
-    _, rate = jax.jvp(lambda q, w: mechanical_energy(params, q, w), (p, v), (v, a))
-    return rate
+    energy, rate = jax.jvp(lambda q, w: mechanical_energy(params, q, w), (p, v), (v, a))
+    return jnp.where(jnp.isnan(energy), jnp.nan, rate)

@@ -277,3 +277,27 @@ def test_non_finite_input_is_an_error_eagerly_and_nan_with_flags_under_jit():
     assert np.all(np.isnan(load_vector(loads)[1:])) and np.all(np.isfinite(load_vector(loads)[0]))
     with pytest.raises(ValueError, match=r"vel: non-finite value nan at index \(1, 2\)"):
         pj.check_motion(params, still)
+
+
+def test_a_non_finite_pose_does_not_poison_the_gradient():
+    params = pj.paper_params()
+    pose = jnp.array([[0.0, 0.0, 0.0], [jnp.nan, 0.0, 0.0]])
+    motion = pj.PlatformMotion(pose, jnp.zeros_like(pose).at[0].set(0.1), jnp.ones_like(pose))
+
+    def objective(p):
+        loads = pj.inverse_dynamics(p, motion)
+        return jnp.sum(jnp.where(loads.valid[:, None], loads.actuator, 0.0) ** 2)
+
+    grads = jax.grad(objective)(params)
+    assert all(np.all(np.isfinite(np.asarray(g))) for g in jax.tree_util.tree_leaves(grads))
+    assert float(jnp.abs(grads.platform_mass)) > 0
+
+
+def test_newton_euler_broadcasts_a_batched_wrench_like_virtual_work():
+    params = pj.paper_params()
+    still = pj.PlatformMotion(jnp.zeros(3), jnp.zeros(3), jnp.zeros(3))
+    wrench = jnp.array([[0.0, 0.0, 0.0], [5.0, -3.0, 0.5]])
+    vw = pj.inverse_dynamics(params, still, wrench=wrench)
+    ne = pj.inverse_dynamics(params, still, wrench=wrench, method="newton_euler")
+    assert vw.actuator.shape == ne.actuator.shape == (2, 3)
+    np.testing.assert_allclose(load_vector(vw), load_vector(ne), atol=1e-12)

@@ -92,3 +92,11 @@ def test_construction_under_jit_skips_checks_on_tracers():
         return p.replace(platform_mass=m).platform_mass * 2
 
     assert float(f(3.0)) == 6.0
+
+
+def test_design_stack_shapes_must_agree():
+    """A scalar field given three values would silently become three designs: it is an error."""
+    with pytest.raises(ValueError, match=r"base_radius \(3,\)"):
+        pj.paper_params().replace(base_radius=[0.3, 0.31, 0.32])
+    with pytest.raises(ValueError, match="rod_mass"):
+        pj.paper_params().replace(rod_mass=np.ones((2, 3)))

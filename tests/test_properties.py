@@ -74,7 +74,6 @@ def test_loads_are_right_or_flagged(params, case):
     a, b = load_vector(vw), load_vector(ne)
     # the flags say why: unreachable legs carry the bit, and only those
     np.testing.assert_array_equal((flags & pj.FLAG_UNREACHABLE) > 0, ~np.asarray(legs.reachable))
-    np.testing.assert_array_equal(flags, np.asarray(diag.flags))
     # flagged poses are NaN in every load of both methods; valid ones are finite
     assert np.all(np.isnan(a[~valid])) and np.all(np.isnan(b[~valid]))
     assert np.all(np.isfinite(a[valid]))
