@@ -63,6 +63,11 @@ def check_motion(
             idx = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
             raise ValueError(f"{name}: non-finite value {arr[idx].item()} at index {idx} (x, y, phi last)")
     if isinstance(pose, PlatformMotion):
+        if not pose.pose.shape == pose.vel.shape == pose.acc.shape:
+            raise ValueError(
+                "motion: pose, vel and acc must have the same shape, got "
+                f"{pose.pose.shape}, {pose.vel.shape}, {pose.acc.shape}"
+            )
         pose = pose.pose
     pose_np = np.asarray(kin.check_vector3("pose", pose))
     diag = _diagnostics_jit(params, pose_np, serial_tol=serial_tol, parallel_tol=parallel_tol)
@@ -80,16 +85,20 @@ def check_motion(
     serial = np.asarray(diag.serial_margin).reshape(-1, 3)
     parallel = np.asarray(diag.parallel_margin).reshape(-1)
     k_s, k_p = np.unravel_index(np.argmin(serial), serial.shape), int(np.argmin(parallel))
+
+    def sample_of(k):
+        return np.unravel_index(k, batch)[0] if len(batch) == 1 else tuple(np.unravel_index(k, batch))
+
     if serial[k_s] < warn_margin:
         warnings.warn(
-            f"leg {LEG_NAMES[k_s[1]]}: close to a serial singularity at sample {k_s[0]} "
+            f"leg {LEG_NAMES[k_s[1]]}: close to a serial singularity at sample {sample_of(k_s[0])} "
             f"(u.e = {serial[k_s]:.3g} < {warn_margin})",
             NearSingularityWarning,
             stacklevel=2,
         )
     if parallel[k_p] < warn_margin:
         warnings.warn(
-            f"close to a parallel singularity at sample {k_p} "
+            f"close to a parallel singularity at sample {sample_of(k_p)} "
             f"(normalised det J_p = {parallel[k_p]:.3g} < {warn_margin})",
             NearSingularityWarning,
             stacklevel=2,

@@ -236,7 +236,8 @@ OBJECTIVES: dict[str, tuple[str, Callable]] = {
 
 @dataclasses.dataclass(frozen=True)
 class Constraints:
-    """Lower bounds on the margins over every task sample and leg (None: not imposed).
+    """Lower bounds on the margins over every task sample and leg (None: not imposed, except
+    ``serial_margin``, which is always imposed because it also demands reach).
 
     ``serial_margin``: ``u_i . e_i`` (> 0 also demands reach: the smooth measure is
     ``1 - (dist(A3, guide)/l2)^2``, equal to ``(u.e)^2`` in reach and negative beyond);
@@ -323,6 +324,7 @@ def evaluate(problem: Problem, x) -> dict[str, jax.Array]:
         "peak_actuator_force": jnp.max(jnp.abs(q.f10)),
         "violation": jnp.max(v),
         "penalty": jnp.sum(v * v),
+        "valid": jnp.all(q.valid),
         "feasible": jnp.all(q.valid) & (jnp.max(v) <= 0),
         "min_serial_margin": jnp.min(serial),
         "min_parallel_margin": jnp.min(q.parallel),
@@ -358,7 +360,29 @@ def sweep(problem: Problem, designs, batch_size: int = 512) -> dict[str, np.ndar
         raise DesignError(
             f"sweep: designs must have shape (M, {len(problem.variables)}), got {designs.shape}"
         )
-    return {k: np.asarray(v) for k, v in _evaluate_many(problem, designs, batch_size=batch_size).items()}
+    bad = ~(np.isfinite(np.asarray(designs)) & (np.asarray(designs) > 0))
+    if bad.any():
+        row, col = (int(i) for i in np.argwhere(bad)[0])
+        raise DesignError(
+            f"sweep: design {row}: {problem.variables[col]} = {float(designs[row, col])!r} is not physical "
+            "(every design field must be finite and > 0)"
+        )
+    out = {k: np.asarray(v) for k, v in _evaluate_many(problem, designs, batch_size=batch_size).items()}
+    for key in ("objective", "smooth_objective", "peak_actuator_force"):  # no number for a design
+        out[key] = np.where(out["valid"], out[key], np.nan)  # that cannot follow its whole task
+    return out
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, int | float | np.number) and not isinstance(value, bool)
+
+
+def _config_numbers(what: str, values, count: int) -> list[float]:
+    """``values`` as ``count`` floats, or a :class:`DesignError` naming ``what``."""
+    values = list(values) if isinstance(values, list | tuple | np.ndarray) else [values]
+    if len(values) != count or not all(_is_number(v) for v in values):
+        raise DesignError(f"{what}: expected {count} number(s), got {values!r}")
+    return [float(v) for v in values]
 
 
 def _check_bounds(variables: Mapping) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
@@ -369,7 +393,7 @@ def _check_bounds(variables: Mapping) -> tuple[tuple[str, ...], np.ndarray, np.n
             close = difflib.get_close_matches(name, DESIGN_FIELDS, n=1)
             hint = f"; did you mean {close[0]!r}?" if close else f"; known: {', '.join(DESIGN_FIELDS)}"
             raise DesignError(f"unknown design variable {name!r}{hint}")
-        lo, hi = (float(b) for b in bounds)
+        lo, hi = _config_numbers(f"bounds of design variable {name!r}", bounds, 2)
         if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
             raise DesignError(f"design variable {name!r}: bounds [{lo:g}, {hi:g}] are empty or inverted")
     arr = np.array([[float(b) for b in v] for v in variables.values()])
@@ -401,7 +425,7 @@ def make_problem(
     for name, value in (design or {}).items():
         if name not in DESIGN_FIELDS:
             raise DesignError(f"unknown design field {name!r}; known: {', '.join(DESIGN_FIELDS)}")
-        base[name] = float(value)
+        (base[name],) = _config_numbers(f"design field {name!r}", [value], 1)
     if not isinstance(variables, Mapping):
         variables = dict.fromkeys(variables)
     for name in variables:
@@ -411,9 +435,15 @@ def make_problem(
     names, lower, upper = _check_bounds(variables)
     if objective not in OBJECTIVES:
         raise DesignError(f"unknown objective {objective!r}; expected one of {', '.join(OBJECTIVES)}")
+    if not isinstance(samples, int | np.integer) or isinstance(samples, bool):
+        raise DesignError(f"samples must be a whole number >= 2, got {samples!r}")
     for field in dataclasses.fields(constraints):
         value = getattr(constraints, field.name)
-        if value is not None and not (np.isfinite(value) and value > 0):
+        if value is None and field.name == "serial_margin":
+            raise DesignError(
+                "constraint serial_margin is always imposed (it also demands reach): give a number > 0"
+            )
+        if value is not None and not (_is_number(value) and np.isfinite(value) and value > 0):
             raise DesignError(f"constraint {field.name} must be a positive number, got {value!r}")
     problem = Problem(
         names,
@@ -539,8 +569,8 @@ def optimize(
     """Adam on the variables scaled to [0, 1], projected onto the bounds after each step; keeps the
     best feasible iterate. The value-and-gradient and the update are jit-compiled once per problem
     structure (a second run, or another problem with the same names, does not recompile)."""
-    if steps < 0:
-        raise DesignError(f"steps must be >= 0, got {steps}")
+    if not isinstance(steps, int | np.integer) or isinstance(steps, bool) or steps < 0:
+        raise DesignError(f"steps must be a whole number >= 0, got {steps!r}")
     z = jnp.asarray(problem.to_unit(problem.initial))
     state = _optimizer(learning_rate).init(z)
     records, best = [], None

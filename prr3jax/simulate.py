@@ -208,9 +208,10 @@ def write_results(
 
 def write_atomically(out: str | os.PathLike, write: Callable[[Path], Sequence[str]]) -> list[Path]:
     """Run ``write(staging)``, which creates entries (files or directories) in a temporary sibling
-    of ``out`` and returns their names, then move each into ``out``, replacing an earlier one only
-    once everything is written. A failure or interrupt leaves no partial files and earlier results
-    untouched; an ``OSError`` becomes :class:`OutputError`. Returns the paths in ``out``."""
+    of ``out`` and returns their names, then move each into ``out``. Earlier entries of the same
+    names are set aside and restored if any move fails, so a failure or interrupt leaves no
+    partial files and earlier results untouched; an ``OSError`` becomes :class:`OutputError`.
+    Returns the paths in ``out``."""
     out = Path(os.path.abspath(out))
     if out.exists() and not out.is_dir():
         raise OutputError(f"cannot write to {out}: it is a file, not a directory")
@@ -219,12 +220,18 @@ def write_atomically(out: str | os.PathLike, write: Callable[[Path], Sequence[st
         staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
     except OSError as exc:
         raise OutputError(f"cannot write to {out}: {_reason(exc)}") from exc
+    moved: list[tuple[Path, Path | None]] = []  # (target, its earlier version set aside)
     try:
         names = write(staging)
         out.mkdir(exist_ok=True)
-        return [_move_into_place(staging / name, out / name, staging) for name in names]
-    except OSError as exc:
-        raise OutputError(f"cannot write to {out}: {_reason(exc)}") from exc
+        for name in names:
+            moved.append(_move_into_place(staging / name, out / name, staging))
+        return [target for target, _ in moved]
+    except BaseException as exc:
+        _roll_back(moved)
+        if isinstance(exc, OSError):
+            raise OutputError(f"cannot write to {out}: {_reason(exc)}") from exc
+        raise
     finally:
         shutil.rmtree(staging, ignore_errors=True)
 
@@ -234,16 +241,27 @@ def _reason(exc: OSError) -> str:
     return f"{exc.strerror or exc}{where}"
 
 
-def _move_into_place(new: Path, target: Path, staging: Path) -> Path:
-    """Rename ``new`` to ``target``; an existing ``target`` is set aside and restored on failure."""
-    if not target.exists():
-        os.replace(new, target)
-        return target
-    old = staging / f"{target.name}.old"
-    os.replace(target, old)
+def _move_into_place(new: Path, target: Path, staging: Path) -> tuple[Path, Path | None]:
+    """Rename ``new`` to ``target``, setting an existing ``target`` aside in ``staging``."""
+    old = None
+    if target.exists():
+        old = staging / f"{target.name}.old"
+        os.replace(target, old)
     try:
         os.replace(new, target)
     except BaseException:
-        os.replace(old, target)
+        if old is not None:
+            os.replace(old, target)
         raise
-    return target
+    return target, old
+
+
+def _roll_back(moved: list[tuple[Path, Path | None]]) -> None:
+    """Undo :func:`_move_into_place` calls, newest first: remove the new entry, restore the old."""
+    for target, old in reversed(moved):
+        if target.is_dir() and not target.is_symlink():
+            shutil.rmtree(target, ignore_errors=True)
+        else:
+            target.unlink(missing_ok=True)
+        if old is not None:
+            os.replace(old, target)

@@ -5,8 +5,9 @@ the grid ``meshgrid(x, y, phi, indexing="ij")`` with the same velocity, accelera
 wrench at every point (all ``None``: the static map under gravity). :func:`peak_map` keeps only
 the peaks over orientations of each ``(x, y)`` point, so grids of 10^8 poses fit in memory;
 :func:`dynamic_envelope` takes, at each pose, the worst actuator force over a set of platform
-accelerations. Out-of-reach or singular poses are NaN in the loads, ``False`` in ``reachable``
-and flagged in ``diagnostics`` (DESIGN.md section 1).
+accelerations. Out-of-reach or singular poses are NaN in the loads and flagged in
+``diagnostics`` (DESIGN.md section 1); ``LoadMap.reachable`` is reach only, ``PeakMap.reachable``
+also excludes singular poses (a point with at least one valid orientation).
 
 **Chunks.** The grid is flattened over ``(x, y)`` and evaluated ``chunk_size`` poses at a time
 (whole ``phi`` rows; by default from a working-memory budget of about 1 GiB), by one compiled
@@ -337,7 +338,10 @@ def _chunk_points(g: _Grid, chunk_size, per_pose: int) -> int:
         )
     ndev = g.mesh.devices.size
     points = min(max(1, int(chunk_size) // g.phi.size), g.x.size * g.y.size)
-    return -(-points // ndev) * ndev
+    # whole SIMD blocks on every device: the same code path (no scalar remainder loop) computes
+    # every pose whatever the device count, so results on 1 and on n devices are bit-identical
+    block = 64 * ndev
+    return -(-points // block) * block
 
 
 def _evaluate(g: _Grid, kind: str, extra, chunk_size, show, per_pose: int = 1):

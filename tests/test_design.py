@@ -131,8 +131,10 @@ def test_sweep_matches_evaluate_and_de_respects_budget(problem):
     rng = np.random.default_rng(1)
     xs = problem.from_unit(rng.uniform(size=(16, 5)))
     s = pj.sweep(problem, xs)
-    one = design._evaluate_jit(problem, jnp.asarray(xs[3]))
-    np.testing.assert_allclose(s["objective"][3], one["objective"], rtol=1e-12)
+    k = int(np.flatnonzero(s["valid"])[0])
+    one = design._evaluate_jit(problem, jnp.asarray(xs[k]))
+    np.testing.assert_allclose(s["objective"][k], one["objective"], rtol=1e-12)
+    assert np.all(np.isnan(s["objective"][~s["valid"]]))  # no number for a design that cannot follow the task
     de = design.differential_evolution(problem, budget=70, population=16)
     assert de["evaluations"][-1] <= 70 and list(de["evaluations"]) == [16, 32, 48, 64]
     assert np.all(np.diff(de["best_objective"]) <= 0)
@@ -213,3 +215,26 @@ def test_cli_bad_config_exits_2_with_one_message(tmp_path, config, words):
     assert code == 2
     assert words in stderr and "Traceback" not in stderr and len(stderr.strip().splitlines()) == 1
     assert not (tmp_path / "o").exists()
+
+
+def test_config_values_of_the_wrong_kind_are_named():
+    with pytest.raises(pj.DesignError, match="serial_margin is always imposed"):
+        pj.make_problem(constraints=pj.Constraints(serial_margin=None))
+    with pytest.raises(pj.DesignError, match="design field 'rod_modulus'"):
+        pj.make_problem(design={"rod_modulus": "x"})
+    with pytest.raises(pj.DesignError, match="bounds of design variable 'rod_length'"):
+        pj.make_problem({"rod_length": [0.1, "a"]})
+    with pytest.raises(pj.DesignError, match="samples must be a whole number"):
+        pj.make_problem(samples=1.5)
+    with pytest.raises(pj.DesignError, match="steps must be a whole number"):
+        pj.optimize(pj.make_problem(samples=5), steps=2.5)
+
+
+def test_sweep_rejects_non_physical_designs_and_gives_nan_for_unreachable_ones():
+    problem = pj.make_problem({"rod_length": [0.05, 0.4]}, samples=5)
+    with pytest.raises(pj.DesignError, match="design 1: rod_length = -0.1"):
+        pj.sweep(problem, [[0.2], [-0.1]])
+    out = pj.sweep(problem, [[0.2], [0.01]])  # a 1 cm rod cannot reach the platform
+    assert bool(out["valid"][0]) and not bool(out["valid"][1])
+    assert np.isfinite(out["objective"][0]) and np.isnan(out["objective"][1])
+    assert not bool(out["feasible"][1])
