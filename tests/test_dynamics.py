@@ -210,7 +210,7 @@ def test_gradient_of_all_fields_at_once_matches_directional_fd():
 
 def test_float32_accuracy_against_float64():
     """float32 runs; relative to the largest load its error stays below 1e-4 on the paper's
-    translation example (measured about 1e-6)."""
+    translation example (measured 5e-7)."""
     params64 = pj.paper_params()
     t = jnp.linspace(0.0, 3.0, 61)
     m64 = pj.paper_motion(t, "translation")

@@ -164,7 +164,9 @@ def test_parallel_singularity_is_flagged():
     phis = jnp.linspace(-1.5, 0.0, 301)
     poses = jnp.concatenate([jnp.broadcast_to(xy, (301, 2)), phis[:, None]], -1)
     ok = np.asarray(pj.inverse_kinematics(params, poses).reachable).all(-1)
-    det = np.linalg.det(np.asarray(pj.platform_jacobian(params, poses)[0]))
+    det = np.linalg.det(
+        np.nan_to_num(np.asarray(pj.platform_jacobian(params, poses)[0]))
+    )  # NaN: out of reach
     roots = [i for i in range(300) if ok[i] and ok[i + 1] and det[i] * det[i + 1] < 0]
     assert roots, "expected a sign change of det J_p inside the reachable workspace"
     a, b = float(phis[roots[0]]), float(phis[roots[0] + 1])
