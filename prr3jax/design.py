@@ -26,7 +26,6 @@ import functools
 import json
 import math
 import os
-import tomllib
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import NamedTuple
@@ -41,7 +40,7 @@ from .kinematics import diagnostics, leg_geometry, relative_velocities, stack_le
 from .model import PARAM_FIELDS, RobotParams, paper_params
 from .motion import PAPER_DURATION, PAPER_EXAMPLES, PlatformMotion, paper_motion
 from .progress import progress
-from .simulate import SimulationError, write_atomically
+from .simulate import SimulationError, read_toml, write_atomically
 
 __all__ = [
     "DesignError",
@@ -491,12 +490,7 @@ def load_problem(path: str | os.PathLike, **overrides) -> Problem:
     ``[design]`` (fixed values, e.g. ``rod_density = 2700``), ``[task]`` (``examples``,
     ``samples``) and ``[constraints]`` (:class:`Constraints` fields; ``false`` drops one)."""
     path = Path(path)
-    try:
-        table = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise DesignError(f"cannot read config file {path}: {exc.strerror or exc}") from exc
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise DesignError(f"{path}: not valid TOML: {exc}") from exc
+    table = read_toml(path, DesignError, "config file")
     known = {"objective", "temperature", "penalty", "variables", "design", "task", "constraints", "steps"}
     task = dict(table.get("task", {}))
     kwargs = {k: table[k] for k in ("objective", "temperature", "penalty") if k in table}
@@ -527,7 +521,7 @@ def load_problem(path: str | os.PathLike, **overrides) -> Problem:
 
 def config_steps(path: str | os.PathLike, default: int = 200) -> int:
     """The ``steps`` key of a config file (checked), or ``default``."""
-    steps = tomllib.loads(Path(path).read_text(encoding="utf-8")).get("steps", default)
+    steps = read_toml(path, DesignError, "config file").get("steps", default)
     if not isinstance(steps, int) or isinstance(steps, bool) or steps < 0:
         raise DesignError(f"{path}: steps must be an integer >= 0, got {steps!r}")
     return steps

@@ -76,6 +76,17 @@ class Simulation:
     series: dict[str, np.ndarray]
 
 
+def read_toml(path: str | os.PathLike, error: type[Exception], what: str) -> dict:
+    """The table of a TOML file, or ``error`` naming the file and why it cannot be read."""
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise error(f"cannot read {what} {path}: {exc.strerror or exc}") from exc
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise error(f"{path}: not valid TOML: {exc}") from exc
+
+
 def load_params(path: str | os.PathLike) -> RobotParams:
     """``paper_params()`` with the fields named in a TOML file replaced.
 
@@ -85,12 +96,7 @@ def load_params(path: str | os.PathLike) -> RobotParams:
     recomputed. Raises :class:`ParamsError` naming the file, the field and the reason.
     """
     path = Path(path)
-    try:
-        table = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ParamsError(f"cannot read parameters file {path}: {exc.strerror or exc}") from exc
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ParamsError(f"{path}: not valid TOML: {exc}") from exc
+    table = read_toml(path, ParamsError, "parameters file")
     defaults = paper_params()
     changes = {}
     for name, value in table.items():
