@@ -41,7 +41,7 @@ def main() -> None:
         f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cpus, "
         f"jax {jax.__version__} on {len(jax.devices())} x {jax.devices()[0].platform}, dtype {args.dtype}"
     )
-    chunk = workspace.MEMORY_BUDGET // workspace.BYTES_PER_POSE
+    chunk = min(workspace.MEMORY_BUDGET // workspace.BYTES_PER_POSE, workspace.CACHE_CHUNK)
     print(f"{fn.__name__}: {nx} x {ny} x {nphi} = {n:,} poses, chunks of ~{chunk:,} poses")
 
     def run():

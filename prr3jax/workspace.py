@@ -10,7 +10,7 @@ accelerations. Out-of-reach or singular poses are NaN in the loads and flagged i
 also excludes singular poses (a point with at least one valid orientation).
 
 **Chunks.** The grid is flattened over ``(x, y)`` and evaluated ``chunk_size`` poses at a time
-(whole ``phi`` rows; by default from a working-memory budget of about 1 GiB), by one compiled
+(whole ``phi`` rows; by default 65 536 poses, less if a ~1 GiB working-memory budget demands), by one compiled
 function per chunk shape, so memory stays bounded whatever the grid. The full output of
 :func:`load_map` costs about 230 bytes per pose in float64 (2 GB for 10^7 poses); above
 ``max_output_bytes`` it refuses and points to :func:`peak_map`, whose output is per ``(x, y)``.
@@ -55,6 +55,10 @@ __all__ = ["LoadMap", "PeakMap", "Envelope", "load_map", "peak_map", "dynamic_en
 #: measured with ``compiled.memory_analysis()`` (900 B for a 16-direction envelope), doubled.
 BYTES_PER_POSE = 1024
 MEMORY_BUDGET = 2**30
+#: Default chunk when memory allows: chunks of ~6.5e4 poses keep the temporaries in cache and
+#: overlap the host copy of one chunk with the next; measured 1.0-1.2 M poses/s against 0.63 with
+#: ~1e6-pose chunks (500 x 500 x 8 static map, 2-core CI machine, float64).
+CACHE_CHUNK = 65_536
 MAX_OUTPUT_BYTES = 4 * 2**30
 AXIS = "poses"
 
@@ -331,7 +335,7 @@ def _chunk_points(g: _Grid, chunk_size, per_pose: int) -> int:
     """(x, y) points per chunk: ``chunk_size`` poses (default from the memory budget), whole phi
     rows, a multiple of the device count."""
     if chunk_size is None:
-        chunk_size = MEMORY_BUDGET // (BYTES_PER_POSE * per_pose)
+        chunk_size = min(MEMORY_BUDGET // (BYTES_PER_POSE * per_pose), CACHE_CHUNK)
     elif isinstance(chunk_size, bool) or not isinstance(chunk_size, int | np.integer) or chunk_size < 1:
         raise ValueError(
             f"chunk_size: expected a positive integer number of poses or None, got {chunk_size!r}"
@@ -431,7 +435,7 @@ def load_map(
     (``(3,)`` = (x', y', phi'), (x'', y'', phi'')) and ``wrench`` (``(3,)`` = (Fx, Fy, Mz about
     G)) are the same at every point (``None``: zero, so the static map under gravity). A stack of
     designs (``params.platform_mass.ndim == 1``) gives maps with a leading design axis.
-    ``chunk_size`` poses are evaluated at a time (default: from a ~1 GiB budget); ``progress``
+    ``chunk_size`` poses are evaluated at a time (default: 65 536, within a ~1 GiB budget); ``progress``
     shows a bar over chunks (``None``: when there are several). Outputs above
     ``max_output_bytes`` raise ``ValueError``: use :func:`peak_map` for such grids.
     ``serial_tol`` / ``parallel_tol``: poses whose serial margin ``u.e`` or parallel margin is at
