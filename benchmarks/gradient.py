@@ -32,8 +32,8 @@ def main() -> None:
     params = pj.paper_params()
     motion = pj.paper_motion(jnp.linspace(0.0, 3.0, args.batch), "rotation")
 
-    def objective(p):
-        return jnp.sum(pj.inverse_dynamics(p, motion).actuator ** 2)
+    def objective(p, m):  # the motion is an argument: no constant folding of the batch
+        return jnp.sum(pj.inverse_dynamics(p, m).actuator ** 2)
 
     rows = []
     for name, fn in (
@@ -41,13 +41,13 @@ def main() -> None:
         ("gradient (all fields)", jax.jit(jax.grad(objective))),
     ):
         t0 = time.perf_counter()
-        compiled = fn.lower(params).compile()
+        compiled = fn.lower(params, motion).compile()
         t_compile = time.perf_counter() - t0
-        jax.block_until_ready(compiled(params))
+        jax.block_until_ready(compiled(params, motion))
         times = []
         for _ in range(args.repeats):
             t0 = time.perf_counter()
-            jax.block_until_ready(compiled(params))
+            jax.block_until_ready(compiled(params, motion))
             times.append(time.perf_counter() - t0)
         rows.append((name, t_compile, statistics.median(times)))
     print(f"{'pass':<24}{'compile s':>10}{'median s':>10}")
