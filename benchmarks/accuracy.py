@@ -24,7 +24,7 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 import prr3jax as pj  # noqa: E402
-from tests.helpers import load_vector, random_motion, random_params, well_posed  # noqa: E402
+from tests.helpers import load_vector, random_case  # noqa: E402
 
 
 def _errors(params, motion, wrench):
@@ -48,13 +48,8 @@ def main() -> None:
     worst = [0.0, 0.0, 0.0]
     count = 0
     for seed in range(args.designs):
-        rng = np.random.default_rng(10_000 + seed)
-        params = random_params(rng)
-        motion = random_motion(rng, args.poses)
-        keep = well_posed(params, motion.pose)
-        motion = pj.PlatformMotion(*(np.asarray(a)[keep] for a in motion))
-        wrench = rng.normal(0, 1, (int(keep.sum()), 3)) * np.array([20.0, 20.0, 2.0])
-        count += int(keep.sum())
+        params, motion, wrench = random_case(10_000 + seed, args.poses)
+        count += len(wrench)
         worst = [max(w, e) for w, e in zip(worst, _errors(params, motion, wrench), strict=True)]
     print(f"random: {args.designs} designs, {count} well-posed poses")
     print(f"  max relative |virtual_work - newton_euler|: {worst[0]:.2e}")

@@ -55,3 +55,15 @@ def load_vector(loads: pj.JointLoads) -> np.ndarray:
     parts += [loads.slider_rod[..., 0], loads.slider_rod[..., 1]]
     parts += [loads.rod_platform[..., 0], loads.rod_platform[..., 1]]
     return np.concatenate([np.asarray(p) for p in parts], axis=-1)
+
+
+def random_case(seed: int, n: int = 128):
+    """A random design, its well-posed poses among ``n`` random motions, and random wrenches."""
+    rng = np.random.default_rng(seed)
+    params = random_params(rng)
+    motion = random_motion(rng, n)
+    keep = well_posed(params, motion.pose)
+    assert keep.sum() > n // 4, "too few well-posed random poses to test"
+    motion = pj.PlatformMotion(*(np.asarray(a)[keep] for a in motion))
+    wrench = rng.normal(0, 1, (int(keep.sum()), 3)) * np.array([20.0, 20.0, 2.0])
+    return params, motion, wrench

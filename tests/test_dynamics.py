@@ -5,20 +5,9 @@ import pytest
 from jax.test_util import check_grads
 
 import prr3jax as pj
-from tests.helpers import load_vector, random_motion, random_params, well_posed
+from tests.helpers import load_vector, random_case, random_params
 
 SEEDS = range(20)
-
-
-def _random_case(seed, n=128):
-    rng = np.random.default_rng(seed)
-    params = random_params(rng)
-    motion = random_motion(rng, n)
-    keep = well_posed(params, motion.pose)
-    assert keep.sum() > n // 4, "too few well-posed random poses to test"
-    motion = pj.PlatformMotion(*(np.asarray(a)[keep] for a in motion))
-    wrench = rng.normal(0, 1, (int(keep.sum()), 3)) * np.array([20.0, 20.0, 2.0])
-    return params, motion, wrench
 
 
 def _rel_diff(a: pj.JointLoads, b: pj.JointLoads) -> np.ndarray:
@@ -40,7 +29,7 @@ def test_static_smoke_value_of_design_notes():
 def test_virtual_work_equals_newton_euler(seed):
     """Eqs. (10)-(17) against the per-body Newton-Euler balance: random designs, poses,
     velocities, accelerations, gravity directions and external wrenches."""
-    params, motion, wrench = _random_case(seed)
+    params, motion, wrench = random_case(seed)
     vw = pj.inverse_dynamics(params, motion, wrench=wrench)
     ne = pj.inverse_dynamics(params, motion, wrench=wrench, method="newton_euler")
     assert np.all(np.asarray(vw.flags) == 0)
@@ -50,7 +39,7 @@ def test_virtual_work_equals_newton_euler(seed):
 
 def test_the_methods_differ_when_a_term_is_dropped():
     """The comparison is sensitive: removing the rods' inertia from one side breaks agreement."""
-    params, motion, _ = _random_case(0)
+    params, motion, _ = random_case(0)
     ne = pj.inverse_dynamics(params, motion, method="newton_euler")
     lighter = params.replace(rod_inertia=params.rod_inertia * 0.5)
     vw = pj.inverse_dynamics(lighter, motion)
@@ -60,7 +49,7 @@ def test_the_methods_differ_when_a_term_is_dropped():
 @pytest.mark.parametrize("seed", SEEDS)
 def test_power_balance(seed):
     """Actuator power + external wrench power = d/dt (kinetic + potential energy)."""
-    params, motion, wrench = _random_case(seed)
+    params, motion, wrench = random_case(seed)
     loads = pj.inverse_dynamics(params, motion, wrench=wrench)
     lam_dot = jax.vmap(lambda p, v: jax.jvp(lambda q: pj.inverse_kinematics(params, q).lam, (p,), (v,))[1])(
         motion.pose, motion.vel
@@ -113,7 +102,7 @@ def test_paper_components_are_the_local_frames():
 
 
 def test_jit_and_vmap_over_time_equal_unbatched():
-    params, motion, wrench = _random_case(1, 32)
+    params, motion, wrench = random_case(1, 32)
     batched = pj.inverse_dynamics(params, motion, wrench=wrench)
     jitted = jax.jit(pj.inverse_dynamics, static_argnames="method")(params, motion, wrench=wrench)
     vmapped = jax.vmap(lambda m, w: pj.inverse_dynamics(params, m, wrench=w))(motion, wrench)
@@ -176,7 +165,7 @@ def load_vector_jnp(loads):
 
 def test_gradients_match_finite_differences_for_every_field():
     """``check_grads`` (forward and reverse) with respect to every RobotParams field."""
-    params, motion, wrench = _random_case(5, 8)
+    params, motion, wrench = random_case(5, 8)
     for name in pj.PARAM_FIELDS:
 
         def f(value, name=name):
@@ -188,7 +177,7 @@ def test_gradients_match_finite_differences_for_every_field():
 
 
 def test_gradient_of_all_fields_at_once_matches_directional_fd():
-    params, motion, wrench = _random_case(6, 8)
+    params, motion, wrench = random_case(6, 8)
     grads = jax.grad(_objective)(params, motion, wrench)
     rng = np.random.default_rng(0)
     direction = jax.tree_util.tree_map(lambda x: jnp.asarray(rng.normal(size=x.shape)), params)

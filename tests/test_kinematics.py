@@ -7,18 +7,14 @@ import pytest
 
 import prr3jax as pj
 from prr3jax import kinematics as kin
-from tests.helpers import random_motion, random_params, well_posed
+from tests.helpers import random_case
 
 RNG_SEEDS = range(5)
 
 
 def _cases(seed, n=64):
-    rng = np.random.default_rng(seed)
-    params = random_params(rng)
-    motion = random_motion(rng, n)
-    keep = well_posed(params, motion.pose)
-    assert keep.sum() > n // 4, "too few well-posed random poses to test"
-    return params, pj.PlatformMotion(*(np.asarray(a)[keep] for a in motion))
+    params, motion, _ = random_case(seed, n)
+    return params, motion
 
 
 def test_central_configuration():
