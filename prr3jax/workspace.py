@@ -44,7 +44,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .dynamics import JointLoads, inverse_dynamics
-from .kinematics import PARALLEL_TOL, SERIAL_TOL, Diagnostics, diagnostics
+from .kinematics import PARALLEL_TOL, SERIAL_TOL, Diagnostics, check_params, diagnostics
 from .model import RobotParams
 from .motion import PlatformMotion
 from .progress import progress as progress_bar
@@ -248,10 +248,7 @@ def _kernel(kind: str, designs: bool):
 
 
 def _check_params(params) -> tuple[RobotParams, bool]:
-    if not isinstance(params, RobotParams):
-        raise TypeError(
-            f"params: expected prr3jax.RobotParams (or a stack of them), got {type(params).__name__}"
-        )
+    params = check_params(params)
     ndim = jnp.ndim(params.platform_mass)
     if ndim > 1:
         raise ValueError(
