@@ -5,15 +5,18 @@ Usage: python benchmarks/throughput.py [--sizes 1000 100000 1000000] [--repeats 
 
 Prints, per batch size and method, the compile time and the median run time over repeats,
 and poses per second. The routes are timed in the same process: the broadcast (struct-of-
-arrays) call, ``jax.vmap`` over single poses, and, for batches larger than ``--chunk``, the
-broadcast call compiled once for ``--chunk`` poses and run chunk after chunk (the last chunk
-padded), its results kept on the device as a list of chunk arrays; that is how
-``prr3jax.load_map`` keeps the intermediates of a large batch in cache.
+arrays) call with the design closed over (a constant, as a user with one design writes it), the
+same call with the design as an argument ("argument"), ``jax.vmap`` over single poses, and, for
+batches larger than ``--chunk``, the argument call compiled once for ``--chunk`` poses and run
+chunk after chunk (the last chunk padded), its results kept on the device as a list of chunk
+arrays; that is how ``prr3jax.load_map`` runs (design as an argument, intermediates of a large
+batch kept in cache).
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import platform
 import time
@@ -59,13 +62,20 @@ def main() -> None:
             def loads(m, method=method):
                 return pj.inverse_dynamics(params, m, method=method)
 
-            routes = {"broadcast": (jax.jit(loads), motion), "vmap": (jax.jit(jax.vmap(loads)), motion)}
+            def design_loads(p, m, method=method):
+                return pj.inverse_dynamics(p, m, method=method)
+
+            routes = {
+                "broadcast": (jax.jit(loads), (), motion),
+                "argument": (jax.jit(design_loads), (params,), motion),
+                "vmap": (jax.jit(jax.vmap(loads)), (), motion),
+            }
             if n > args.chunk:
-                routes["chunked"] = (jax.jit(loads), _chunks(motion, args.chunk))
-            for route, (fn, arg) in routes.items():
+                routes["chunked"] = (jax.jit(design_loads), (params,), _chunks(motion, args.chunk))
+            for route, (fn, design, arg) in routes.items():
                 chunked = route == "chunked"
                 t0 = time.perf_counter()
-                compiled = fn.lower(arg[0] if chunked else arg).compile()
+                compiled = functools.partial(fn.lower(*design, arg[0] if chunked else arg).compile(), *design)
                 t_compile = time.perf_counter() - t0
                 med = _median_run(compiled, arg, chunked, args.repeats)
                 print(f"{method:<14}{route:<10}{n:>10}{t_compile:>11.3f}{med:>11.4f}{n / med / 1e6:>10.2f}")
