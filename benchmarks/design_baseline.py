@@ -22,9 +22,9 @@ from prr3jax import design  # noqa: E402
 
 
 def best_at(evaluations, best, budget):
-    """Best feasible objective reached within ``budget`` evaluations (NaN if none)."""
-    spent = np.asarray(evaluations) <= budget
-    return float(np.nanmin(np.where(spent, best, np.nan))) if spent.any() else float("nan")
+    """Best feasible objective reached within ``budget`` evaluations (None if none yet)."""
+    reached = np.asarray(best)[(np.asarray(evaluations) <= budget) & np.isfinite(best)]
+    return float(reached.min()) if reached.size else None
 
 
 def main() -> None:
@@ -51,7 +51,7 @@ def main() -> None:
     for b in np.unique(np.linspace(0, budget, 9).astype(int)[1:]):
         row = [best_at(adam.history["evaluations"], adam.history["best_objective"], b)]
         row += [best_at(r["evaluations"], r["best_objective"], b) for r in runs]
-        print(f"{b:>12d} " + " ".join(f"{v:>10.4f}" for v in row))
+        print(f"{b:>12d} " + " ".join(f"{'-':>10}" if v is None else f"{v:>10.4f}" for v in row))
     print(f"wall time (incl. compile): Adam {t_adam:.1f} s, DE {t_de:.1f} s per seed")
     print(
         "Adam optimum:",
