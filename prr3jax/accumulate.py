@@ -7,7 +7,7 @@ about 10^5 poses on those arrays fall out of cache, and memory grows with ``N``.
 :func:`summed_value_and_grad` computes the same value and gradient chunk by chunk (gradient
 accumulation): one compiled ``jax.value_and_grad`` per chunk shape, run on successive slices of
 the batch, the values and gradients summed on the device. Memory is then bounded by the chunk,
-and each chunk's reverse pass stays in cache: 1.6-2x faster than ``jax.grad`` at 10^5 and 10^6
+and each chunk's reverse pass stays in cache: 1.6-1.8x faster than ``jax.grad`` at 10^5 and 10^6
 poses (``benchmarks/gradient.py``).
 
 It is a host-side driver (a Python loop over chunks, like :func:`~prr3jax.load_map`): call it
@@ -17,6 +17,7 @@ outside ``jax.jit``.
 from __future__ import annotations
 
 import functools
+import operator
 from collections.abc import Callable
 from typing import Any
 
@@ -33,9 +34,23 @@ __all__ = ["summed_value_and_grad", "GRADIENT_CHUNK"]
 GRADIENT_CHUNK = 16_384
 
 
-@functools.lru_cache(maxsize=32)
-def _compiled(objective: Callable) -> Callable:
-    return jax.jit(jax.value_and_grad(objective))
+def _scalar_objective(objective: Callable) -> Callable:
+    """``objective``, checked once per trace to return a real scalar."""
+
+    def checked(params, batch):
+        out = objective(params, batch)
+        if not hasattr(out, "shape") or out.shape != () or not jnp.issubdtype(out.dtype, jnp.floating):
+            raise ValueError(
+                "objective: must return a real scalar (a sum over the poses), got "
+                + (f"shape {out.shape}, dtype {out.dtype}" if hasattr(out, "shape") else type(out).__name__)
+            )
+        return out
+
+    return jax.jit(jax.value_and_grad(checked))
+
+
+# compiled once per objective object (the cache holds the last 32 objectives and their closures)
+_compiled = functools.lru_cache(maxsize=32)(_scalar_objective)
 
 
 @jax.jit
@@ -45,15 +60,17 @@ def _add(total, value_and_grad):
 
 def _check_batch(batch) -> int:
     """The number of poses ``N`` shared by the leaves of ``batch``, or an error naming the leaf."""
-    leaves = jax.tree_util.tree_leaves_with_path(batch)
+    leaves = jax.tree_util.tree_leaves_with_path(batch, is_leaf=lambda x: x is None)
     if not leaves:
         raise ValueError(f"batch: expected arrays with a leading pose axis, got {batch!r}")
     lengths = {}
     for path, leaf in leaves:
         name = "batch" + jax.tree_util.keystr(path)
+        if leaf is None:
+            raise ValueError(f"{name}: is None; expected an array with a leading pose axis")
         shape = tuple(jnp.shape(leaf))
-        if isinstance(batch, PlatformMotion) and (len(shape) != 2 or shape[1] != 3):
-            raise ValueError(f"{name}: expected shape (N, 3), one row per pose, got {shape}")
+        if isinstance(batch, PlatformMotion) and (len(shape) < 2 or shape[-1] != 3):
+            raise ValueError(f"{name}: expected shape (N, ..., 3), one row per pose, got {shape}")
         if not shape:
             raise ValueError(f"{name}: expected a leading pose axis, got a scalar")
         lengths[name] = shape[0]
@@ -65,6 +82,14 @@ def _check_batch(batch) -> int:
     if n == 0:
         raise ValueError("batch: no poses (N = 0)")
     return n
+
+
+def _as_index(value) -> int | None:
+    """``value`` as a Python int if it is an integer (``int``, NumPy integer), else None."""
+    try:
+        return operator.index(value)
+    except TypeError:
+        return None
 
 
 def summed_value_and_grad(
@@ -81,22 +106,24 @@ def summed_value_and_grad(
     (e.g. ``jnp.sum(prr3jax.inverse_dynamics(params, motion).actuator ** 2)``), so that its value
     and gradient over the whole batch are the sums over the chunks; a mean is a sum divided by
     ``N``; a maximum is not a sum. ``batch`` is a :class:`~prr3jax.PlatformMotion` with ``(N, 3)``
-    arrays, or any pytree of arrays sharing the leading pose axis (e.g. ``(motion, wrench)``),
-    sliced together. ``params`` is any pytree (usually a :class:`~prr3jax.RobotParams`); the
-    gradient has its structure. At most two shapes are compiled (the chunk and the last, shorter
-    one), once per ``objective`` object. ``progress`` shows a bar over the chunks (``None``: when
+    (or ``(N, ..., 3)``) arrays, or any pytree of arrays sharing the leading pose axis (e.g.
+    ``(motion, wrench)``), sliced together. ``params`` is any pytree (usually a
+    :class:`~prr3jax.RobotParams`); the gradient has its structure. At most two shapes are
+    compiled (the chunk and the last, shorter one), once per ``objective`` object (an unhashable
+    callable is compiled on every call). ``progress`` shows a bar over the chunks (``None``: when
     there are several).
     """
     n = _check_batch(batch)
-    if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
+    size = None if isinstance(chunk_size, bool) else _as_index(chunk_size)
+    if size is None or size < 1:
         raise ValueError(f"chunk_size: expected a positive integer, got {chunk_size!r}")
-    out = jax.eval_shape(objective, params, jax.tree.map(lambda a: a[:chunk_size], batch))
-    if not hasattr(out, "shape") or out.shape != () or not jnp.issubdtype(out.dtype, jnp.floating):
-        raise ValueError(
-            "objective: must return a real scalar (a sum over the poses), got "
-            + (f"shape {out.shape}, dtype {out.dtype}" if hasattr(out, "shape") else type(out).__name__)
-        )
-    step = _compiled(objective)
+    chunk_size = size
+    if not callable(objective):
+        raise TypeError(f"objective: expected a function (params, batch) -> scalar, got {objective!r}")
+    try:
+        step = _compiled(objective)
+    except TypeError:  # an unhashable callable: compiled for this call only
+        step = _scalar_objective(objective)
     total = None
     starts = range(0, n, chunk_size)
     for start in progress_bar(starts, total=len(starts), desc="gradient", enable=progress):

@@ -61,10 +61,12 @@ def test_one_chunk_when_the_batch_is_small(case):
             256,
             r"objective: must return a real scalar.*\(256, 3\)",
         ),
-        (masked_sum, "flat", 256, r"batch.pose: expected shape \(N, 3\)"),
+        (masked_sum, "flat", 256, r"batch.pose: expected shape \(N, \.\.\., 3\)"),
         (masked_sum, "short_vel", 256, r"same number of poses .*'batch.vel': 699"),
+        (masked_sum, "no_vel", 256, "batch.vel: is None; expected an array"),
         (masked_sum, None, 0, "chunk_size: expected a positive integer, got 0"),
         (masked_sum, None, 2.5, "chunk_size: expected a positive integer, got 2.5"),
+        (masked_sum, None, True, "chunk_size: expected a positive integer, got True"),
     ],
 )
 def test_bad_input_is_named(case, objective, motion, chunk, match):
@@ -73,6 +75,7 @@ def test_bad_input_is_named(case, objective, motion, chunk, match):
         None: good,
         "flat": pj.PlatformMotion(good.pose.reshape(-1), good.vel.reshape(-1), good.acc.reshape(-1)),
         "short_vel": pj.PlatformMotion(good.pose, good.vel[:-1], good.acc),
+        "no_vel": pj.PlatformMotion(good.pose, None, good.acc),
     }[motion]
     with pytest.raises(ValueError, match=match):
         pj.summed_value_and_grad(objective, params, motion, chunk_size=chunk)
@@ -96,3 +99,37 @@ def test_any_batch_of_arrays_with_a_pose_axis(case):
         pj.summed_value_and_grad(with_wrench, params, (motion, jnp.float64(1.0)))
     with pytest.raises(ValueError, match="batch: expected arrays"):
         pj.summed_value_and_grad(with_wrench, params, ())
+
+
+def test_objective_must_be_a_function(case):
+    params, motion = case
+    with pytest.raises(TypeError, match="objective: expected a function"):
+        pj.summed_value_and_grad("masked_sum", params, motion)
+
+
+class _Unhashable:
+    """A callable objective with ``__eq__`` and no ``__hash__`` (as a dataclass has)."""
+
+    __hash__ = None
+
+    def __eq__(self, other):
+        return isinstance(other, _Unhashable)
+
+    def __call__(self, params, motion):
+        return masked_sum(params, motion)
+
+
+def test_numpy_chunk_sizes_unhashable_objectives_and_time_axes(case):
+    """``chunk_size`` may be a NumPy integer, the objective an unhashable callable, and the motion
+    ``(N, T, 3)`` (N trajectories of T samples); the result is still that of the whole batch."""
+    params, motion = case
+    ref_value, ref_grad = jax.jit(jax.value_and_grad(masked_sum))(params, motion)
+    value, grad = pj.summed_value_and_grad(_Unhashable(), params, motion, chunk_size=np.int64(300))
+    np.testing.assert_allclose(value, ref_value, rtol=1e-13)
+    for g, r in zip(jax.tree.leaves(grad), jax.tree.leaves(ref_grad), strict=True):
+        np.testing.assert_allclose(g, r, rtol=1e-12, atol=1e-12 * np.max(np.abs(r)))
+    trajectories = pj.PlatformMotion(*(a.reshape(70, 10, 3) for a in motion))
+    value, grad = pj.summed_value_and_grad(masked_sum, params, trajectories, chunk_size=32)
+    np.testing.assert_allclose(value, ref_value, rtol=1e-13)
+    for g, r in zip(jax.tree.leaves(grad), jax.tree.leaves(ref_grad), strict=True):
+        np.testing.assert_allclose(g, r, rtol=1e-12, atol=1e-12 * np.max(np.abs(r)))
