@@ -184,6 +184,18 @@ def test_gradients_match_finite_differences_for_every_field():
         )
 
 
+@pytest.mark.parametrize("name", ["guide_angles", "rod_length", "rod_com", "platform_inertia"])
+def test_second_derivatives_match_finite_differences(name):
+    """Second order in reverse (the implicit rule differentiated again) for geometry and mass
+    fields."""
+    params, motion, wrench = random_case(5, 4)
+
+    def f(value):
+        return _objective(params.replace(**{name: value}), motion, wrench)
+
+    check_grads(f, (getattr(params, name),), order=2, modes=["rev"], eps=1e-5, atol=1e-5, rtol=1e-5)
+
+
 def test_gradient_of_all_fields_at_once_matches_directional_fd():
     params, motion, wrench = random_case(6, 8)
     grads = jax.grad(_objective)(params, motion, wrench)
@@ -213,10 +225,14 @@ def test_balance_residual_vanishes_at_the_loads():
     scale = np.max(np.abs(load_vector(loads)))
     residual = np.stack([np.asarray(x) for leg in legs for x in leg] + [np.asarray(x) for x in platform])
     assert np.max(np.abs(residual)) < 1e-12 * scale
-    # the balance is not trivially zero: other loads leave a residual
-    wrong = loads._replace(guide_moment=loads.guide_moment * 1.01)
-    legs, _ = dyn._balance_residual(params, motion, jnp.asarray(wrench), wrong)
-    assert np.max(np.abs(np.asarray(legs[0].slider_m))) > 1e-5 * scale
+    # the balance is not trivially zero: each of the five loads, perturbed, leaves a residual
+    rng = np.random.default_rng(7)
+    for field in pj.JointLoads._fields[:5]:
+        value = getattr(loads, field)
+        wrong = loads._replace(**{field: value + 1e-3 * scale * rng.normal(size=value.shape)})
+        legs, platform = dyn._balance_residual(params, motion, jnp.asarray(wrench), wrong)
+        residual = np.stack([np.asarray(x) for leg in legs for x in leg] + [np.asarray(x) for x in platform])
+        assert np.max(np.abs(residual)) > 1e-5 * scale, field
 
 
 def test_implicit_derivatives_equal_those_of_the_newton_euler_solve():
