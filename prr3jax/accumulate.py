@@ -10,6 +10,11 @@ the batch, the values and gradients summed on the device. Memory is then bounded
 and each chunk's reverse pass stays in cache: 1.6-1.8x faster than ``jax.grad`` at 10^5 and 10^6
 poses (``benchmarks/gradient.py``).
 
+With several local devices (for example ``jax.config.update("jax_num_cpu_devices", 2)`` at the
+start of the program, so that each CPU core runs its own chunks), the chunks go round-robin to
+the devices, each keeps its own sum, and the sums are added on the first device: XLA:CPU keeps
+both cores busier this way than by splitting each kernel between them (``benchmarks/README.md``).
+
 It is a host-side driver (a Python loop over chunks, like :func:`~prr3jax.load_map`): call it
 outside ``jax.jit``.
 """
@@ -18,7 +23,7 @@ from __future__ import annotations
 
 import functools
 import operator
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import jax
@@ -98,6 +103,7 @@ def summed_value_and_grad(
     batch,
     *,
     chunk_size: int = GRADIENT_CHUNK,
+    devices: Sequence[jax.Device] | None = None,
     progress: bool | None = None,
 ) -> tuple[jax.Array, Any]:
     """``jax.value_and_grad(objective)(params, batch)``, evaluated ``chunk_size`` poses at a time.
@@ -110,8 +116,9 @@ def summed_value_and_grad(
     ``(motion, wrench)``), sliced together. ``params`` is any pytree (usually a
     :class:`~prr3jax.RobotParams`); the gradient has its structure. At most two shapes are
     compiled (the chunk and the last, shorter one), once per ``objective`` object (an unhashable
-    callable is compiled on every call). ``progress`` shows a bar over the chunks (``None``: when
-    there are several).
+    callable is compiled on every call). ``devices`` (default ``jax.local_devices()``) take the
+    chunks in turn; the result is on the first. ``progress`` shows a bar over the chunks
+    (``None``: when there are several).
     """
     n = _check_batch(batch)
     size = None if isinstance(chunk_size, bool) else _as_index(chunk_size)
@@ -124,10 +131,28 @@ def summed_value_and_grad(
         step = _compiled(objective)
     except TypeError:  # an unhashable callable: compiled for this call only
         step = _scalar_objective(objective)
-    total = None
-    starts = range(0, n, chunk_size)
-    for start in progress_bar(starts, total=len(starts), desc="gradient", enable=progress):
-        chunk = jax.tree.map(lambda a, start=start: a[start : start + chunk_size], batch)
-        result = step(params, chunk)  # dispatched asynchronously, summed on the device
-        total = result if total is None else _add(total, result)
+    devices = _check_devices(devices)
+    batch = jax.tree.map(jnp.asarray, batch)  # on the device once, not chunk by chunk
+    chunks = [jax.tree.map(lambda a, s=s: a[s : s + chunk_size], batch) for s in range(0, n, chunk_size)]
+    # one device: the arrays stay where the caller put them; several: the chunks are placed before
+    # any is computed (a copy that waited behind a running chunk would serialise the devices)
+    placed = [params] if len(devices) == 1 else [jax.device_put(params, d) for d in devices]
+    if len(devices) > 1:
+        chunks = [jax.device_put(c, devices[k % len(devices)]) for k, c in enumerate(chunks)]
+    totals = [None] * len(devices)
+    for k, chunk in enumerate(progress_bar(chunks, total=len(chunks), desc="gradient", enable=progress)):
+        d = k % len(devices)
+        result = step(placed[d], chunk)  # dispatched asynchronously, summed on the device
+        totals[d] = result if totals[d] is None else _add(totals[d], result)
+    total = totals[0]
+    for other in totals[1:]:
+        if other is not None:
+            total = _add(total, jax.device_put(other, devices[0]))
     return total
+
+
+def _check_devices(devices) -> list:
+    devices = jax.local_devices() if devices is None else list(devices)
+    if not devices or not all(isinstance(d, jax.Device) for d in devices):
+        raise ValueError(f"devices: expected a non-empty sequence of jax devices, got {devices!r}")
+    return devices

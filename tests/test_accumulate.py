@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+import textwrap
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -67,6 +72,7 @@ def test_one_chunk_when_the_batch_is_small(case):
         (masked_sum, None, 0, "chunk_size: expected a positive integer, got 0"),
         (masked_sum, None, 2.5, "chunk_size: expected a positive integer, got 2.5"),
         (masked_sum, None, True, "chunk_size: expected a positive integer, got True"),
+        (masked_sum, None, "no devices", "devices: expected a non-empty sequence of jax devices"),
     ],
 )
 def test_bad_input_is_named(case, objective, motion, chunk, match):
@@ -77,8 +83,9 @@ def test_bad_input_is_named(case, objective, motion, chunk, match):
         "short_vel": pj.PlatformMotion(good.pose, good.vel[:-1], good.acc),
         "no_vel": pj.PlatformMotion(good.pose, None, good.acc),
     }[motion]
+    kwargs = {"devices": []} if chunk == "no devices" else {"chunk_size": chunk}
     with pytest.raises(ValueError, match=match):
-        pj.summed_value_and_grad(objective, params, motion, chunk_size=chunk)
+        pj.summed_value_and_grad(objective, params, motion, **kwargs)
 
 
 def test_any_batch_of_arrays_with_a_pose_axis(case):
@@ -133,3 +140,43 @@ def test_numpy_chunk_sizes_unhashable_objectives_and_time_axes(case):
     np.testing.assert_allclose(value, ref_value, rtol=1e-13)
     for g, r in zip(jax.tree.leaves(grad), jax.tree.leaves(ref_grad), strict=True):
         np.testing.assert_allclose(g, r, rtol=1e-12, atol=1e-12 * np.max(np.abs(r)))
+
+
+def test_two_devices_take_the_chunks_in_turn(tmp_path):
+    """With two CPU devices the chunks alternate between them; the sum equals that of one device
+    and of ``jax.value_and_grad`` of the whole batch, and lands on the first device."""
+    script = textwrap.dedent(
+        """
+        import jax, numpy as np
+        jax.config.update("jax_num_cpu_devices", 2)
+        jax.config.update("jax_enable_x64", True)
+        import prr3jax as pj
+        from tests.test_accumulate import masked_sum
+        from tests.helpers import random_motion, random_params
+        assert len(jax.devices()) == 2, jax.devices()
+        rng = np.random.default_rng(6)
+        params, motion = random_params(rng), random_motion(rng, 700)
+        calls, device_put = [], jax.device_put
+        def recorded(x, device=None, **kw):
+            if isinstance(x, pj.PlatformMotion):
+                calls.append(device.id)
+            return device_put(x, device, **kw)
+        jax.device_put = recorded
+        two = pj.summed_value_and_grad(masked_sum, params, motion, chunk_size=128)
+        jax.device_put = device_put
+        one = pj.summed_value_and_grad(masked_sum, params, motion, chunk_size=128, devices=jax.devices()[:1])
+        ref = jax.jit(jax.value_and_grad(masked_sum))(params, motion)
+        assert two[0].devices() == {jax.devices()[0]}, two[0].devices()
+        for a, b, c in zip(jax.tree.leaves(two), jax.tree.leaves(one), jax.tree.leaves(ref), strict=True):
+            np.testing.assert_allclose(a, c, rtol=1e-12, atol=1e-12 * np.max(np.abs(c)))
+            np.testing.assert_allclose(b, c, rtol=1e-12, atol=1e-12 * np.max(np.abs(c)))
+        print("chunks to devices", calls)
+        """
+    )
+    env = dict(os.environ, JAX_PLATFORMS="cpu")
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    proc = subprocess.run(
+        [sys.executable, "-c", script], cwd=root, env=env, capture_output=True, text=True, timeout=300
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "chunks to devices [0, 1, 0, 1, 0, 1]" in proc.stdout, proc.stdout  # 700 = 5 x 128 + 60
