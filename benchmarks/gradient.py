@@ -1,12 +1,14 @@
 """Cost of the gradient of a scalar load objective with respect to every RobotParams field.
 
-Usage: python benchmarks/gradient.py [--batch 100000] [--repeats 7] [--chunk 16384]
+Usage: python benchmarks/gradient.py [--batch 100000] [--repeats 7] [--chunk 16384] [--devices 1]
 
 Objective: sum of squared actuator forces over a batch of poses of the paper's rotation example.
 Prints the compiled forward and reverse-mode gradient times (medians) and their ratios to the
 forward (DESIGN.md target: gradient <= 3x forward), float64. Two gradient routes, timed in the
 same process: ``jax.grad`` of the whole batch, and ``prr3jax.summed_value_and_grad``, which
-accumulates the value and gradient over chunks of ``--chunk`` poses.
+accumulates the value and gradient over chunks of ``--chunk`` poses. With ``--devices N`` the
+process has N CPU devices (``jax_num_cpu_devices``): ``summed_value_and_grad`` and the chunked
+forward pass hand the chunks to them in turn.
 """
 
 from __future__ import annotations
@@ -30,8 +32,14 @@ def main() -> None:
     ap.add_argument("--batch", type=int, default=100_000)
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--chunk", type=int, default=pj.GRADIENT_CHUNK)
+    ap.add_argument("--devices", type=int, default=1, help="CPU devices the chunks go to in turn")
     args = ap.parse_args()
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cpus, jax {jax.__version__}, float64")
+    jax.config.update("jax_num_cpu_devices", args.devices)
+    devices = jax.devices()
+    print(
+        f"machine: {platform.machine()}, {os.cpu_count()} cpus, jax {jax.__version__} on "
+        f"{len(devices)} x {devices[0].platform}, float64"
+    )
     params = pj.paper_params()
     motion = pj.paper_motion(jnp.linspace(0.0, 3.0, args.batch), "rotation")
 
@@ -52,12 +60,16 @@ def main() -> None:
     if args.batch > args.chunk:  # compiles on the first call, timed like the others after it
         forward = jax.jit(objective)
         chunks = [
-            pj.PlatformMotion(*(a[i : i + args.chunk] for a in motion))
-            for i in range(0, args.batch, args.chunk)
+            jax.device_put(
+                jax.tree.map(lambda a, i=i: a[i : i + args.chunk], motion), devices[k % len(devices)]
+            )
+            for k, i in enumerate(range(0, args.batch, args.chunk))
         ]
+        placed = [jax.device_put(params, d) for d in devices]
 
         def forward_chunks():  # the forward pass the same chunked way, for a like-for-like ratio
-            return jax.block_until_ready(sum(forward(params, c) for c in chunks))
+            values = [forward(placed[k % len(devices)], c) for k, c in enumerate(chunks)]
+            return jax.block_until_ready(sum(jax.device_put(v, devices[0]) for v in values))
 
         t0 = time.perf_counter()
         forward_chunks()
