@@ -15,24 +15,22 @@ function per chunk shape, so memory stays bounded whatever the grid. The full ou
 :func:`load_map` costs about 230 bytes per pose in float64 (2 GB for 10^7 poses); above
 ``max_output_bytes`` it refuses and points to :func:`peak_map`, whose output is per ``(x, y)``.
 
-**Devices.** Each chunk is laid over a :class:`jax.sharding.Mesh` of ``devices`` (default
-``jax.devices()``) with ``NamedSharding(mesh, PartitionSpec("poses"))`` on the flattened-point
-axis (the chunk is padded to a multiple of the device count). Each pose is computed
-independently, so results do not depend on the number of devices. The returned arrays are jax
-Arrays on the same mesh, sharded along the first grid axis the device count divides (else
-replicated).
+**Devices.** The chunks go to ``devices`` (default ``jax.local_devices()``) in turn, one chunk
+in flight on each: every device computes whole chunks with the same compiled program, so results
+do not depend on the number of devices. On a CPU, ``jax.config.update("jax_num_cpu_devices", 2)``
+at the start of the program lets each core run its own chunks, which keeps both busier than XLA's
+splitting of every kernel between them (``benchmarks/README.md``). The returned arrays are jax
+Arrays on a :class:`jax.sharding.Mesh` of the devices, sharded along the first grid axis the
+device count divides (else replicated).
 
-**Several hosts.** The same code runs under ``jax.distributed``: call
-``jax.distributed.initialize()`` in every process, then ``load_map(..., devices=jax.devices())``
-builds a global mesh over all hosts' devices. For a global input, each process contributes its
-addressable shard (``jax.make_array_from_process_local_data``) and reads back only
-``array.addressable_shards``; this module's host-side assembly gathers whole chunks, so on
-several hosts use it per process on its own part of the grid (e.g. split ``x``), or adapt
-``_evaluate`` to keep the chunks as global arrays. Not tested on several hosts.
+**Several hosts.** The host-side assembly gathers whole chunks, so under ``jax.distributed`` use
+it per process, on that process's devices and its own part of the grid (e.g. split ``x``). Not
+tested on several hosts.
 """
 
 from __future__ import annotations
 
+import collections
 import functools
 import math
 from collections.abc import Sequence
@@ -291,9 +289,12 @@ def _check_vector(name: str, value, dtype, shape=(3,)) -> np.ndarray:
 
 
 def _check_devices(devices) -> list:
-    devices = jax.devices() if devices is None else list(devices)
+    devices = jax.local_devices() if devices is None else list(devices)
     if not devices or not all(isinstance(d, jax.Device) for d in devices):
         raise ValueError(f"devices: expected a non-empty sequence of jax devices, got {devices!r}")
+    others = [d for d in devices if d.process_index != jax.process_index()]
+    if others:
+        raise ValueError(f"devices: {others} belong to other processes; pass this process's devices")
     return devices
 
 
@@ -330,17 +331,16 @@ def _grid(params, x, y, phi, vel, acc, wrench, devices, serial_tol, parallel_tol
 def _chunk_points(g: _Grid, chunk_size, per_pose: int) -> int:
     """(x, y) points per chunk: ``chunk_size`` poses (default from the memory budget), whole phi
     rows, a multiple of the device count."""
-    if chunk_size is None:
-        chunk_size = min(MEMORY_BUDGET // (BYTES_PER_POSE * per_pose), CACHE_CHUNK)
+    ndev = g.mesh.devices.size
+    if chunk_size is None:  # one chunk in flight per device
+        chunk_size = min(MEMORY_BUDGET // (BYTES_PER_POSE * per_pose * ndev), CACHE_CHUNK)
     elif isinstance(chunk_size, bool) or not isinstance(chunk_size, int | np.integer) or chunk_size < 1:
         raise ValueError(
             f"chunk_size: expected a positive integer number of poses or None, got {chunk_size!r}"
         )
-    ndev = g.mesh.devices.size
     points = min(max(1, int(chunk_size) // g.phi.size), g.x.size * g.y.size)
-    # whole SIMD blocks on every device: the same code path (no scalar remainder loop) computes
-    # every pose whatever the device count, so results on 1 and on n devices are bit-identical
-    block = 64 * ndev
+    # whole SIMD blocks: the same code path (no scalar remainder loop) computes every pose
+    block = 64
     return -(-points // block) * block
 
 
@@ -349,27 +349,26 @@ def _evaluate(g: _Grid, kind: str, extra, chunk_size, show, per_pose: int = 1):
     nx, ny, nphi = g.x.size, g.y.size, g.phi.size
     ndesigns = jnp.shape(g.params.platform_mass)[0] if g.designs else 1
     points = _chunk_points(g, chunk_size, per_pose * ndesigns)
-    replicated = NamedSharding(g.mesh, PartitionSpec())
-    args = jax.device_put((g.params, g.vel, extra, g.wrench, g.tols), replicated)
-    sharded = NamedSharding(g.mesh, PartitionSpec(AXIS))
+    devices = list(g.mesh.devices.flat)
+    args = [jax.device_put((g.params, g.vel, extra, g.wrench, g.tols), d) for d in devices]
     fn = _kernel(kind, g.designs)
     total = nx * ny
     starts = range(0, total, points)
     lead = int(g.designs)
 
-    def chunk_poses(start):
+    def chunk_poses(start, device):
         idx = np.minimum(np.arange(start, start + points), total - 1)  # pad with the last point
         ix, iy = np.divmod(idx, ny)
         pose = np.empty((points, nphi, 3), g.x.dtype)
         pose[..., 0], pose[..., 1], pose[..., 2] = g.x[ix, None], g.y[iy, None], g.phi[None, :]
-        return jax.device_put(pose, sharded)
+        return jax.device_put(pose, device)
 
-    def run(start):
-        p, v, e, w, t = args
-        return start, fn(p, chunk_poses(start), v, e, w, t)
+    def run(k, start):
+        p, v, e, w, t = args[k % len(devices)]
+        return start, fn(p, chunk_poses(start, devices[k % len(devices)]), v, e, w, t)
 
     pose_shape = jax.ShapeDtypeStruct((points, nphi, 3), g.x.dtype)
-    shapes = jax.eval_shape(fn, args[0], pose_shape, *args[1:])
+    shapes = jax.eval_shape(fn, args[0][0], pose_shape, *args[0][1:])
     out = jax.tree.map(lambda s: np.empty(s.shape[:lead] + (total,) + s.shape[lead + 1 :], s.dtype), shapes)
 
     def store(start, result):
@@ -378,13 +377,15 @@ def _evaluate(g: _Grid, kind: str, extra, chunk_size, show, per_pose: int = 1):
         for o, r in zip(jax.tree.leaves(out), jax.tree.leaves(result), strict=True):
             o[head + (slice(start, start + n),)] = np.asarray(r)[head + (slice(0, n),)]
 
-    pending = None
-    for start in progress_bar(starts, total=len(starts), desc=f"load map ({kind})", enable=show):
-        nxt = run(start)  # dispatched asynchronously: computes while the previous chunk is copied
-        if pending is not None:
-            store(*pending)
-        pending = nxt
-    store(*pending)
+    pending = collections.deque()
+    bar = progress_bar(starts, total=len(starts), desc=f"load map ({kind})", enable=show)
+    for k, start in enumerate(bar):
+        # dispatched asynchronously: the devices compute while an earlier chunk is copied out
+        pending.append(run(k, start))
+        if len(pending) > len(devices):
+            store(*pending.popleft())
+    while pending:
+        store(*pending.popleft())
     return jax.tree.map(lambda o: o.reshape(o.shape[:lead] + (nx, ny) + o.shape[lead + 1 :]), out)
 
 
