@@ -1,9 +1,12 @@
 """Poses per second of :func:`prr3jax.load_map` (all 21 loads and the diagnostics) on a grid.
 
 Usage: python benchmarks/load_map.py [--grid 1000 1000 8] [--repeats 3] [--dtype float64] [--peaks]
+                                     [--devices 1]
 
 The first call compiles and runs (compile time = first call - median run); then the median of
 ``--repeats`` full maps is reported. ``--peaks`` times :func:`prr3jax.peak_map` instead.
+``--devices N`` gives the process N CPU devices (``jax_num_cpu_devices``), which take the chunks
+in turn; the map is then also timed on the first device alone, in the same process.
 Target (issue 4): 5 M poses/s for a 1000 x 1000 x 8 map in float64.
 """
 
@@ -24,7 +27,9 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--dtype", choices=["float32", "float64"], default="float64")
     ap.add_argument("--peaks", action="store_true", help="time peak_map (per-(x, y) peaks only)")
+    ap.add_argument("--devices", type=int, default=1, help="CPU devices the chunks go to in turn")
     args = ap.parse_args()
+    jax.config.update("jax_num_cpu_devices", args.devices)
     jax.config.update("jax_enable_x64", args.dtype == "float64")
     import numpy as np
 
@@ -44,15 +49,20 @@ def main() -> None:
     chunk = min(workspace.MEMORY_BUDGET // workspace.BYTES_PER_POSE, workspace.CACHE_CHUNK)
     print(f"{fn.__name__}: {nx} x {ny} x {nphi} = {n:,} poses, chunks of ~{chunk:,} poses")
 
-    def run():
-        return jax.block_until_ready(fn(params, x, y, phi, progress=False))
+    routes = {f"{len(jax.devices())} device(s)": jax.devices()}
+    if len(jax.devices()) > 1:
+        routes["1 device"] = jax.devices()[:1]
+    for name, devices in routes.items():
 
-    t0 = time.perf_counter()
-    run()  # compiles the chunk function (one shape for every chunk), then runs
-    first = time.perf_counter() - t0
-    med = median_time(run, args.repeats)  # each map is dropped before the next
-    print(f"first call {first:.2f} s, so compile ~ {first - med:.2f} s")
-    print(f"median of {args.repeats}: {med:.2f} s -> {n / med / 1e6:.2f} M poses/s (target 5)")
+        def run(devices=devices):
+            return jax.block_until_ready(fn(params, x, y, phi, devices=devices, progress=False))
+
+        t0 = time.perf_counter()
+        run()  # compiles the chunk function (one shape for every chunk, once per device), then runs
+        first = time.perf_counter() - t0
+        med = median_time(run, args.repeats)  # each map is dropped before the next
+        print(f"{name}: first call {first:.2f} s, so compile ~ {first - med:.2f} s")
+        print(f"{name}: median of {args.repeats}: {med:.2f} s -> {n / med / 1e6:.2f} M poses/s (target 5)")
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """Throughput of the jit-compiled inverse dynamics (all 21 loads) on batches of poses.
 
 Usage: python benchmarks/throughput.py [--sizes 1000 100000 1000000] [--repeats 7] [--dtype float64]
-                                       [--chunk 16384]
+                                       [--chunk 16384] [--devices 1]
 
 Prints, per batch size and method, the compile time and the median run time over repeats,
 and poses per second. The routes are timed in the same process: the broadcast (struct-of-
@@ -10,7 +10,9 @@ same call with the design as an argument ("argument"), ``jax.vmap`` over single 
 batches larger than ``--chunk``, the argument call compiled once for ``--chunk`` poses and run
 chunk after chunk (the last chunk padded), its results kept on the device as a list of chunk
 arrays; that is how ``prr3jax.load_map`` runs (design as an argument, intermediates of a large
-batch kept in cache).
+batch kept in cache). ``--devices N`` gives the process N CPU devices (``jax_num_cpu_devices``):
+the batch of the other routes is then split over them, and a "rr chunks" route hands whole
+chunks to the devices in turn (as ``summed_value_and_grad`` does).
 """
 
 from __future__ import annotations
@@ -34,8 +36,7 @@ def main() -> None:
     ap.add_argument("--methods", nargs="+", default=["virtual_work"])
     ap.add_argument("--chunk", type=int, default=16_384, help="poses per chunk of the chunked route")
     args = ap.parse_args()
-    if args.devices > 1:
-        os.environ["XLA_FLAGS"] = f"--xla_force_host_platform_device_count={args.devices}"
+    jax.config.update("jax_num_cpu_devices", args.devices)
     jax.config.update("jax_enable_x64", args.dtype == "float64")
     import jax.numpy as jnp
     import numpy as np
@@ -54,7 +55,7 @@ def main() -> None:
     batch_sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch"))
     for n in args.sizes:
         t = rng.uniform(0, 3, n).astype(dtype)
-        motion = pj.paper_motion(jnp.asarray(t), "rotation")
+        unsharded = motion = pj.paper_motion(jnp.asarray(t), "rotation")
         if args.devices > 1:  # batch axis split over the host devices
             motion = jax.device_put(motion, batch_sharding)
         for method in args.methods:
@@ -78,6 +79,26 @@ def main() -> None:
                 compiled = functools.partial(fn.lower(*design, arg[0] if chunked else arg).compile(), *design)
                 t_compile = time.perf_counter() - t0
                 med = _median_run(compiled, arg, chunked, args.repeats)
+                print(f"{method:<14}{route:<10}{n:>10}{t_compile:>11.3f}{med:>11.4f}{n / med / 1e6:>10.2f}")
+            if args.devices > 1 and n > args.chunk:  # whole chunks to the devices in turn
+                devices = jax.devices()
+                placed = [jax.device_put(params, d) for d in devices]
+                chunks = [
+                    jax.device_put(c, devices[k % len(devices)])
+                    for k, c in enumerate(_chunks(unsharded, args.chunk))
+                ]
+                fn = jax.jit(design_loads)
+
+                def run(fn=fn, placed=placed, chunks=chunks):
+                    n_dev = len(placed)
+                    return jax.block_until_ready([fn(placed[k % n_dev], c) for k, c in enumerate(chunks)])
+
+                t0 = time.perf_counter()
+                run()  # compiles once per device
+                t_first = time.perf_counter() - t0
+                med = median_time(run, args.repeats)
+                t_compile = t_first - med
+                route = "rr chunks"
                 print(f"{method:<14}{route:<10}{n:>10}{t_compile:>11.3f}{med:>11.4f}{n / med / 1e6:>10.2f}")
 
 
