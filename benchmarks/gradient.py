@@ -66,6 +66,7 @@ def main() -> None:
             for k, i in enumerate(range(0, args.batch, args.chunk))
         ]
         placed = [jax.device_put(params, d) for d in devices]
+        spread = devices if len(devices) > 1 else None  # one device: the default route
 
         def forward_chunks():  # the forward pass the same chunked way, for a like-for-like ratio
             values = [forward(placed[k % len(devices)], c) for k, c in enumerate(chunks)]
@@ -78,12 +79,16 @@ def main() -> None:
         rows.append((f"forward, chunks of {args.chunk}", t_first - med, med))
         t0 = time.perf_counter()
         jax.block_until_ready(
-            pj.summed_value_and_grad(objective, params, motion, chunk_size=args.chunk, progress=False)
+            pj.summed_value_and_grad(
+                objective, params, motion, chunk_size=args.chunk, devices=spread, progress=False
+            )
         )
         t_first = time.perf_counter() - t0
         med = median_time(
             lambda: jax.block_until_ready(
-                pj.summed_value_and_grad(objective, params, motion, chunk_size=args.chunk, progress=False)
+                pj.summed_value_and_grad(
+                    objective, params, motion, chunk_size=args.chunk, devices=spread, progress=False
+                )
             ),
             args.repeats,
         )

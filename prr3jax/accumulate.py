@@ -10,10 +10,12 @@ the batch, the values and gradients summed on the device. Memory is then bounded
 and each chunk's reverse pass stays in cache: 1.6-1.8x faster than ``jax.grad`` at 10^5 and 10^6
 poses (``benchmarks/gradient.py``).
 
-With several local devices (for example ``jax.config.update("jax_num_cpu_devices", 2)`` at the
-start of the program, so that each CPU core runs its own chunks), the chunks go round-robin to
-the devices, each keeps its own sum, and the sums are added on the first device: XLA:CPU keeps
-both cores busier this way than by splitting each kernel between them (``benchmarks/README.md``).
+Given several ``devices`` (for example ``jax.local_devices()`` after
+``jax.config.update("jax_num_cpu_devices", 2)`` at the start of the program, so that each CPU
+core runs its own chunks), the chunks go to them in turn, each keeps its own sum, and the sums
+are added on the first device: XLA:CPU keeps both cores busier this way than by splitting each
+kernel between them (``benchmarks/README.md``). Each device compiles the step once per chunk
+shape, and the sum differs from that of one device by rounding (the order of the additions).
 
 It is a host-side driver (a Python loop over chunks, like :func:`~prr3jax.load_map`): call it
 outside ``jax.jit``.
@@ -28,7 +30,9 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
+from .checks import check_devices
 from .motion import PlatformMotion
 from .progress import progress as progress_bar
 
@@ -115,10 +119,10 @@ def summed_value_and_grad(
     (or ``(N, ..., 3)``) arrays, or any pytree of arrays sharing the leading pose axis (e.g.
     ``(motion, wrench)``), sliced together. ``params`` is any pytree (usually a
     :class:`~prr3jax.RobotParams`); the gradient has its structure. At most two shapes are
-    compiled (the chunk and the last, shorter one), once per ``objective`` object (an unhashable
-    callable is compiled on every call). ``devices`` (default ``jax.local_devices()``) take the
-    chunks in turn; the result is on the first. ``progress`` shows a bar over the chunks
-    (``None``: when there are several).
+    compiled (the chunk and the last, shorter one), once per ``objective`` object and device (an
+    unhashable callable is compiled on every call). ``devices``, if given, take the chunks in
+    turn and the result is on the first; by default the chunks run where the inputs are.
+    ``progress`` shows a bar over the chunks (``None``: when there are several).
     """
     n = _check_batch(batch)
     size = None if isinstance(chunk_size, bool) else _as_index(chunk_size)
@@ -131,28 +135,25 @@ def summed_value_and_grad(
         step = _compiled(objective)
     except TypeError:  # an unhashable callable: compiled for this call only
         step = _scalar_objective(objective)
-    devices = _check_devices(devices)
-    batch = jax.tree.map(jnp.asarray, batch)  # on the device once, not chunk by chunk
-    chunks = [jax.tree.map(lambda a, s=s: a[s : s + chunk_size], batch) for s in range(0, n, chunk_size)]
-    # one device: the arrays stay where the caller put them; several: the chunks are placed before
-    # any is computed (a copy that waited behind a running chunk would serialise the devices)
-    placed = [params] if len(devices) == 1 else [jax.device_put(params, d) for d in devices]
-    if len(devices) > 1:
-        chunks = [jax.device_put(c, devices[k % len(devices)]) for k, c in enumerate(chunks)]
-    totals = [None] * len(devices)
-    for k, chunk in enumerate(progress_bar(chunks, total=len(chunks), desc="gradient", enable=progress)):
-        d = k % len(devices)
+    if devices is None:  # where the inputs are, as jax.value_and_grad would run
+        targets, placed, source = [None], [params], batch
+    else:
+        targets = check_devices(devices)
+        placed = [jax.device_put(params, d) for d in targets]
+        # chunks are sliced on the host and copied to their device: a copy from device 0 would
+        # wait behind the chunk running there and serialise the devices
+        source = jax.tree.map(np.asarray, batch)
+    totals = [None] * len(targets)
+    starts = range(0, n, chunk_size)
+    for k, start in enumerate(progress_bar(starts, total=len(starts), desc="gradient", enable=progress)):
+        d = k % len(targets)
+        chunk = jax.tree.map(lambda a, start=start: a[start : start + chunk_size], source)
+        if targets[d] is not None:
+            chunk = jax.device_put(chunk, targets[d])
         result = step(placed[d], chunk)  # dispatched asynchronously, summed on the device
         totals[d] = result if totals[d] is None else _add(totals[d], result)
     total = totals[0]
     for other in totals[1:]:
         if other is not None:
-            total = _add(total, jax.device_put(other, devices[0]))
+            total = _add(total, jax.device_put(other, targets[0]))
     return total
-
-
-def _check_devices(devices) -> list:
-    devices = jax.local_devices() if devices is None else list(devices)
-    if not devices or not all(isinstance(d, jax.Device) for d in devices):
-        raise ValueError(f"devices: expected a non-empty sequence of jax devices, got {devices!r}")
-    return devices

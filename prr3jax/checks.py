@@ -19,6 +19,19 @@ from .motion import PlatformMotion
 __all__ = ["WorkspaceError", "NearSingularityWarning", "check_motion"]
 
 
+def check_devices(devices) -> list:
+    """``devices`` as a non-empty list of this process's jax devices, or an error naming them."""
+    devices = list(devices)
+    if not devices or not all(isinstance(d, jax.Device) for d in devices):
+        raise ValueError(f"devices: expected a non-empty sequence of jax devices, got {devices!r}")
+    others = [d for d in devices if d.process_index != jax.process_index()]
+    if others:
+        raise ValueError(
+            f"devices: {others} belong to other processes; pass this process's (jax.local_devices())"
+        )
+    return devices
+
+
 # A host-side check: compiled once per shape instead of dispatching op by op.
 _diagnostics_jit = jax.jit(kin.diagnostics)
 

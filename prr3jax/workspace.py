@@ -41,6 +41,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from .checks import check_devices
 from .dynamics import JointLoads, inverse_dynamics, inverse_dynamics_with_diagnostics
 from .kinematics import PARALLEL_TOL, SERIAL_TOL, Diagnostics, check_params, diagnostics
 from .model import RobotParams
@@ -289,13 +290,7 @@ def _check_vector(name: str, value, dtype, shape=(3,)) -> np.ndarray:
 
 
 def _check_devices(devices) -> list:
-    devices = jax.local_devices() if devices is None else list(devices)
-    if not devices or not all(isinstance(d, jax.Device) for d in devices):
-        raise ValueError(f"devices: expected a non-empty sequence of jax devices, got {devices!r}")
-    others = [d for d in devices if d.process_index != jax.process_index()]
-    if others:
-        raise ValueError(f"devices: {others} belong to other processes; pass this process's devices")
-    return devices
+    return check_devices(jax.local_devices() if devices is None else devices)
 
 
 # -- the host-side driver -----------------------------------------------------------------------
@@ -329,8 +324,8 @@ def _grid(params, x, y, phi, vel, acc, wrench, devices, serial_tol, parallel_tol
 
 
 def _chunk_points(g: _Grid, chunk_size, per_pose: int) -> int:
-    """(x, y) points per chunk: ``chunk_size`` poses (default from the memory budget), whole phi
-    rows, a multiple of the device count."""
+    """(x, y) points per chunk: ``chunk_size`` poses (default from the memory budget shared by one
+    chunk in flight per device), whole phi rows, a multiple of 64."""
     ndev = g.mesh.devices.size
     if chunk_size is None:  # one chunk in flight per device
         chunk_size = min(MEMORY_BUDGET // (BYTES_PER_POSE * per_pose * ndev), CACHE_CHUNK)

@@ -143,8 +143,9 @@ def test_numpy_chunk_sizes_unhashable_objectives_and_time_axes(case):
 
 
 def test_two_devices_take_the_chunks_in_turn(tmp_path):
-    """With two CPU devices the chunks alternate between them; the sum equals that of one device
-    and of ``jax.value_and_grad`` of the whole batch, and lands on the first device."""
+    """Given two CPU devices the chunks alternate between them; the sum equals that of one device
+    and of ``jax.value_and_grad`` of the whole batch, and lands on the first device given. With
+    no devices given the chunks run where the inputs are."""
     script = textwrap.dedent(
         """
         import jax, numpy as np
@@ -162,11 +163,16 @@ def test_two_devices_take_the_chunks_in_turn(tmp_path):
                 calls.append(device.id)
             return device_put(x, device, **kw)
         jax.device_put = recorded
-        two = pj.summed_value_and_grad(masked_sum, params, motion, chunk_size=128)
+        two = pj.summed_value_and_grad(masked_sum, params, motion, chunk_size=128, devices=jax.devices())
         jax.device_put = device_put
-        one = pj.summed_value_and_grad(masked_sum, params, motion, chunk_size=128, devices=jax.devices()[:1])
+        one = pj.summed_value_and_grad(masked_sum, params, motion, chunk_size=128, devices=jax.devices()[1:])
+        default = pj.summed_value_and_grad(masked_sum, params, motion, chunk_size=128)
         ref = jax.jit(jax.value_and_grad(masked_sum))(params, motion)
         assert two[0].devices() == {jax.devices()[0]}, two[0].devices()
+        assert one[0].devices() == {jax.devices()[1]}, one[0].devices()  # the one device given
+        for a, b in zip(jax.tree.leaves(default), jax.tree.leaves(ref), strict=True):
+            assert a.devices() == {jax.devices()[0]}  # no devices given: where the inputs are
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.max(np.abs(b)))
         for a, b, c in zip(jax.tree.leaves(two), jax.tree.leaves(one), jax.tree.leaves(ref), strict=True):
             np.testing.assert_allclose(a, c, rtol=1e-12, atol=1e-12 * np.max(np.abs(c)))
             np.testing.assert_allclose(b, c, rtol=1e-12, atol=1e-12 * np.max(np.abs(c)))
