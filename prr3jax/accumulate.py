@@ -24,7 +24,6 @@ outside ``jax.jit``.
 from __future__ import annotations
 
 import functools
-import operator
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -32,7 +31,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .checks import check_devices
+from .checks import check_devices, positive_count
 from .motion import PlatformMotion
 from .progress import progress as progress_bar
 
@@ -93,14 +92,6 @@ def _check_batch(batch) -> int:
     return n
 
 
-def _as_index(value) -> int | None:
-    """``value`` as a Python int if it is an integer (``int``, NumPy integer), else None."""
-    try:
-        return operator.index(value)
-    except TypeError:
-        return None
-
-
 def summed_value_and_grad(
     objective: Callable[[Any, Any], jax.Array],
     params,
@@ -125,8 +116,8 @@ def summed_value_and_grad(
     ``progress`` shows a bar over the chunks (``None``: when there are several).
     """
     n = _check_batch(batch)
-    size = None if isinstance(chunk_size, bool) else _as_index(chunk_size)
-    if size is None or size < 1:
+    size = positive_count(chunk_size)
+    if size is None:
         raise ValueError(f"chunk_size: expected a positive integer, got {chunk_size!r}")
     chunk_size = size
     if not callable(objective):

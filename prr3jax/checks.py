@@ -7,6 +7,7 @@ and the reason.
 
 from __future__ import annotations
 
+import operator
 import warnings
 
 import jax
@@ -17,6 +18,18 @@ from .model import LEG_NAMES, RobotParams
 from .motion import PlatformMotion
 
 __all__ = ["WorkspaceError", "NearSingularityWarning", "check_motion"]
+
+
+def positive_count(value) -> int | None:
+    """``value`` as a Python int if it is a positive integer (``int`` or NumPy integer, not a
+    bool), else None (the caller names the argument)."""
+    if isinstance(value, bool):
+        return None
+    try:
+        count = operator.index(value)
+    except TypeError:
+        return None
+    return count if count > 0 else None
 
 
 def check_devices(devices) -> list:

@@ -41,7 +41,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from .checks import check_devices
+from .checks import check_devices, positive_count
 from .dynamics import JointLoads, inverse_dynamics, inverse_dynamics_with_diagnostics
 from .kinematics import PARALLEL_TOL, SERIAL_TOL, Diagnostics, check_params, diagnostics
 from .model import RobotParams
@@ -329,7 +329,7 @@ def _chunk_points(g: _Grid, chunk_size, per_pose: int) -> int:
     ndev = g.mesh.devices.size
     if chunk_size is None:  # one chunk in flight per device
         chunk_size = min(MEMORY_BUDGET // (BYTES_PER_POSE * per_pose * ndev), CACHE_CHUNK)
-    elif isinstance(chunk_size, bool) or not isinstance(chunk_size, int | np.integer) or chunk_size < 1:
+    elif positive_count(chunk_size) is None:
         raise ValueError(
             f"chunk_size: expected a positive integer number of poses or None, got {chunk_size!r}"
         )
