@@ -22,7 +22,7 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
-from timing import median_time  # noqa: E402
+from timing import in_turn, median_time  # noqa: E402
 
 import prr3jax as pj  # noqa: E402
 
@@ -59,18 +59,13 @@ def main() -> None:
         rows.append((name, t_compile, med))
     if args.batch > args.chunk:  # compiles on the first call, timed like the others after it
         forward = jax.jit(objective)
-        chunks = [
-            jax.device_put(
-                jax.tree.map(lambda a, i=i: a[i : i + args.chunk], motion), devices[k % len(devices)]
-            )
-            for k, i in enumerate(range(0, args.batch, args.chunk))
-        ]
-        placed = [jax.device_put(params, d) for d in devices]
+        starts = range(0, args.batch, args.chunk)
+        chunks = [jax.tree.map(lambda a, i=i: a[i : i + args.chunk], motion) for i in starts]
+        forward_values = in_turn(forward, params, chunks, devices)
         spread = devices if len(devices) > 1 else None  # one device: the default route
 
         def forward_chunks():  # the forward pass the same chunked way, for a like-for-like ratio
-            values = [forward(placed[k % len(devices)], c) for k, c in enumerate(chunks)]
-            return jax.block_until_ready(sum(jax.device_put(v, devices[0]) for v in values))
+            return jax.block_until_ready(sum(jax.device_put(v, devices[0]) for v in forward_values()))
 
         t0 = time.perf_counter()
         forward_chunks()

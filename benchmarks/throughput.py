@@ -24,7 +24,7 @@ import platform
 import time
 
 import jax
-from timing import median_time
+from timing import in_turn, median_time
 
 
 def main() -> None:
@@ -81,17 +81,10 @@ def main() -> None:
                 med = _median_run(compiled, arg, chunked, args.repeats)
                 print(f"{method:<14}{route:<10}{n:>10}{t_compile:>11.3f}{med:>11.4f}{n / med / 1e6:>10.2f}")
             if args.devices > 1 and n > args.chunk:  # whole chunks to the devices in turn
-                devices = jax.devices()
-                placed = [jax.device_put(params, d) for d in devices]
-                chunks = [
-                    jax.device_put(c, devices[k % len(devices)])
-                    for k, c in enumerate(_chunks(unsharded, args.chunk))
-                ]
-                fn = jax.jit(design_loads)
+                calls = in_turn(jax.jit(design_loads), params, _chunks(unsharded, args.chunk), jax.devices())
 
-                def run(fn=fn, placed=placed, chunks=chunks):
-                    n_dev = len(placed)
-                    return jax.block_until_ready([fn(placed[k % n_dev], c) for k, c in enumerate(chunks)])
+                def run(calls=calls):
+                    return jax.block_until_ready(calls())
 
                 t0 = time.perf_counter()
                 run()  # compiles once per device
