@@ -51,15 +51,13 @@ def well_posed(params: pj.RobotParams, pose, margin: float = 0.1) -> np.ndarray:
 
 
 def load_vector(loads: pj.JointLoads) -> np.ndarray:
-    """The 21 load components of each pose, ``(..., 21)``."""
-    parts = [loads.actuator, loads.guide_normal, loads.guide_moment]
-    parts += [loads.slider_rod[..., 0], loads.slider_rod[..., 1]]
-    parts += [loads.rod_platform[..., 0], loads.rod_platform[..., 1]]
-    return np.concatenate([np.asarray(p) for p in parts], axis=-1)
+    """The 21 load components of each pose, ``(..., 21)``, as a NumPy array."""
+    return np.asarray(load_vector_jnp(loads))
 
 
 def load_vector_jnp(loads: pj.JointLoads):
-    """:func:`load_vector` as a traceable ``jnp`` array (for objectives and derivatives)."""
+    """The 21 load components of each pose, ``(..., 21)``, as a traceable ``jnp`` array (for
+    objectives and derivatives)."""
     return jnp.concatenate(
         [loads.actuator, loads.guide_normal, loads.guide_moment]
         + [loads.slider_rod[..., k] for k in range(2)]

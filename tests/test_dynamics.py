@@ -221,18 +221,20 @@ def test_balance_residual_vanishes_at_the_loads():
     """The Newton-Euler balance ``B lam = w`` behind the implicit derivative holds at the loads."""
     params, motion, wrench = random_case(7, 64)
     loads = pj.inverse_dynamics(params, motion, wrench=wrench)
-    legs, platform = dyn._balance_residual(params, motion, jnp.asarray(wrench), loads)
     scale = np.max(np.abs(load_vector(loads)))
-    residual = np.stack([np.asarray(x) for leg in legs for x in leg] + [np.asarray(x) for x in platform])
-    assert np.max(np.abs(residual)) < 1e-12 * scale
+
+    def largest_residual(loads):
+        legs, platform = dyn._balance_residual(params, motion, jnp.asarray(wrench), loads)
+        parts = [x for leg in legs for x in leg] + list(platform)
+        return max(float(np.max(np.abs(np.asarray(x)))) for x in parts)
+
+    assert largest_residual(loads) < 1e-12 * scale
     # the balance is not trivially zero: each of the five loads, perturbed, leaves a residual
     rng = np.random.default_rng(7)
     for field in pj.JointLoads._fields[:5]:
         value = getattr(loads, field)
         wrong = loads._replace(**{field: value + 1e-3 * scale * rng.normal(size=value.shape)})
-        legs, platform = dyn._balance_residual(params, motion, jnp.asarray(wrench), wrong)
-        residual = np.stack([np.asarray(x) for leg in legs for x in leg] + [np.asarray(x) for x in platform])
-        assert np.max(np.abs(residual)) > 1e-5 * scale, field
+        assert largest_residual(wrong) > 1e-5 * scale, field
 
 
 def test_implicit_derivatives_equal_those_of_the_newton_euler_solve():
