@@ -20,8 +20,6 @@ from .design import paper_design as paper_design
 from .design import sweep as sweep
 from .dynamics import METHODS as METHODS
 from .dynamics import BodyWrenches as BodyWrenches
-from .dynamics import JointLoads as JointLoads
-from .dynamics import PaperLoads as PaperLoads
 from .dynamics import body_wrenches as body_wrenches
 from .dynamics import inverse_dynamics as inverse_dynamics
 from .dynamics import paper_components as paper_components
@@ -52,6 +50,8 @@ from .motion import motion_from_function as motion_from_function
 from .motion import paper_motion as paper_motion
 from .newton_euler import energy_rate as energy_rate
 from .newton_euler import mechanical_energy as mechanical_energy
+from .results import JointLoads as JointLoads
+from .results import PaperLoads as PaperLoads
 from .workspace import Envelope as Envelope
 from .workspace import LoadMap as LoadMap
 from .workspace import PeakMap as PeakMap

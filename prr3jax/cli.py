@@ -16,6 +16,7 @@ import warnings
 import jax
 
 from . import simulate as sim
+from .fileio import UserError, write_atomically
 from .model import PARAM_FIELDS, paper_params
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -174,17 +175,15 @@ def _check_loadmap_args(args) -> None:
 
     xmin, xmax, ymin, ymax = args.extent
     if not all(math.isfinite(v) for v in args.extent) or not (xmin < xmax and ymin < ymax):
-        raise sim.SimulationError(f"--extent: expected finite XMIN < XMAX and YMIN < YMAX, got {args.extent}")
+        raise UserError(f"--extent: expected finite XMIN < XMAX and YMIN < YMAX, got {args.extent}")
     if not all(math.isfinite(v) for v in args.phi) or any(
         b <= a for a, b in zip(args.phi, args.phi[1:], strict=False)
     ):
-        raise sim.SimulationError(
-            f"--phi: expected finite, strictly increasing angles in degrees, got {args.phi}"
-        )
+        raise UserError(f"--phi: expected finite, strictly increasing angles in degrees, got {args.phi}")
     if args.acc is not None and not all(math.isfinite(v) for v in args.acc):
-        raise sim.SimulationError(f"--acc: expected finite AX AY ALPHA, got {args.acc}")
+        raise UserError(f"--acc: expected finite AX AY ALPHA, got {args.acc}")
     if not (math.isfinite(args.margin) and 0 <= args.margin < 1):
-        raise sim.SimulationError(f"--margin: expected a number in [0, 1), got {args.margin}")
+        raise UserError(f"--margin: expected a number in [0, 1), got {args.margin}")
 
 
 def add_optimize_parser(subparsers) -> None:
@@ -282,12 +281,10 @@ def run_loadmap(args) -> int:
             params, x, y, phi, acc=args.acc, serial_tol=args.margin, parallel_tol=args.margin
         )
     except ValueError as exc:  # a grid too large for a full map
-        raise sim.SimulationError(f"--grid/--phi: {exc}") from exc
+        raise UserError(f"--grid/--phi: {exc}") from exc
     peaks = result.peaks()
     if not np.any(np.asarray(peaks.reachable)):
-        raise sim.SimulationError(
-            "--extent/--phi: no pose of the grid is reachable and away from singularities"
-        )
+        raise UserError("--extent/--phi: no pose of the grid is reachable and away from singularities")
     arrays = {"x": x, "y": y, "phi": phi, "reachable": result.reachable}
     arrays.update(result.loads._asdict())
     arrays.update(
@@ -301,7 +298,7 @@ def run_loadmap(args) -> int:
             p.name for p in plots.save_load_map_figures(peaks, staging, "png", args.dpi)
         ]
 
-    paths = sim.write_atomically(args.out, write)
+    paths = write_atomically(args.out, write)
     motion = "static" if args.acc is None else f"acc = {tuple(args.acc)}"
     print(
         f"prr3jax loadmap: {args.params or 'paper_params()'}, {args.grid[0]} x {args.grid[1]} x {phi.size} "
@@ -339,7 +336,7 @@ def main(argv=None) -> int:
                     f"{prefix}: warning: {message}", file=sys.stderr
                 )
             return args.func(args)
-    except sim.SimulationError as exc:
+    except UserError as exc:
         if args.debug:
             traceback.print_exc()
         print(f"{prefix}: error: {exc}", file=sys.stderr)

@@ -36,11 +36,11 @@ import numpy as np
 import optax
 
 from .dynamics import inverse_dynamics
+from .fileio import UserError, read_toml, write_atomically
 from .kinematics import diagnostics, leg_geometry, relative_velocities, stack_legs
 from .model import PARAM_FIELDS, RobotParams, paper_params
 from .motion import PAPER_DURATION, PAPER_EXAMPLES, PlatformMotion, paper_motion
 from .progress import progress
-from .simulate import SimulationError, read_toml, write_atomically
 
 __all__ = [
     "DesignError",
@@ -70,7 +70,7 @@ STEEL_MODULUS = 210e9  # Pa
 PLATE_AREA = 3 * math.sqrt(3) / 4  # equilateral plate of edge r sqrt(3): area = PLATE_AREA r^2
 
 
-class DesignError(SimulationError, ValueError):
+class DesignError(UserError, ValueError):
     """A bad design problem (unknown name, empty bounds, infeasible start); the message names it."""
 
 
@@ -677,7 +677,7 @@ def result_json(result: OptimizationResult) -> dict:
 
 def write_result(result: OptimizationResult, out: str | os.PathLike, dpi: int = 120) -> list[Path]:
     """Write ``<out>/result.json`` and ``<out>/convergence.png`` atomically
-    (:func:`prr3jax.simulate.write_atomically`)."""
+    (:func:`prr3jax.fileio.write_atomically`)."""
     from . import plots
 
     text = json.dumps(result_json(result), indent=2, allow_nan=False)

@@ -34,6 +34,8 @@ import jax.numpy as jnp
 from . import kinematics as kin
 from .model import RobotParams
 from .motion import PlatformMotion
+from .planar import cross, dot, keep_where
+from .results import JointLoads, PaperLoads
 
 __all__ = [
     "JointLoads",
@@ -47,44 +49,6 @@ __all__ = [
 ]
 
 METHODS = ("virtual_work", "newton_euler")
-
-
-class JointLoads(NamedTuple):
-    """Actuator force and every joint reaction of each leg (world components, N and N m).
-
-    ``actuator`` (..., 3): force of the actuator on the slider along ``u_i`` (paper ``f10``);
-    ``guide_normal`` (..., 3): force of the guide on the slider along ``n_i`` (``f10y``);
-    ``guide_moment`` (..., 3): moment of the guide on the slider about ``A1_i`` (``m10``);
-    ``slider_rod`` (..., 3, 2): force of the slider on the rod at ``A2_i``, (x0, y0);
-    ``rod_platform`` (..., 3, 2): force of the rod on the platform at ``A3_i``, (x0, y0);
-    ``flags`` (..., 3) int32: 0 where the pose is fine, else ``kinematics.FLAG_*`` bits (the
-    loads of a flagged pose are NaN).
-    """
-
-    actuator: jax.Array
-    guide_normal: jax.Array
-    guide_moment: jax.Array
-    slider_rod: jax.Array
-    rod_platform: jax.Array
-    flags: jax.Array
-
-    @property
-    def valid(self) -> jax.Array:
-        """``(...)`` bool: the pose is reachable and away from singularities."""
-        return jnp.all(self.flags == 0, axis=-1)
-
-
-class PaperLoads(NamedTuple):
-    """The paper's components, each ``(..., 3)``: ``f21`` in the slider frame T1 ``(u, n)``,
-    ``f32`` in the rod frame T2 (along the rod ``e`` and its left normal)."""
-
-    f10: jax.Array
-    f10y: jax.Array
-    m10: jax.Array
-    f21x: jax.Array
-    f21y: jax.Array
-    f32x: jax.Array
-    f32y: jax.Array
 
 
 class BodyWrenches(NamedTuple):
@@ -141,8 +105,8 @@ class _LegWrench(NamedTuple):
 
 def _leg_wrench(params: RobotParams, i: int, g: kin.LegGeometry, motion: PlatformMotion) -> _LegWrench:
     """Eq. (10)'s ``F_k0``, ``M_k0`` of slider i (about A1) and rod i (about A2)."""
-    rates = kin._relative_velocities(g, motion.vel)
-    accs = kin._relative_accelerations(g, motion.acc, rates)
+    rates = kin.leg_rates(g, motion.vel)
+    accs = kin.leg_accelerations(g, motion.acc, rates)
     gx, gy = params.gravity[..., 0], params.gravity[..., 1]
     # slider: translation gamma10 along u; centre of mass c1 u from A1
     m1, c1 = params.slider_mass[..., i], params.slider_com[..., i]
@@ -156,10 +120,10 @@ def _leg_wrench(params: RobotParams, i: int, g: kin.LegGeometry, motion: Platfor
     return _LegWrench(
         f1x,
         f1y,
-        c1 * kin._cross(g.ux, g.uy, f1x, f1y),
+        c1 * cross(g.ux, g.uy, f1x, f1y),
         f2x,
         f2y,
-        j2 * e2 + c2 * kin._cross(g.ex, g.ey, f2x, f2y),
+        j2 * e2 + c2 * cross(g.ex, g.ey, f2x, f2y),
     )
 
 
@@ -177,7 +141,7 @@ def body_wrenches(params: RobotParams, motion: PlatformMotion, wrench=None) -> B
     params = kin.check_params(params)
     motion = _check_motion(motion)
     geo = kin.leg_geometry(params, motion.pose)
-    legs = kin._stack_masked(geo, [_leg_wrench(params, i, g, motion) for i, g in enumerate(geo)])
+    legs = kin.stack_masked(geo, [_leg_wrench(params, i, g, motion) for i, g in enumerate(geo)])
     return BodyWrenches(*legs, *_platform_wrench(params, motion, _check_wrench(wrench, motion.pose)))
 
 
@@ -200,11 +164,11 @@ def _virtual_work_loads(geo: kin.Geometry, legs: list[_LegWrench], platform, col
     loads = {k: [] for k in ("actuator", "guide_normal", "guide_moment", "f21x", "f21y", "f32x", "f32y")}
     for j, (g, w) in enumerate(zip(geo, legs, strict=True)):
         # Eq. (11): recursion along leg j, with the platform in its chain (world components).
-        M3 = p3m - kin._cross(g.sx, g.sy, p3x, p3y)  # platform, about A3
+        M3 = p3m - cross(g.sx, g.sy, p3x, p3y)  # platform, about A3
         F2x, F2y = w.rod_fx + p3x, w.rod_fy + p3y  # rod + platform, about A2
-        M2 = w.rod_m + M3 + g.l2 * kin._cross(g.ex, g.ey, p3x, p3y)
+        M2 = w.rod_m + M3 + g.l2 * cross(g.ex, g.ey, p3x, p3y)
         F1x, F1y = w.slider_fx + F2x, w.slider_fy + F2y  # slider + rod + platform, about A1
-        M1 = w.slider_m + M2 + g.l1 * kin._cross(g.ux, g.uy, F2x, F2y)
+        M1 = w.slider_m + M2 + g.l1 * cross(g.ux, g.uy, F2x, F2y)
         # Eq. (7) per unit e_j . b: platform twist = column j of J_p^-1 = cols[j] / det; rod i
         # turns at omega_i = e_i_perp . (vG + w3 k x sigma_i) / l2_i about its still A2 (i != j).
         # The terms in cols[j] are summed first and divided by det once (alpha, below): XLA does
@@ -212,7 +176,7 @@ def _virtual_work_loads(geo: kin.Geometry, legs: list[_LegWrench], platform, col
         # no multi-output fusion, would otherwise recompute in each of the five output kernels
         # (about 2x faster; benchmarks/README.md).
         kx, ky, kw = cols[j]
-        omega = [(-gi.ey * kx + gi.ex * ky + kin._dot(gi.ex, gi.ey, gi.sx, gi.sy) * kw) / gi.l2 for gi in geo]
+        omega = [(-gi.ey * kx + gi.ex * ky + dot(gi.ex, gi.ey, gi.sx, gi.sy) * kw) / gi.l2 for gi in geo]
         others = sum(omega[i] * legs[i].rod_m for i in range(3) if i != j)
         # rod j turns at h omega_j - (e x b) / l2 and the platform at h kw, with h = e . b:
         # the rotation terms w21 M2 + w32 M3 + sum w21^i M2^i equal alpha (e . b) - beta (e x b),
@@ -220,9 +184,9 @@ def _virtual_work_loads(geo: kin.Geometry, legs: list[_LegWrench], platform, col
         alpha = (omega[j] * (M2 - M3) + kw * M3 + others) / det
         beta = (M2 - M3) / g.l2
         wx, wy = alpha * g.ex + beta * g.ey, alpha * g.ey - beta * g.ex
-        loads["actuator"].append(kin._dot(g.ux, g.uy, wx + F1x, wy + F1y))
-        loads["guide_normal"].append(kin._cross(g.ux, g.uy, wx + F1x, wy + F1y))
-        loads["guide_moment"].append(g.l1 * kin._cross(g.ux, g.uy, wx, wy) + M1 - M2)
+        loads["actuator"].append(dot(g.ux, g.uy, wx + F1x, wy + F1y))
+        loads["guide_normal"].append(cross(g.ux, g.uy, wx + F1x, wy + F1y))
+        loads["guide_moment"].append(g.l1 * cross(g.ux, g.uy, wx, wy) + M1 - M2)
         loads["f21x"].append(wx + F2x)
         loads["f21y"].append(wy + F2y)
         loads["f32x"].append(wx + p3x)
@@ -258,20 +222,20 @@ def _balance_residual(params: RobotParams, motion: PlatformMotion, wrench, loads
             _LegWrench(
                 w.slider_fx - (f10 * g.ux - f10y * g.uy - f21x),
                 w.slider_fy - (f10 * g.uy + f10y * g.ux - f21y),
-                w.slider_m - (m10 - g.l1 * kin._cross(g.ux, g.uy, f21x, f21y)),
+                w.slider_m - (m10 - g.l1 * cross(g.ux, g.uy, f21x, f21y)),
                 w.rod_fx - (f21x - f32x),
                 w.rod_fy - (f21y - f32y),
-                w.rod_m + g.l2 * kin._cross(g.ex, g.ey, f32x, f32y),
+                w.rod_m + g.l2 * cross(g.ex, g.ey, f32x, f32y),
             )
         )
-        p3x, p3y, p3m = p3x - f32x, p3y - f32y, p3m - kin._cross(g.sx, g.sy, f32x, f32y)
+        p3x, p3y, p3m = p3x - f32x, p3y - f32y, p3m - cross(g.sx, g.sy, f32x, f32y)
     return legs, (p3x, p3y, p3m)
 
 
 def _solve_virtual_work(params: RobotParams, motion: PlatformMotion, wrench, valid):
     geo = kin.leg_geometry(params, motion.pose)
-    cols, det = kin._platform_adjugate(geo)
-    det = kin._safe(valid, det)  # flagged poses: no huge values, finite derivatives
+    cols, det = kin.platform_adjugate(geo)
+    det = keep_where(valid, det)  # flagged poses: no huge values, finite derivatives
     legs = [_leg_wrench(params, i, g, motion) for i, g in enumerate(geo)]
     return geo, cols, det, _virtual_work_loads(geo, legs, _platform_wrench(params, motion, wrench), cols, det)
 
@@ -351,7 +315,7 @@ def inverse_dynamics_with_diagnostics(
     motion = PlatformMotion(pose, *(jnp.where(finite[..., None], a, 0) for a in motion[1:]))
     wrench = jnp.where(finite[..., None], wrench, 0)
     geo = kin.leg_geometry(params, motion.pose)
-    diag = kin._diagnostics(params, geo, kin._platform_adjugate(geo)[1], serial_tol, parallel_tol)
+    diag = kin.geometry_diagnostics(params, geo, kin.platform_adjugate(geo)[1], serial_tol, parallel_tol)
     flags = diag.flags | jnp.where(finite, 0, kin.FLAG_NONFINITE)[..., None]
     if method == "newton_euler":
         from .newton_euler import newton_euler_loads
@@ -372,8 +336,8 @@ def paper_components(params: RobotParams, pose, loads: JointLoads) -> PaperLoads
         f10=loads.actuator,
         f10y=loads.guide_normal,
         m10=loads.guide_moment,
-        f21x=st([kin._dot(g.ux, g.uy, f21[..., i, 0], f21[..., i, 1]) for i, g in enumerate(geo)]),
-        f21y=st([kin._cross(g.ux, g.uy, f21[..., i, 0], f21[..., i, 1]) for i, g in enumerate(geo)]),
-        f32x=st([kin._dot(g.ex, g.ey, f32[..., i, 0], f32[..., i, 1]) for i, g in enumerate(geo)]),
-        f32y=st([kin._cross(g.ex, g.ey, f32[..., i, 0], f32[..., i, 1]) for i, g in enumerate(geo)]),
+        f21x=st([dot(g.ux, g.uy, f21[..., i, 0], f21[..., i, 1]) for i, g in enumerate(geo)]),
+        f21y=st([cross(g.ux, g.uy, f21[..., i, 0], f21[..., i, 1]) for i, g in enumerate(geo)]),
+        f32x=st([dot(g.ex, g.ey, f32[..., i, 0], f32[..., i, 1]) for i, g in enumerate(geo)]),
+        f32y=st([cross(g.ex, g.ey, f32[..., i, 0], f32[..., i, 1]) for i, g in enumerate(geo)]),
     )

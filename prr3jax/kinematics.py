@@ -2,7 +2,10 @@
 
 All routines are pure and elementwise: a pose has shape ``(..., 3)`` = (x, y, phi) and per-leg
 results have the legs A, B, C on the last axis, shape ``(..., 3)``. They compose with
-``jax.jit``, ``jax.vmap`` and ``jax.grad``; the library never jits internally.
+``jax.jit``, ``jax.vmap`` and ``jax.grad``.
+
+The per-leg stages (``leg_geometry``, ``leg_rates``, ``leg_accelerations``, ``platform_adjugate``,
+``geometry_diagnostics``) take a :class:`LegGeometry` and are what the dynamics builds on.
 
 Planar vectors are kept as separate x and y arrays (struct of arrays); world-frame components are
 used throughout, so the paper's transformations ``a_{k,k-1}^T`` (eqs. 1-2) are identities on the
@@ -21,11 +24,15 @@ import jax
 import jax.numpy as jnp
 
 from .model import RobotParams
+from .planar import cross, dot, keep_where
 
 __all__ = [
     "Geometry",
     "LegGeometry",
     "stack_legs",
+    "stack_masked",
+    "check_vector3",
+    "check_params",
     "LegCoordinates",
     "RelativeRates",
     "RelativeAccelerations",
@@ -36,6 +43,11 @@ __all__ = [
     "FLAG_NONFINITE",
     "describe_flags",
     "leg_geometry",
+    "leg_rates",
+    "leg_accelerations",
+    "platform_adjugate",
+    "jacobian_from_geometry",
+    "geometry_diagnostics",
     "inverse_kinematics",
     "rotation_matrices",
     "relative_velocities",
@@ -89,23 +101,6 @@ def check_params(params) -> RobotParams:
     if not isinstance(params, RobotParams):
         raise TypeError(f"params: expected prr3jax.RobotParams, got {type(params).__name__}")
     return params
-
-
-# -- small planar helpers -----------------------------------------------------------------------
-
-
-def _dot(ax, ay, bx, by):
-    return ax * bx + ay * by
-
-
-def _cross(ax, ay, bx, by):
-    """z-component of a x b."""
-    return ax * by - ay * bx
-
-
-def _safe(mask, x, fill=1.0):
-    """``x`` where ``mask``, else ``fill``: keeps NaN/inf out of values and gradients."""
-    return jnp.where(mask, x, fill)
 
 
 # -- geometry and inverse kinematics (eqs. 4-5) --------------------------------------------------
@@ -173,10 +168,10 @@ def leg_geometry(params: RobotParams, pose) -> Geometry:
         sx, sy = vertices[i]
         a0x, a0y = l0 * jnp.cos(psi), l0 * jnp.sin(psi)
         dx, dy = x + sx - a0x, y + sy - a0y  # d = A3 - A0
-        du = _dot(dx, dy, ux, uy)
+        du = dot(dx, dy, ux, uy)
         disc = du * du - (dx * dx + dy * dy) + l2 * l2
         reachable = disc > 0
-        root = jnp.sqrt(_safe(reachable, disc))
+        root = jnp.sqrt(keep_where(reachable, disc))
         s = du - root  # l1 + lambda (working mode of the central configuration)
         ex, ey = (dx - s * ux) / l2, (dy - s * uy) / l2
         lam = s - l1
@@ -207,7 +202,7 @@ def inverse_kinematics(params: RobotParams, pose) -> LegCoordinates:
     for i, g in enumerate(geo):
         c0 = params.guide_angles[..., i] + math.pi / 6
         cx, cy = jnp.cos(c0), jnp.sin(c0)
-        phi21.append(jnp.arctan2(_cross(cx, cy, g.ex, g.ey), _dot(cx, cy, g.ex, g.ey)))
+        phi21.append(jnp.arctan2(cross(cx, cy, g.ex, g.ey), dot(cx, cy, g.ex, g.ey)))
     phi21 = stack_legs(phi21)
     ok = stack_legs([g.reachable for g in geo])
     return LegCoordinates(
@@ -259,19 +254,19 @@ class RelativeAccelerations(NamedTuple):
 def _solve_leg(g: LegGeometry, rhs_x, rhs_y):
     """Solve ``a u + b l2 e_perp = rhs`` for one leg (the 2x2 block of eqs. 6, 7 and 9): ``e .``
     of both sides gives ``a (u . e) = e . rhs``, then ``e x`` of the rest gives ``b``."""
-    a = _dot(g.ex, g.ey, rhs_x, rhs_y) / _safe(g.ue > 0, g.ue)
-    b = _cross(g.ex, g.ey, rhs_x - a * g.ux, rhs_y - a * g.uy) / g.l2
+    a = dot(g.ex, g.ey, rhs_x, rhs_y) / keep_where(g.ue > 0, g.ue)
+    b = cross(g.ex, g.ey, rhs_x - a * g.ux, rhs_y - a * g.uy) / g.l2
     return a, b
 
 
-def _relative_velocities(g: LegGeometry, vel) -> RelativeRates:
+def leg_rates(g: LegGeometry, vel) -> RelativeRates:
     """Eq. (6) for one leg: the vertex A3 moves as a platform point, vG + phi' k x sigma."""
     vx, vy, w = vel[..., 0], vel[..., 1], vel[..., 2]
     v10, omega21 = _solve_leg(g, vx - w * g.sy, vy + w * g.sx)
     return RelativeRates(v10, omega21, w - omega21)
 
 
-def _relative_accelerations(g: LegGeometry, acc, rates: RelativeRates) -> RelativeAccelerations:
+def leg_accelerations(g: LegGeometry, acc, rates: RelativeRates) -> RelativeAccelerations:
     """Eq. (9) for one leg, with its misprints corrected (gamma10 multiplies u1, and
     eps21 + eps32 = phi''); p = G - A2 = l2 e - sigma, q = G - A3 = -sigma."""
     ax, ay, wd = acc[..., 0], acc[..., 1], acc[..., 2]
@@ -284,7 +279,7 @@ def _relative_accelerations(g: LegGeometry, acc, rates: RelativeRates) -> Relati
     return RelativeAccelerations(gamma10, eps21, wd - eps21)
 
 
-def _stack_masked(geo: Geometry, per_leg):
+def stack_masked(geo: Geometry, per_leg):
     """Per-leg tuples of arrays as stacked ``(..., 3)`` arrays, NaN for legs out of reach."""
     ok = stack_legs([g.reachable for g in geo])
     return [jnp.where(ok, stack_legs(v), jnp.nan) for v in zip(*per_leg, strict=True)]
@@ -295,7 +290,7 @@ def relative_velocities(params: RobotParams, pose, vel) -> RelativeRates:
     out of reach."""
     geo = leg_geometry(check_params(params), pose)
     vel = check_vector3("vel", vel)
-    return RelativeRates(*_stack_masked(geo, [_relative_velocities(g, vel) for g in geo]))
+    return RelativeRates(*stack_masked(geo, [leg_rates(g, vel) for g in geo]))
 
 
 def relative_accelerations(params: RobotParams, pose, vel, acc) -> RelativeAccelerations:
@@ -303,8 +298,8 @@ def relative_accelerations(params: RobotParams, pose, vel, acc) -> RelativeAccel
     for legs out of reach."""
     geo = leg_geometry(check_params(params), pose)
     vel, acc = check_vector3("vel", vel), check_vector3("acc", acc)
-    per_leg = [_relative_accelerations(g, acc, _relative_velocities(g, vel)) for g in geo]
-    return RelativeAccelerations(*_stack_masked(geo, per_leg))
+    per_leg = [leg_accelerations(g, acc, leg_rates(g, vel)) for g in geo]
+    return RelativeAccelerations(*stack_masked(geo, per_leg))
 
 
 # -- Jacobians and virtual motions (eqs. 7-8) ---------------------------------------------------
@@ -312,10 +307,10 @@ def relative_accelerations(params: RobotParams, pose, vel, acc) -> RelativeAccel
 
 def _platform_row(g: LegGeometry):
     """Row ``(e_x, e_y, sigma x e)`` of the platform Jacobian for one leg."""
-    return g.ex, g.ey, _cross(g.sx, g.sy, g.ex, g.ey)
+    return g.ex, g.ey, cross(g.sx, g.sy, g.ex, g.ey)
 
 
-def _platform_adjugate(geo: Geometry):
+def platform_adjugate(geo: Geometry):
     """Columns of the adjugate of ``J_p`` (closed form) and ``det J_p``.
 
     Column j divided by ``det J_p``, ``(kx, ky, kw)``, is the platform twist ``(vG, omega)``
@@ -338,12 +333,12 @@ def platform_jacobian(params: RobotParams, pose):
     Parallel singularity: ``det J_p = 0``; serial singularity: ``d_i = 0``.
     """
     geo = leg_geometry(check_params(params), pose)
-    jp, d = _platform_jacobian(geo)
+    jp, d = jacobian_from_geometry(geo)
     ok = stack_legs([g.reachable for g in geo])
     return jnp.where(ok[..., None], jp, jnp.nan), jnp.where(ok, d, jnp.nan)
 
 
-def _platform_jacobian(geo: Geometry):
+def jacobian_from_geometry(geo: Geometry):
     rows = [stack_legs(_platform_row(g)) for g in geo]
     return jnp.stack(rows, axis=-2), stack_legs([g.ue for g in geo])
 
@@ -364,8 +359,8 @@ class Diagnostics(NamedTuple):
     flags: jax.Array  # (..., 3) int32 bit flags (FLAG_*)
 
 
-def _diagnostics(params: RobotParams, geo: Geometry, det, serial_tol, parallel_tol) -> Diagnostics:
-    """Reach, margins and flags; ``det`` is ``det J_p`` from :func:`_platform_adjugate`.
+def geometry_diagnostics(params: RobotParams, geo: Geometry, det, serial_tol, parallel_tol) -> Diagnostics:
+    """Reach, margins and flags; ``det`` is ``det J_p`` from :func:`platform_adjugate`.
 
     The parallel margin is ``|det J_p D|`` over the product of the row norms of ``J_p D``, with
     ``D = diag(1, 1, 1/r)`` making the moment column dimensionless (Hadamard: within [0, 1]).
@@ -373,7 +368,7 @@ def _diagnostics(params: RobotParams, geo: Geometry, det, serial_tol, parallel_t
     r = params.platform_radius
     norms = 1.0
     for g in geo:
-        c = _cross(g.sx, g.sy, g.ex, g.ey) / r
+        c = cross(g.sx, g.sy, g.ex, g.ey) / r
         norms = norms * jnp.sqrt(1.0 + c * c)  # |e| = 1
     parallel = jnp.abs(det / r) / norms
     reach = stack_legs([g.reachable for g in geo])
@@ -394,7 +389,7 @@ def diagnostics(params: RobotParams, pose, *, serial_tol=SERIAL_TOL, parallel_to
     """Each leg's reach, the serial margin ``u . e`` and the parallel margin of a pose."""
     params = check_params(params)
     geo = leg_geometry(params, pose)
-    return _diagnostics(params, geo, _platform_adjugate(geo)[1], serial_tol, parallel_tol)
+    return geometry_diagnostics(params, geo, platform_adjugate(geo)[1], serial_tol, parallel_tol)
 
 
 # -- forward kinematics -------------------------------------------------------------------------
@@ -422,7 +417,7 @@ def forward_kinematics(params: RobotParams, lam, initial_pose=None, *, iteration
 
     def solve(f, x0):
         def step(_, x):
-            jp, d = _platform_jacobian(leg_geometry(params, x))  # unmasked: iterates may stray
+            jp, d = jacobian_from_geometry(leg_geometry(params, x))  # unmasked: iterates may stray
             jac = jp / d[..., None]
             dx = jnp.linalg.solve(jac, f(x))
             return x - jnp.where(jnp.all(jnp.isfinite(dx)), dx, 0.0)

@@ -16,6 +16,7 @@ import jax.numpy as jnp
 from . import kinematics as kin
 from .model import RobotParams
 from .motion import PlatformMotion
+from .results import JointLoads
 
 __all__ = ["BodyStates", "body_states", "newton_euler_loads", "mechanical_energy", "energy_rate"]
 
@@ -76,8 +77,6 @@ def newton_euler_loads(params: RobotParams, motion: PlatformMotion, wrench):
     Unknowns per leg i (columns ``7 i + k``): f10, f10y, m10, f21 (x0, y0), f32 (x0, y0); the
     conventions of DESIGN.md section 1. Returns a ``JointLoads`` with zero flags.
     """
-    from .dynamics import JointLoads
-
     st = body_states(params, motion)
     pose, acc = motion.pose, motion.acc
     geo = kin.leg_geometry(params, pose)

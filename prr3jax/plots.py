@@ -15,9 +15,9 @@ from matplotlib.figure import Figure
 
 from .kinematics import inverse_kinematics
 from .model import LEG_NAMES, RobotParams
+from .results import Simulation
 
 if TYPE_CHECKING:
-    from .simulate import Simulation
     from .workspace import PeakMap
 
 __all__ = [

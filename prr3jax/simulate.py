@@ -8,13 +8,9 @@ layer over these. Call them with ``jax_enable_x64`` on for float64 results.
 
 from __future__ import annotations
 
-import dataclasses
 import difflib
 import os
-import shutil
-import tempfile
-import tomllib
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 import jax
@@ -22,10 +18,12 @@ import numpy as np
 
 from . import plots
 from .checks import WorkspaceError, check_motion
-from .dynamics import PaperLoads, inverse_dynamics, paper_components
+from .dynamics import inverse_dynamics, paper_components
+from .fileio import OutputError, UserError, read_toml, write_atomically
 from .kinematics import inverse_kinematics, relative_velocities
 from .model import LEG_NAMES, PARAM_FIELDS, RobotParams, paper_params
 from .motion import PAPER_DURATION, PlatformMotion, paper_motion
+from .results import PaperLoads, Simulation
 
 __all__ = [
     "Simulation",
@@ -50,41 +48,13 @@ COORDINATES = ("lam", "phi21", "phi32")
 LOADS = PaperLoads._fields
 
 
-class SimulationError(Exception):
-    """A user error (bad input, a motion out of the workspace, an unwritable output); the message
-    says what and where."""
+#: A user error (bad input, a motion out of the workspace, an unwritable output); the message says
+#: what and where. The same class as :class:`prr3jax.fileio.UserError`.
+SimulationError = UserError
 
 
 class ParamsError(SimulationError):
     """A parameters file that cannot be read or holds invalid values."""
-
-
-class OutputError(SimulationError):
-    """The output directory cannot be written."""
-
-
-@dataclasses.dataclass(frozen=True)
-class Simulation:
-    """One example motion sampled in time: ``t`` (N,), ``pose`` (N, 3) = (x, y, phi), and
-    ``series`` with ``(N, 3)`` arrays (legs A, B, C) named ``lam``, ``phi21``, ``phi32``, the
-    paper's loads ``f10 ... f32y`` (:class:`~prr3jax.PaperLoads`), and the actuator power ``p10``
-    = ``f10 v10`` [W]."""
-
-    example: str
-    t: np.ndarray
-    pose: np.ndarray
-    series: dict[str, np.ndarray]
-
-
-def read_toml(path: str | os.PathLike, error: type[Exception], what: str) -> dict:
-    """The table of a TOML file, or ``error`` naming the file and why it cannot be read."""
-    path = Path(path)
-    try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise error(f"cannot read {what} {path}: {exc.strerror or exc}") from exc
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise error(f"{path}: not valid TOML: {exc}") from exc
 
 
 def load_params(path: str | os.PathLike) -> RobotParams:
@@ -210,64 +180,3 @@ def write_results(
         return [sim.example for sim in simulations]
 
     return write_atomically(out, write)
-
-
-def write_atomically(out: str | os.PathLike, write: Callable[[Path], Sequence[str]]) -> list[Path]:
-    """Run ``write(staging)``, which creates entries (files or directories) in a temporary sibling
-    of ``out`` and returns their names, then move each into ``out``. Earlier entries of the same
-    names are set aside and restored if any move fails, so a failure or interrupt leaves no
-    partial files and earlier results untouched; an ``OSError`` becomes :class:`OutputError`.
-    Returns the paths in ``out``."""
-    out = Path(os.path.abspath(out))
-    if out.exists() and not out.is_dir():
-        raise OutputError(f"cannot write to {out}: it is a file, not a directory")
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
-    except OSError as exc:
-        raise OutputError(f"cannot write to {out}: {_reason(exc)}") from exc
-    moved: list[tuple[Path, Path | None]] = []  # (target, its earlier version set aside)
-    try:
-        names = write(staging)
-        out.mkdir(exist_ok=True)
-        for name in names:
-            moved.append(_move_into_place(staging / name, out / name, staging))
-        return [target for target, _ in moved]
-    except BaseException as exc:
-        _roll_back(moved)
-        if isinstance(exc, OSError):
-            raise OutputError(f"cannot write to {out}: {_reason(exc)}") from exc
-        raise
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
-
-
-def _reason(exc: OSError) -> str:
-    where = f" ({exc.filename})" if exc.filename else ""
-    return f"{exc.strerror or exc}{where}"
-
-
-def _move_into_place(new: Path, target: Path, staging: Path) -> tuple[Path, Path | None]:
-    """Rename ``new`` to ``target``, setting an existing ``target`` aside in ``staging``."""
-    old = None
-    if target.exists():
-        old = staging / f"{target.name}.old"
-        os.replace(target, old)
-    try:
-        os.replace(new, target)
-    except BaseException:
-        if old is not None:
-            os.replace(old, target)
-        raise
-    return target, old
-
-
-def _roll_back(moved: list[tuple[Path, Path | None]]) -> None:
-    """Undo :func:`_move_into_place` calls, newest first: remove the new entry, restore the old."""
-    for target, old in reversed(moved):
-        if target.is_dir() and not target.is_symlink():
-            shutil.rmtree(target, ignore_errors=True)
-        else:
-            target.unlink(missing_ok=True)
-        if old is not None:
-            os.replace(old, target)

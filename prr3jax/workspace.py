@@ -42,11 +42,12 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .checks import check_devices, positive_count
-from .dynamics import JointLoads, inverse_dynamics, inverse_dynamics_with_diagnostics
+from .dynamics import inverse_dynamics, inverse_dynamics_with_diagnostics
 from .kinematics import PARALLEL_TOL, SERIAL_TOL, Diagnostics, check_params, diagnostics
 from .model import RobotParams
 from .motion import PlatformMotion
 from .progress import progress as progress_bar
+from .results import JointLoads
 
 __all__ = ["LoadMap", "PeakMap", "Envelope", "load_map", "peak_map", "dynamic_envelope"]
 

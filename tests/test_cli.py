@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 import prr3jax as pj
-from prr3jax import plots, simulate
+from prr3jax import fileio, plots, simulate
 from prr3jax.cli import main
 
 LEG_COLUMNS = ["lam", "phi21", "phi32", "f10", "f10y", "m10", "f21x", "f21y", "f32x", "f32y"]
@@ -412,7 +412,7 @@ def test_write_atomically_restores_every_entry_when_a_later_move_fails(tmp_path,
         return real_replace(src, dst)
 
     monkeypatch.setattr(os, "replace", disk_full_on_b)
-    with pytest.raises(simulate.OutputError, match="No space left"):
-        simulate.write_atomically(out, write)
+    with pytest.raises(fileio.OutputError, match="No space left"):
+        fileio.write_atomically(out, write)
     assert (out / "a").read_text() == "old a" and (out / "b").read_text() == "old b"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
