@@ -74,6 +74,7 @@ def _check_wrench(wrench, like):
         raise TypeError(f"wrench: expected real floats (Fx, Fy, Mz), got dtype {wrench.dtype}")
     if wrench.ndim == 0 or wrench.shape[-1] != 3:
         raise ValueError(f"wrench: expected shape (..., 3) = (Fx, Fy, Mz about G), got {wrench.shape}")
+    kin.check_batch_shapes("wrench", wrench.shape[:-1], "motion.pose", like.shape[:-1])
     return wrench.astype(like.dtype)
 
 
@@ -330,6 +331,7 @@ def paper_components(params: RobotParams, pose, loads: JointLoads) -> PaperLoads
     """The paper's local-frame components (Figs. 2-13): ``f21`` along ``(u, n)`` of frame T1,
     ``f32`` along the rod and its left normal (frame T2)."""
     geo = kin.leg_geometry(kin.check_params(params), pose)
+    kin.check_batch_shapes("loads", jnp.shape(loads.actuator)[:-1], "pose", jnp.shape(pose)[:-1])
     f21, f32 = loads.slider_rod, loads.rod_platform
     st = kin.stack_legs
     return PaperLoads(

@@ -22,6 +22,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .model import RobotParams
 from .planar import cross, dot, keep_where
@@ -33,6 +34,7 @@ __all__ = [
     "stack_masked",
     "check_vector3",
     "check_params",
+    "check_batch_shapes",
     "LegCoordinates",
     "RelativeRates",
     "RelativeAccelerations",
@@ -68,8 +70,24 @@ SERIAL_TOL = 1e-9
 PARALLEL_TOL = 1e-9
 
 
-def describe_flags(flag: int) -> str:
-    """Words for one leg's flag value."""
+def describe_flags(flag) -> str:
+    """Words for a flag value: one leg's (an integer), or each leg of an array of flags such as
+    a pose's ``loads.flags[k]`` (one line per leg, ``leg A: ...``; leading axes are indexed)."""
+    arr = np.asarray(flag)
+    if arr.dtype == bool or not np.issubdtype(arr.dtype, np.integer):
+        raise TypeError(f"describe_flags: expected integer flags (prr3jax.FLAG_*), got {flag!r}")
+    if arr.ndim == 0:
+        return _describe_flag(int(arr))
+    lines = []
+    for index in np.ndindex(arr.shape):
+        *lead, leg = index
+        where = f"[{', '.join(map(str, lead))}] " if lead else ""
+        name = f"leg {'ABC'[leg]}" if arr.shape[-1] == 3 else f"[{leg}]"
+        lines.append(f"{where}{name}: {_describe_flag(int(arr[index]))}")
+    return "\n".join(lines)
+
+
+def _describe_flag(flag: int) -> str:
     words = []
     if flag & FLAG_UNREACHABLE:
         words.append("out of reach (no real inverse-kinematics root)")
@@ -87,7 +105,14 @@ def describe_flags(flag: int) -> str:
 
 def check_vector3(name: str, value) -> jax.Array:
     """``value`` as a float array of shape ``(..., 3)``, or a clear error naming ``name``."""
-    arr = jnp.asarray(value)
+    if value is None or isinstance(value, str | bytes):
+        raise TypeError(f"{name}: expected a real float array of shape (..., 3), got {value!r}")
+    try:
+        arr = jnp.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(
+            f"{name}: expected a real float array of shape (..., 3), got {type(value).__name__} ({exc})"
+        ) from None
     if not (jnp.issubdtype(arr.dtype, jnp.floating) or jnp.issubdtype(arr.dtype, jnp.integer)):
         raise TypeError(f"{name}: expected a real float array of shape (..., 3), got dtype {arr.dtype}")
     if arr.ndim == 0 or arr.shape[-1] != 3:
@@ -95,6 +120,19 @@ def check_vector3(name: str, value) -> jax.Array:
     if jnp.issubdtype(arr.dtype, jnp.integer):
         arr = arr.astype(jnp.zeros(()).dtype)
     return arr
+
+
+def check_batch_shapes(name: str, shape, other: str, other_shape) -> tuple[int, ...]:
+    """The broadcast of two batch shapes, or a ``ValueError`` naming both and the rule."""
+    try:
+        return tuple(np.broadcast_shapes(tuple(shape), tuple(other_shape)))
+    except ValueError:
+        raise ValueError(
+            f"{name} has batch shape {tuple(shape)} and {other} has batch shape {tuple(other_shape)}: "
+            "they must be equal or broadcast together (NumPy rules, aligned at the right; a 1 or a "
+            "missing axis repeats), e.g. a stack of 2 designs over 5 poses as designs (2, 1) with "
+            "poses (5, 3), or map over the designs with jax.vmap"
+        ) from None
 
 
 def check_params(params) -> RobotParams:
@@ -157,6 +195,7 @@ def leg_geometry(params: RobotParams, pose) -> Geometry:
     placeholder finite values and ``reachable = False``; callers mask them.
     """
     pose = check_vector3("pose", pose)
+    check_batch_shapes("params (a stack of designs)", jnp.shape(params.base_radius), "pose", pose.shape[:-1])
     x, y = pose[..., 0], pose[..., 1]
     vertices = _platform_vertices(params, pose[..., 2])
     l0 = params.base_radius
@@ -290,6 +329,7 @@ def relative_velocities(params: RobotParams, pose, vel) -> RelativeRates:
     out of reach."""
     geo = leg_geometry(check_params(params), pose)
     vel = check_vector3("vel", vel)
+    check_batch_shapes("vel", vel.shape[:-1], "pose", jnp.shape(pose)[:-1])
     return RelativeRates(*stack_masked(geo, [leg_rates(g, vel) for g in geo]))
 
 
@@ -298,6 +338,8 @@ def relative_accelerations(params: RobotParams, pose, vel, acc) -> RelativeAccel
     for legs out of reach."""
     geo = leg_geometry(check_params(params), pose)
     vel, acc = check_vector3("vel", vel), check_vector3("acc", acc)
+    for name, a in (("vel", vel), ("acc", acc)):
+        check_batch_shapes(name, a.shape[:-1], "pose", jnp.shape(pose)[:-1])
     per_leg = [leg_accelerations(g, acc, leg_rates(g, vel)) for g in geo]
     return RelativeAccelerations(*stack_masked(geo, per_leg))
 

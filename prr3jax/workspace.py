@@ -139,6 +139,14 @@ class Envelope(NamedTuple):
 
 def _select_phi(m, k: int):
     """The map restricted to orientation ``phi[k]`` (keeping a phi axis of length 1)."""
+    count = int(np.shape(m.phi)[0])
+    if isinstance(k, bool) or not isinstance(k, int | np.integer):
+        raise ValueError(f"phi_index: expected an integer index of phi or None, got {k!r}")
+    if not -count <= k < count:
+        raise ValueError(
+            f"phi_index: {k} is out of range for the map's {count} orientations (0 to {count - 1})"
+        )
+    k = int(k) % count
     lead = m.reachable.ndim - 1
     take = lambda a: jax.lax.slice_in_dim(a, k, k + 1, axis=lead)  # noqa: E731
     keep = ("x", "y", "phi", "accelerations")
@@ -290,6 +298,32 @@ def _check_vector(name: str, value, dtype, shape=(3,)) -> np.ndarray:
     return a.astype(dtype)
 
 
+def _is_real(value) -> bool:
+    """A real number (Python or NumPy scalar, or a 0-d real array), not a bool or a string."""
+    if isinstance(value, bool | str | bytes) or np.ndim(value) != 0:
+        return False
+    dtype = np.asarray(value).dtype
+    return np.issubdtype(dtype, np.floating) or np.issubdtype(dtype, np.integer)
+
+
+def _check_output_bytes(max_output_bytes) -> int:
+    limit = positive_count(max_output_bytes)
+    if limit is None:
+        raise ValueError(
+            f"max_output_bytes: expected a positive integer number of bytes, got {max_output_bytes!r}"
+        )
+    return limit
+
+
+def _refuse_large_output(what: str, nbytes: int, poses: int, max_output_bytes: int, way_out: str) -> None:
+    """The output-size guard of :func:`load_map`, :func:`peak_map` and :func:`dynamic_envelope`."""
+    if nbytes > max_output_bytes:
+        raise ValueError(
+            f"x, y, phi: the output of {what} for {poses:,} poses needs {nbytes / 2**30:.1f} GiB, over "
+            f"max_output_bytes = {max_output_bytes / 2**30:.1f} GiB; {way_out}"
+        )
+
+
 def _check_devices(devices) -> list:
     return check_devices(jax.local_devices() if devices is None else devices)
 
@@ -318,7 +352,7 @@ def _grid(params, x, y, phi, vel, acc, wrench, devices, serial_tol, parallel_tol
     mesh = Mesh(np.array(_check_devices(devices)), (AXIS,))
     tols = []
     for name, tol in (("serial_tol", serial_tol), ("parallel_tol", parallel_tol)):
-        if not (np.ndim(tol) == 0 and np.isfinite(tol) and 0 <= tol < 1):
+        if not (_is_real(tol) and np.isfinite(tol) and 0 <= tol < 1):
             raise ValueError(f"{name}: expected a margin in [0, 1), got {tol!r}")
         tols.append(tol)
     return _Grid(params, designs, *axes, *vectors, mesh, np.asarray(tols, dtype))
@@ -340,8 +374,9 @@ def _chunk_points(g: _Grid, chunk_size, per_pose: int) -> int:
     return -(-points // block) * block
 
 
-def _evaluate(g: _Grid, kind: str, extra, chunk_size, show, per_pose: int = 1):
-    """Run kernel ``kind`` over the grid in chunks; host arrays ``(designs?, nx, ny, ...)``."""
+def _evaluate(g: _Grid, kind: str, extra, chunk_size, show, per_pose: int = 1, guard=None):
+    """Run kernel ``kind`` over the grid in chunks; host arrays ``(designs?, nx, ny, ...)``.
+    ``guard(nbytes)`` sees the size of those arrays before they are allocated (and may refuse)."""
     nx, ny, nphi = g.x.size, g.y.size, g.phi.size
     ndesigns = jnp.shape(g.params.platform_mass)[0] if g.designs else 1
     points = _chunk_points(g, chunk_size, per_pose * ndesigns)
@@ -365,6 +400,8 @@ def _evaluate(g: _Grid, kind: str, extra, chunk_size, show, per_pose: int = 1):
 
     pose_shape = jax.ShapeDtypeStruct((points, nphi, 3), g.x.dtype)
     shapes = jax.eval_shape(fn, args[0][0], pose_shape, *args[0][1:])
+    if guard is not None:
+        guard(sum(math.prod(s.shape) // points * total * s.dtype.itemsize for s in jax.tree.leaves(shapes)))
     out = jax.tree.map(lambda s: np.empty(s.shape[:lead] + (total,) + s.shape[lead + 1 :], s.dtype), shapes)
 
     def store(start, result):
@@ -435,6 +472,7 @@ def load_map(
     or below them are flagged and NaN (raise them, e.g. to 0.05, so that the huge loads next to
     the singular curves do not dominate a map).
     """
+    max_output_bytes = _check_output_bytes(max_output_bytes)
     g = _grid(params, x, y, phi, vel, acc, wrench, devices, serial_tol, parallel_tol)
     per_pose = 25 * g.x.dtype.itemsize + 2 * 3 * 4 + 3  # 25 floats, two int32 flag triples, reach
     size = g.x.size * g.y.size * g.phi.size * (jnp.shape(g.params.platform_mass)[0] if g.designs else 1)
@@ -462,11 +500,24 @@ def peak_map(
     progress: bool | None = None,
     serial_tol: float = SERIAL_TOL,
     parallel_tol: float = PARALLEL_TOL,
+    max_output_bytes: int = MAX_OUTPUT_BYTES,
 ) -> PeakMap:
     """``load_map(...).peaks()`` without holding the full map: the peaks over ``phi`` of each
-    ``(x, y)`` point are taken chunk by chunk, so the output is per ``(x, y)`` point only."""
+    ``(x, y)`` point are taken chunk by chunk, so the output is per ``(x, y)`` point only (about
+    80 bytes per point in float64); above ``max_output_bytes`` it raises ``ValueError``."""
+    max_output_bytes = _check_output_bytes(max_output_bytes)
     g = _grid(params, x, y, phi, vel, acc, wrench, devices, serial_tol, parallel_tol)
-    out = _lay_out(_evaluate(g, "peak", g.acc, chunk_size, progress), g)
+
+    def guard(nbytes):
+        _refuse_large_output(
+            "peak_map()",
+            nbytes,
+            g.x.size * g.y.size * g.phi.size,
+            max_output_bytes,
+            "use a coarser x-y grid, or split x into parts (one call each)",
+        )
+
+    out = _lay_out(_evaluate(g, "peak", g.acc, chunk_size, progress, guard=guard), g)
     return out._replace(x=_axes(g)[0], y=_axes(g)[1], phi=_axes(g)[2])
 
 
@@ -485,14 +536,17 @@ def dynamic_envelope(
     progress: bool | None = None,
     serial_tol: float = SERIAL_TOL,
     parallel_tol: float = PARALLEL_TOL,
+    max_output_bytes: int = MAX_OUTPUT_BYTES,
 ) -> Envelope:
     """Worst actuator force per leg over platform accelerations of magnitude ``acc_magnitude``.
 
     ``directions`` is a number K of unit directions ``(cos 2 pi k/K, sin 2 pi k/K, 0)`` in the
     (x'', y'') plane, or an array (K, 3) of directions (x'', y'', phi'') taken as given (so an
     angular part is in rad/s^2 per m/s^2). The accelerations ``acc_magnitude * directions`` are
-    evaluated in one ``vmap`` inside each chunk.
+    evaluated in one ``vmap`` inside each chunk. Outputs (per pose, about 100 bytes in float64)
+    above ``max_output_bytes`` raise ``ValueError``.
     """
+    max_output_bytes = _check_output_bytes(max_output_bytes)
     g = _grid(params, x, y, phi, vel, None, wrench, devices, serial_tol, parallel_tol)
     if not (np.ndim(acc_magnitude) == 0 and np.isfinite(acc_magnitude) and acc_magnitude >= 0):
         raise ValueError(f"acc_magnitude: expected a finite number >= 0 [m/s^2], got {acc_magnitude!r}")
@@ -506,5 +560,15 @@ def dynamic_envelope(
         raise ValueError(f"directions: expected a number or an array (K, 3), got shape {d.shape}")
     accs = _check_vector("directions", d, g.x.dtype, (d.shape[0], 3)) * g.x.dtype.type(acc_magnitude)
     work = max(1, len(accs) // 8)  # working memory per pose, in units of BYTES_PER_POSE
-    act, worst, diag = _lay_out(_evaluate(g, "envelope", accs, chunk_size, progress, work), g)
+
+    def guard(nbytes):
+        _refuse_large_output(
+            "dynamic_envelope()",
+            nbytes,
+            g.x.size * g.y.size * g.phi.size,
+            max_output_bytes,
+            "use a coarser grid, or split x into parts (one call each)",
+        )
+
+    act, worst, diag = _lay_out(_evaluate(g, "envelope", accs, chunk_size, progress, work, guard), g)
     return Envelope(*_axes(g), jnp.all(diag.reachable, axis=-1), act, worst, jnp.asarray(accs), diag)
