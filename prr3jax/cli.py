@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 import traceback
 import warnings
@@ -16,15 +17,22 @@ import warnings
 import jax
 
 from . import simulate as sim
-from .fileio import UserError, write_atomically
+from .fileio import UserError, discard_staging, installed_outputs, write_atomically
 from .model import PARAM_FIELDS, paper_params
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 FIGURE_FORMATS = ("png", "pdf", "svg", "none")
 
 
-def _int_at_least(minimum: int, why: str = ""):
-    """An argparse ``type`` for integers ``>= minimum``."""
+#: Upper limits of the counts a command accepts (memory and time stay bounded; exit 2 beyond).
+MAX_SAMPLES = 100_000  # simulate: ~90 MB of CSV and figures of 1e5 points
+MAX_OPTIMIZE_SAMPLES = 10_000  # optimize: every step differentiates the whole task
+MAX_DPI = 1200  # a 1200 dpi figure is ~10^4 pixels wide
+MAX_GRID = 100_000  # points along one axis of a load map (the map's size is checked as well)
+
+
+def _int_at_least(minimum: int, why: str = "", maximum: int | None = None, limit_why: str = ""):
+    """An argparse ``type`` for integers ``>= minimum`` (and ``<= maximum``, when given)."""
 
     def parse(text: str) -> int:
         try:
@@ -33,6 +41,8 @@ def _int_at_least(minimum: int, why: str = ""):
             raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
         if value < minimum:
             raise argparse.ArgumentTypeError(f"must be >= {minimum}{why}, got {value}")
+        if maximum is not None and value > maximum:
+            raise argparse.ArgumentTypeError(f"must be <= {maximum:,}{limit_why}, got {value:,}")
         return value
 
     return parse
@@ -64,9 +74,10 @@ def add_simulate_parser(subparsers) -> None:
     )
     parser.add_argument(
         "--samples",
-        type=_int_at_least(2, " (the two ends of 0..3 s)"),
+        type=_int_at_least(2, " (the two ends of 0..3 s)", MAX_SAMPLES, " (the limit of this command)"),
         default=301,
-        help="time samples, equally spaced over 0..3 s inclusive (>= 2; default %(default)s)",
+        help=f"time samples, equally spaced over 0..3 s inclusive (2 to {MAX_SAMPLES:,}; "
+        "default %(default)s)",
     )
     parser.add_argument(
         "--params",
@@ -94,7 +105,10 @@ def add_simulate_parser(subparsers) -> None:
         help="figure file format, or none (default %(default)s)",
     )
     parser.add_argument(
-        "--dpi", type=_int_at_least(1), default=150, help="resolution of raster figures (default %(default)s)"
+        "--dpi",
+        type=_int_at_least(1, "", MAX_DPI, " (the limit for figures)"),
+        default=150,
+        help=f"resolution of raster figures (1 to {MAX_DPI}; default %(default)s)",
     )
     parser.add_argument("--debug", action="store_true", help="show Python tracebacks on errors")
     parser.set_defaults(func=run_simulate)
@@ -128,10 +142,10 @@ def add_loadmap_parser(subparsers) -> None:
     parser.add_argument(
         "--grid",
         nargs=2,
-        type=_int_at_least(2),
+        type=_int_at_least(2, "", MAX_GRID, " (the limit per axis)"),
         default=(201, 201),
         metavar=("NX", "NY"),
-        help="grid points along x and y, ends included (>= 2; default %(default)s)",
+        help=f"grid points along x and y, ends included (2 to {MAX_GRID:,}; default %(default)s)",
     )
     parser.add_argument(
         "--phi",
@@ -163,7 +177,10 @@ def add_loadmap_parser(subparsers) -> None:
         "--out", default="prr3jax-loadmap", metavar="DIR", help="output directory (default %(default)s)"
     )
     parser.add_argument(
-        "--dpi", type=_int_at_least(1), default=150, help="resolution of the heatmaps (default %(default)s)"
+        "--dpi",
+        type=_int_at_least(1, "", MAX_DPI, " (the limit for figures)"),
+        default=150,
+        help=f"resolution of the heatmaps (1 to {MAX_DPI}; default %(default)s)",
     )
     parser.add_argument("--debug", action="store_true", help="show Python tracebacks on errors")
     parser.set_defaults(func=run_loadmap)
@@ -208,7 +225,10 @@ def add_optimize_parser(subparsers) -> None:
     )
     parser.add_argument("--steps", type=_int_at_least(0), help="optimiser steps (default: config, else 200)")
     parser.add_argument(
-        "--samples", type=_int_at_least(2), help="time samples per example over 0..3 s (default 61)"
+        "--samples",
+        type=_int_at_least(2, "", MAX_OPTIMIZE_SAMPLES, " (the limit of this command)"),
+        help=f"time samples per example over 0..3 s (2 to {MAX_OPTIMIZE_SAMPLES:,}; "
+        "default: config, else 61)",
     )
     parser.add_argument(
         "--out", default="prr3jax-optimize", metavar="DIR", help="output directory (default %(default)s)"
@@ -321,7 +341,11 @@ def run_loadmap(args) -> int:
 
 
 def main(argv=None) -> int:
-    """Entry point of ``prr3jax`` and ``python -m prr3jax``; returns the exit status."""
+    """Entry point of ``prr3jax`` and ``python -m prr3jax``; returns the exit status.
+
+    While a command runs, SIGINT (Ctrl-C) ends the process at once with status 130 and one line
+    on stderr that says whether the output was already in place (:func:`_interrupted`); a
+    ``KeyboardInterrupt`` raised otherwise gets the same line and status."""
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -329,6 +353,8 @@ def main(argv=None) -> int:
         return exc.code if isinstance(exc.code, int) else EXIT_USAGE
     jax.config.update("jax_enable_x64", True)
     prefix = f"prr3jax {args.command}"
+    start = len(installed_outputs())
+    previous = _catch_interrupts(prefix, start)
     try:
         with warnings.catch_warnings():
             if not args.debug:  # one line per warning, without the source location
@@ -342,7 +368,7 @@ def main(argv=None) -> int:
         print(f"{prefix}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
-        print(f"{prefix}: interrupted; earlier results left as they were", file=sys.stderr)
+        print(_interrupted(prefix, start), file=sys.stderr)
         return EXIT_INTERRUPTED
     except Exception as exc:
         if args.debug:
@@ -350,3 +376,63 @@ def main(argv=None) -> int:
         print(f"{prefix}: internal error: {type(exc).__name__}: {exc}", file=sys.stderr)
         print(f"{prefix}: rerun with --debug for the traceback", file=sys.stderr)
         return EXIT_INTERNAL
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
+
+
+def _interrupted(prefix: str, start: int) -> str:
+    """The one line for an interrupt: what is on disk now (outputs are put in place whole)."""
+    written = installed_outputs()[start:]
+    if written:
+        where = ", ".join(f"{_relpath(p)}/" for p in written)
+        return (
+            f"{prefix}: interrupted after the output was written: {where} holds this run's complete results"
+        )
+    return f"{prefix}: interrupted; nothing written, earlier results left as they were"
+
+
+def _relpath(path) -> str:
+    try:
+        return os.path.relpath(path)
+    except (OSError, ValueError):
+        return str(path)
+
+
+def _catch_interrupts(prefix: str, start: int):
+    """Make SIGINT end the process with :func:`_interrupted`'s line and status 130 right away
+    (staging folders removed, no ``KeyboardInterrupt`` unwinding through JAX, no interpreter
+    shutdown, which could crash or print tracebacks while XLA threads run). Returns the previous
+    handler, or None where handlers cannot be set (not the main thread)."""
+
+    def handler(signum, frame):
+        discard_staging()
+        _exit(EXIT_INTERRUPTED, _interrupted(prefix, start))
+
+    try:
+        return signal.signal(signal.SIGINT, handler)
+    except ValueError:  # not the main thread
+        return None
+
+
+def _exit(code: int, line: str | None = None) -> None:
+    """Flush, write ``line`` to stderr, and end the process without the interpreter's shutdown."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except BaseException:  # a write interrupted by this very signal; its text may be cut
+            pass
+    if line is not None:
+        os.write(2, (line + "\n").encode(errors="replace"))
+    os._exit(code)
+
+
+def entry() -> None:
+    """The console script ``prr3jax`` and ``python -m prr3jax``: :func:`main`, then exit at once
+    (JAX's exit handlers are skipped, so a late Ctrl-C cannot print a traceback from them)."""
+    try:
+        code = main()
+    except KeyboardInterrupt:  # before main's handler was set
+        _exit(EXIT_INTERRUPTED, "prr3jax: interrupted; nothing written, earlier results left as they were")
+    _exit(code)

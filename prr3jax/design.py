@@ -118,6 +118,12 @@ def design_params(design: Mapping) -> RobotParams:
     unknown = set(design) - set(DESIGN_FIELDS)
     if unknown:
         raise DesignError(f"unknown design field(s) {sorted(unknown)}; known: {', '.join(DESIGN_FIELDS)}")
+    missing = [name for name in DESIGN_FIELDS if name not in design]
+    if missing:
+        raise DesignError(
+            f"design_params: missing design field(s) {', '.join(missing)}; a design names every field "
+            "of DESIGN_FIELDS (start from {**paper_design(), ...})"
+        )
     paper = paper_params()
     r, l1, l2 = design["platform_radius"], design["slider_length"], design["rod_length"]
     m2 = design["rod_density"] * rod_section(design)[0] * l2
@@ -354,6 +360,8 @@ def _evaluate_many(problem: Problem, xs, batch_size: int = 512):
 def sweep(problem: Problem, designs, batch_size: int = 512) -> dict[str, np.ndarray]:
     """:func:`evaluate` at each row of ``designs`` ((M, n), physical values), vmapped in batches
     of ``batch_size`` designs; returns NumPy arrays (M,) by metric name."""
+    if isinstance(batch_size, bool) or not isinstance(batch_size, int | np.integer) or batch_size < 1:
+        raise DesignError(f"sweep: batch_size must be a whole number >= 1, got {batch_size!r}")
     designs = jnp.atleast_2d(jnp.asarray(designs, dtype=jnp.zeros(()).dtype))
     if designs.shape[-1] != len(problem.variables):
         raise DesignError(
@@ -395,6 +403,11 @@ def _check_bounds(variables: Mapping) -> tuple[tuple[str, ...], np.ndarray, np.n
         lo, hi = _config_numbers(f"bounds of design variable {name!r}", bounds, 2)
         if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
             raise DesignError(f"design variable {name!r}: bounds [{lo:g}, {hi:g}] are empty or inverted")
+        if lo <= 0:
+            raise DesignError(
+                f"design variable {name!r}: bounds [{lo:g}, {hi:g}] must be > 0 (every design field is "
+                "a positive length, density, modulus or mass)"
+            )
     arr = np.array([[float(b) for b in v] for v in variables.values()])
     return tuple(variables), arr[:, 0], arr[:, 1]
 
@@ -421,11 +434,35 @@ def make_problem(
     :func:`paper_design` (the start). Raises :class:`DesignError` (a ``ValueError``) naming an
     unknown variable or objective, empty bounds, or the constraint an infeasible start violates."""
     base = paper_design()
+    if design is not None and not isinstance(design, Mapping):
+        raise DesignError(f"design: expected a mapping of design field -> value, got {design!r}")
     for name, value in (design or {}).items():
         if name not in DESIGN_FIELDS:
             raise DesignError(f"unknown design field {name!r}; known: {', '.join(DESIGN_FIELDS)}")
         (base[name],) = _config_numbers(f"design field {name!r}", [value], 1)
+        if not (np.isfinite(base[name]) and base[name] > 0):
+            raise DesignError(
+                f"design field {name!r}: expected a finite number > 0 (a positive length, density, "
+                f"modulus or mass), got {value!r}"
+            )
+    for name, value in (("temperature", temperature), ("penalty", penalty)):
+        if not (_is_number(value) and np.isfinite(value) and value > 0):
+            raise DesignError(f"{name}: expected a finite number > 0, got {value!r}")
+    if isinstance(examples, str) or not isinstance(examples, Sequence):
+        raise DesignError(
+            f"examples: expected a list of example names (e.g. ['translation']), got {examples!r}"
+        )
+    constraints = _as_constraints(constraints)
+    if isinstance(variables, str | bytes) or not isinstance(variables, Mapping | Sequence):
+        raise DesignError(
+            "variables: expected a sequence of design field names or a mapping name -> [lower, upper], "
+            f"got {variables!r}"
+            + (f" (for one variable write [{variables!r}])" if isinstance(variables, str) else "")
+        )
     if not isinstance(variables, Mapping):
+        for name in variables:
+            if not isinstance(name, str):
+                raise DesignError(f"variables: expected design field names, got {name!r}")
         variables = dict.fromkeys(variables)
     for name in variables:
         if name not in DESIGN_FIELDS:
@@ -466,6 +503,26 @@ def make_problem(
     return dataclasses.replace(problem, scale=float(m["objective"]))
 
 
+def _as_constraints(constraints) -> Constraints:
+    """A :class:`Constraints`, or a mapping of its fields (unknown names are refused)."""
+    if isinstance(constraints, Constraints):
+        return constraints
+    names = [f.name for f in dataclasses.fields(Constraints)]
+    if not isinstance(constraints, Mapping):
+        raise DesignError(
+            f"constraints: expected prr3jax.Constraints or a mapping of {', '.join(names)}, "
+            f"got {constraints!r}"
+        )
+    for key in constraints:
+        if key not in names:
+            close = difflib.get_close_matches(str(key), names, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise DesignError(
+                f"constraints: unknown constraint {key!r}{hint}; expected one of {', '.join(names)}"
+            )
+    return Constraints(**constraints)
+
+
 def _describe_infeasible(problem: Problem, m) -> str:
     c = problem.constraints
     why = []
@@ -486,45 +543,103 @@ def _describe_infeasible(problem: Problem, m) -> str:
 
 def load_problem(path: str | os.PathLike, **overrides) -> Problem:
     """A :class:`Problem` from a TOML file with optional keys ``objective``, ``temperature``,
-    ``penalty``, tables ``[variables]`` (``name = [lower, upper]``, or ``name = "default"``),
-    ``[design]`` (fixed values, e.g. ``rod_density = 2700``), ``[task]`` (``examples``,
-    ``samples``) and ``[constraints]`` (:class:`Constraints` fields; ``false`` drops one)."""
+    ``penalty``, ``steps``, tables ``[variables]`` (``name = [lower, upper]``, or ``name =
+    "default"``), ``[design]`` (fixed values, e.g. ``rod_density = 2700``), ``[task]``
+    (``examples``, ``samples``) and ``[constraints]`` (:class:`Constraints` fields; ``false`` drops
+    one). ``overrides`` (keyword arguments of :func:`make_problem`, e.g. ``samples`` from the
+    command line) replace the file's values. The whole file is checked before anything is
+    computed: a :class:`DesignError` names the file, the key and its value."""
     path = Path(path)
     table = read_toml(path, DesignError, "config file")
-    known = {"objective", "temperature", "penalty", "variables", "design", "task", "constraints", "steps"}
-    task = dict(table.get("task", {}))
-    kwargs = {k: table[k] for k in ("objective", "temperature", "penalty") if k in table}
     try:
-        for key in table:
-            if key not in known:
-                raise DesignError(f"unknown key {key!r}; expected one of {', '.join(sorted(known))}")
-        for key in task:
-            if key not in ("examples", "samples"):
-                raise DesignError(f"[task]: unknown key {key!r}; expected examples, samples")
-        cons = {k: (None if v is False else v) for k, v in table.get("constraints", {}).items()}
-        names = [f.name for f in dataclasses.fields(Constraints)]
-        for key in cons:
-            if key not in names:
-                raise DesignError(
-                    f"[constraints]: unknown constraint {key!r}; expected one of {', '.join(names)}"
-                )
-        if "variables" in table:
-            kwargs["variables"] = {k: None if v == "default" else v for k, v in table["variables"].items()}
-            for name, b in kwargs["variables"].items():
-                if b is not None and (not isinstance(b, list) or len(b) != 2):
-                    raise DesignError(f"design variable {name!r}: expected [lower, upper], got {b!r}")
+        kwargs = _problem_arguments(table)
         kwargs.update(overrides)
-        return make_problem(constraints=Constraints(**cons), design=table.get("design"), **task, **kwargs)
+        return make_problem(**kwargs)
     except DesignError as exc:
         raise DesignError(f"{path}: {exc}") from exc
+
+
+def _problem_arguments(table: Mapping) -> dict:
+    """The keyword arguments of :func:`make_problem` in a config table, every key and type checked."""
+    known = {"objective", "temperature", "penalty", "variables", "design", "task", "constraints", "steps"}
+    for key in table:
+        if key not in known:
+            close = difflib.get_close_matches(key, sorted(known), n=1)
+            hint = f"did you mean {close[0]!r}?" if close else f"expected one of {', '.join(sorted(known))}"
+            raise DesignError(f"unknown key {key!r}; {hint}")
+    for key in ("variables", "design", "task", "constraints"):
+        if key in table and not isinstance(table[key], dict):
+            raise DesignError(f"{key}: expected a table [{key}], got {key} = {table[key]!r}")
+    kwargs = {}
+    if "objective" in table:
+        if not isinstance(table["objective"], str):
+            raise DesignError(f"objective: expected a name in quotes, got objective = {table['objective']!r}")
+        kwargs["objective"] = table["objective"]
+    for key in ("temperature", "penalty"):
+        if key in table:
+            value = table[key]
+            if not (_is_number(value) and np.isfinite(value) and value > 0):
+                raise DesignError(f"{key}: expected a finite number > 0, got {key} = {value!r}")
+            kwargs[key] = value
+    if "steps" in table:
+        _check_steps(table["steps"])
+    task = table.get("task", {})
+    for key, value in task.items():
+        if key == "samples":
+            if isinstance(value, bool) or not isinstance(value, int) or value < 2:
+                raise DesignError(f"[task] samples: expected a whole number >= 2, got samples = {value!r}")
+        elif key == "examples":
+            if not (isinstance(value, list) and value and all(isinstance(v, str) for v in value)):
+                raise DesignError(
+                    f'[task] examples: expected a list of names such as ["translation"], got {value!r}'
+                )
+        else:
+            raise DesignError(f"[task]: unknown key {key!r}; expected examples, samples")
+        kwargs[key] = value
+    names = [f.name for f in dataclasses.fields(Constraints)]
+    cons = {}
+    for key, value in table.get("constraints", {}).items():
+        if key not in names:
+            raise DesignError(
+                f"[constraints]: unknown constraint {key!r}; expected one of {', '.join(names)}"
+            )
+        if value is not False and not (_is_number(value) and np.isfinite(value) and value > 0):
+            raise DesignError(f"[constraints] {key}: expected a number > 0 or false, got {key} = {value!r}")
+        cons[key] = None if value is False else value
+    kwargs["constraints"] = Constraints(**cons)
+    if "variables" in table:
+        variables = {}
+        for name, b in table["variables"].items():
+            if b == "default":
+                variables[name] = None
+            elif isinstance(b, list) and len(b) == 2 and all(_is_number(v) for v in b):
+                variables[name] = b
+            else:
+                raise DesignError(
+                    f'[variables] {name}: expected [lower, upper] or "default", got {name} = {b!r}'
+                )
+        kwargs["variables"] = variables
+    if "design" in table:
+        for name, value in table["design"].items():
+            if not (_is_number(value) and np.isfinite(value) and value > 0):
+                raise DesignError(f"[design] {name}: expected a finite number > 0, got {name} = {value!r}")
+        kwargs["design"] = table["design"]
+    return kwargs
+
+
+def _check_steps(steps) -> int:
+    if not isinstance(steps, int) or isinstance(steps, bool) or steps < 0:
+        raise DesignError(f"steps: expected a whole number >= 0, got steps = {steps!r}")
+    return steps
 
 
 def config_steps(path: str | os.PathLike, default: int = 200) -> int:
     """The ``steps`` key of a config file (checked), or ``default``."""
     steps = read_toml(path, DesignError, "config file").get("steps", default)
-    if not isinstance(steps, int) or isinstance(steps, bool) or steps < 0:
-        raise DesignError(f"{path}: steps must be an integer >= 0, got {steps!r}")
-    return steps
+    try:
+        return _check_steps(steps)
+    except DesignError as exc:
+        raise DesignError(f"{path}: {exc}") from exc
 
 
 # -- optimiser and baseline ---------------------------------------------------------------------
@@ -565,6 +680,8 @@ def optimize(
     structure (a second run, or another problem with the same names, does not recompile)."""
     if not isinstance(steps, int | np.integer) or isinstance(steps, bool) or steps < 0:
         raise DesignError(f"steps must be a whole number >= 0, got {steps!r}")
+    if not (_is_number(learning_rate) and np.isfinite(learning_rate) and learning_rate > 0):
+        raise DesignError(f"learning_rate: expected a finite number > 0, got {learning_rate!r}")
     z = jnp.asarray(problem.to_unit(problem.initial))
     state = _optimizer(learning_rate).init(z)
     records, best = [], None
