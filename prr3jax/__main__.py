@@ -1,7 +1,5 @@
 """``python -m prr3jax``: the command line of :mod:`prr3jax.cli`."""
 
-import sys
+from .cli import entry
 
-from .cli import main
-
-sys.exit(main())
+entry()

@@ -6,14 +6,24 @@ message and exit with status 2); :class:`OutputError` is one for an output that 
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
+import signal
+import stat
 import tempfile
 import tomllib
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-__all__ = ["UserError", "OutputError", "read_toml", "write_atomically"]
+__all__ = [
+    "UserError",
+    "OutputError",
+    "read_toml",
+    "write_atomically",
+    "installed_outputs",
+    "discard_staging",
+]
 
 
 class UserError(Exception):
@@ -38,11 +48,18 @@ def read_toml(path: str | os.PathLike, error: type[Exception], what: str) -> dic
 
 def write_atomically(out: str | os.PathLike, write: Callable[[Path], Sequence[str]]) -> list[Path]:
     """Run ``write(staging)``, which creates entries (files or directories) in a temporary sibling
-    of ``out`` and returns their names, then move each into ``out``. Earlier entries of the same
-    names are set aside and restored if any move fails, so a failure or interrupt leaves no
-    partial files and earlier results untouched; an ``OSError`` becomes :class:`OutputError`.
-    Returns the paths in ``out``."""
+    of ``out`` and returns their names, then put them in place all at once: the staging folder
+    takes the place of ``out`` (``out`` renamed aside, the staging folder renamed to ``out``, the
+    old folder deleted), with the entries of ``out`` that ``write`` did not produce carried over.
+    So a failure or interrupt leaves no partial files and earlier results untouched, and two runs
+    writing the same ``out`` leave one run's complete set, never a mix: the swaps of runs sharing a
+    parent folder are serialised by a lock on it, and SIGINT is held back while a swap is under
+    way. Where ``out`` holds the working directory (``--out .``) the entries are moved in one at a
+    time instead (earlier ones set aside and restored if a move fails). An ``OSError`` becomes
+    :class:`OutputError`. Returns the paths in ``out``."""
     out = Path(os.path.abspath(out))
+    if out.is_symlink():  # swap the folder the link points to, keep the link
+        out = Path(os.path.realpath(out))
     if out.exists() and not out.is_dir():
         raise OutputError(f"cannot write to {out}: it is a file, not a directory")
     try:
@@ -50,20 +67,125 @@ def write_atomically(out: str | os.PathLike, write: Callable[[Path], Sequence[st
         staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
     except OSError as exc:
         raise OutputError(f"cannot write to {out}: {_reason(exc)}") from exc
+    _STAGING.add(staging)
+    try:
+        names = list(write(staging))
+        with _interrupts_held(), _locked(out.parent):
+            if _holds_working_directory(out):
+                _install_entries(staging, out, names)
+            else:
+                _swap_folders(staging, out, names)
+            _INSTALLED.append(out)
+        return [out / name for name in names]
+    except OSError as exc:
+        raise OutputError(f"cannot write to {out}: {_reason(exc)}") from exc
+    finally:
+        _STAGING.discard(staging)
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+#: Output folders put in place by :func:`write_atomically` in this process, in order; and the
+#: staging folders of the writes under way (the command line removes them when interrupted).
+_INSTALLED: list[Path] = []
+_STAGING: set[Path] = set()
+
+
+def installed_outputs() -> tuple[Path, ...]:
+    """The output folders :func:`write_atomically` has completed in this process, in order."""
+    return tuple(_INSTALLED)
+
+
+def discard_staging() -> None:
+    """Remove the staging folders of writes under way (for an interrupt handler that exits)."""
+    for staging in list(_STAGING):
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def _interrupts_held():
+    """Hold SIGINT back (it is delivered on leaving) where this thread may block signals."""
+    try:
+        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    except (AttributeError, OSError, ValueError):  # no pthread_sigmask on this platform
+        blocked = None
+    try:
+        yield
+    finally:
+        if blocked is not None and signal.SIGINT not in blocked:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
+@contextlib.contextmanager
+def _locked(folder: Path):
+    """An exclusive ``flock`` on ``folder`` itself (nothing is created; a no-op without flock)."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        yield
+        return
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # releases the lock
+
+
+def _holds_working_directory(out: Path) -> bool:
+    try:
+        cwd = Path(os.getcwd()).resolve()
+    except OSError:
+        return False
+    return cwd == out.resolve() or out.resolve() in cwd.parents
+
+
+def _swap_folders(staging: Path, out: Path, names: Sequence[str]) -> None:
+    """Put ``staging`` in the place of ``out`` (see :func:`write_atomically`); undone on failure."""
+    if not out.exists():
+        os.chmod(staging, 0o777 & ~_umask())
+        os.rename(staging, out)
+        return
+    carried = []
+    try:
+        for entry in sorted(set(os.listdir(out)) - set(names)):
+            os.rename(out / entry, staging / entry)
+            carried.append(entry)
+        os.chmod(staging, stat.S_IMODE(os.stat(out).st_mode))
+        aside = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
+        try:
+            os.rename(out, aside / "out")
+            try:
+                os.rename(staging, out)
+            except BaseException:
+                os.rename(aside / "out", out)
+                raise
+        except BaseException:
+            os.rmdir(aside)
+            raise
+    except BaseException:
+        for entry in reversed(carried):
+            os.rename(staging / entry, out / entry)
+        raise
+    shutil.rmtree(aside, ignore_errors=True)
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def _install_entries(staging: Path, out: Path, names: Sequence[str]) -> None:
+    """Move each entry into ``out``; earlier entries of the same names are set aside and restored
+    if any move fails."""
     moved: list[tuple[Path, Path | None]] = []  # (target, its earlier version set aside)
     try:
-        names = write(staging)
         out.mkdir(exist_ok=True)
         for name in names:
             moved.append(_move_into_place(staging / name, out / name, staging))
-        return [target for target, _ in moved]
-    except BaseException as exc:
+    except BaseException:
         _roll_back(moved)
-        if isinstance(exc, OSError):
-            raise OutputError(f"cannot write to {out}: {_reason(exc)}") from exc
         raise
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
 
 
 def _reason(exc: OSError) -> str:
