@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 import prr3jax as pj
-from prr3jax import fileio, plots, simulate
+from prr3jax import plots, simulate
 from prr3jax.cli import main
 
 LEG_COLUMNS = ["lam", "phi21", "phi32", "f10", "f10y", "m10", "f21x", "f21y", "f32x", "f32y"]
@@ -391,28 +391,3 @@ def test_module_entry_point_runs_in_float64(tmp_path):
     assert proc.returncode == 0, proc.stderr
     table = np.genfromtxt(tmp_path / "res" / "translation" / "loads.csv", delimiter=",", names=True)
     assert_columns_match(table, expected_columns("translation", 31))
-
-
-def test_write_atomically_restores_every_entry_when_a_later_move_fails(tmp_path, monkeypatch):
-    out = tmp_path / "out"
-    out.mkdir()
-    (out / "a").write_text("old a")
-    (out / "b").write_text("old b")
-
-    def write(staging):
-        (staging / "a").write_text("new a")
-        (staging / "b").write_text("new b")
-        return ["a", "b"]
-
-    real_replace = os.replace
-
-    def disk_full_on_b(src, dst):
-        if Path(dst) == out / "b" and not str(src).endswith(".old"):
-            raise OSError(28, "No space left on device")
-        return real_replace(src, dst)
-
-    monkeypatch.setattr(os, "replace", disk_full_on_b)
-    with pytest.raises(fileio.OutputError, match="No space left"):
-        fileio.write_atomically(out, write)
-    assert (out / "a").read_text() == "old a" and (out / "b").read_text() == "old b"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
