@@ -28,6 +28,7 @@ FIGURE_FORMATS = ("png", "pdf", "svg", "none")
 MAX_SAMPLES = 100_000  # simulate: ~90 MB of CSV and figures of 1e5 points
 MAX_OPTIMIZE_SAMPLES = 10_000  # optimize: every step differentiates the whole task
 MAX_DPI = 1200  # a 1200 dpi figure is ~10^4 pixels wide
+MAX_STEPS = 1_000_000  # optimize: the history keeps every step
 MAX_GRID = 100_000  # points along one axis of a load map (the map's size is checked as well)
 
 
@@ -223,7 +224,11 @@ def add_optimize_parser(subparsers) -> None:
         help="problem file: objective, [variables] name = [lower, upper], [design], [task] "
         "(examples, samples), [constraints], steps (see prr3jax.design.load_problem)",
     )
-    parser.add_argument("--steps", type=_int_at_least(0), help="optimiser steps (default: config, else 200)")
+    parser.add_argument(
+        "--steps",
+        type=_int_at_least(0, "", MAX_STEPS, " (the limit of this command)"),
+        help=f"optimiser steps (0 to {MAX_STEPS:,}; default: config, else 200)",
+    )
     parser.add_argument(
         "--samples",
         type=_int_at_least(2, "", MAX_OPTIMIZE_SAMPLES, " (the limit of this command)"),

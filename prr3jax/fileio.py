@@ -125,7 +125,10 @@ def _locked(folder: Path):
         return
     fd = os.open(folder, os.O_RDONLY)
     try:
-        fcntl.flock(fd, fcntl.LOCK_EX)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX)
+        except OSError:  # a file system without locks (some network mounts): swap unlocked
+            pass
         yield
     finally:
         os.close(fd)  # releases the lock

@@ -127,11 +127,16 @@ def check_batch_shapes(name: str, shape, other: str, other_shape) -> tuple[int, 
     try:
         return tuple(np.broadcast_shapes(tuple(shape), tuple(other_shape)))
     except ValueError:
+        example = (
+            f"; e.g. {shape[0]} designs at each of {other_shape[0]} poses: designs ({shape[0]}, 1) with "
+            f"poses ({other_shape[0]}, 3), or map over the designs with jax.vmap"
+            if "design" in name and len(shape) == 1 and len(other_shape) == 1
+            else ""
+        )
         raise ValueError(
             f"{name} has batch shape {tuple(shape)} and {other} has batch shape {tuple(other_shape)}: "
             "they must be equal or broadcast together (NumPy rules, aligned at the right; a 1 or a "
-            "missing axis repeats), e.g. a stack of 2 designs over 5 poses as designs (2, 1) with "
-            "poses (5, 3), or map over the designs with jax.vmap"
+            f"missing axis repeats){example}"
         ) from None
 
 

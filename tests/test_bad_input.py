@@ -140,6 +140,7 @@ def test_optimize_refuses_a_bad_learning_rate(small_problem, rate):
         (["simulate", "--samples", "100000000"], ["--samples", "100,000"]),
         (["simulate", "--dpi", "100000"], ["--dpi", "1,200"]),
         (["optimize", "--samples", "99999999999999999999"], ["--samples", "10,000"]),
+        (["optimize", "--steps", "99999999999999999999"], ["--steps", "1,000,000"]),
         (["loadmap", "--dpi", "100000"], ["--dpi", "1,200"]),
         (["loadmap", "--grid", "99999999999999999999", "3"], ["--grid", "100,000"]),
     ],
