@@ -25,7 +25,7 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import numpy_baseline  # noqa: E402
-from timing import median_time  # noqa: E402
+from timing import Results, add_record_options, median_time  # noqa: E402
 
 import prr3jax as pj  # noqa: E402
 
@@ -42,7 +42,9 @@ def main() -> None:
     ap.add_argument("--loop-poses", type=int, default=300)
     ap.add_argument("--batch", type=int, default=100_000)
     ap.add_argument("--repeats", type=int, default=5)
+    add_record_options(ap)
     args = ap.parse_args()
+    results = Results(args, "baselines.py")
     print(
         f"machine: {platform.machine()}, {os.cpu_count()} cpus, jax {jax.__version__}, numpy {np.__version__}"
     )
@@ -71,8 +73,19 @@ def main() -> None:
         print(f"{name:<40}{t_pin * 1e6:>10.2f}{1 / t_pin:>12.3g}")
     print(f"{'prr3jax, jit, batch of ' + str(args.batch):<40}{t_jax * 1e6:>10.3f}{1 / t_jax:>12.3g}")
     print(f"speed-up: {t_loop / t_jax:.0f}x; max relative difference of the 21 loads: {diff:.1e}")
+    results.add(
+        "baseline_numpy_us_per_pose", t_loop * 1e6, "us/pose", "per-pose NumPy loop of the same method"
+    )
+    results.add(
+        "baseline_prr3jax_us_per_pose", t_jax * 1e6, "us/pose", f"prr3jax, jit, batch of {args.batch}"
+    )
+    results.add("baseline_speedup_numpy", t_loop / t_jax, "x", "prr3jax over the per-pose NumPy loop")
+    results.add(
+        "baseline_numpy_max_rel_diff", diff, "", "NumPy loop vs prr3jax, relative to the largest load"
+    )
     if not pin:
         print('Pinocchio: skipped, not installed (pip install ".[bench]")')
+        results.save()
         return
     t_pin, diffs = pin
     print(
@@ -80,6 +93,15 @@ def main() -> None:
         f"{max(diffs.values()):.1e}"
     )
     print("  by load: " + ", ".join(f"{k} {v:.1e}" for k, v in diffs.items()))
+    results.add("baseline_pinocchio_us_per_pose", t_pin * 1e6, "us/pose", "Pinocchio, one pose at a time")
+    results.add("baseline_speedup_pinocchio", t_pin / t_jax, "x", "prr3jax over Pinocchio one pose at a time")
+    results.add(
+        "baseline_pinocchio_max_rel_diff",
+        max(diffs.values()),
+        "",
+        "Pinocchio vs prr3jax, relative to the largest load",
+    )
+    results.save()
 
 
 def _pinocchio(p, params, motion, repeats):

@@ -18,6 +18,8 @@ import numpy as np
 
 jax.config.update("jax_enable_x64", True)
 
+from timing import Results, add_record_options  # noqa: E402
+
 from prr3jax import design  # noqa: E402
 
 
@@ -32,7 +34,9 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=200)
     parser.add_argument("--budget-factor", type=float, default=1.0, help="DE budget / Adam's")
     parser.add_argument("--seeds", type=int, default=3)
+    add_record_options(parser)
     args = parser.parse_args()
+    results = Results(args, "design_baseline.py")
     problem = design.make_problem()
     t0 = time.perf_counter()
     adam = design.optimize(problem, args.steps, show_progress=False)
@@ -53,6 +57,28 @@ def main() -> None:
         row += [best_at(r["evaluations"], r["best_objective"], b) for r in runs]
         print(f"{b:>12d} " + " ".join(f"{'-':>10}" if v is None else f"{v:>10.4f}" for v in row))
     print(f"wall time (incl. compile): Adam {t_adam:.1f} s, DE {t_de:.1f} s per seed")
+    final = [best_at(r["evaluations"], r["best_objective"], budget) for r in runs]
+    final = [v for v in final if v is not None]
+    task = f"the default sizing problem, budget {budget} evaluations"
+    results.add(
+        "design_initial_peak", problem.scale, "N", "peak |f10| of the paper's robot on its two examples"
+    )
+    results.add(
+        "design_adam_best",
+        best_at(adam.history["evaluations"], adam.history["best_objective"], budget),
+        "N",
+        f"best feasible peak |f10| of Adam ({args.steps} steps), {task}",
+    )
+    if final:
+        results.add(
+            "design_de_best", min(final), "N", f"differential evolution, best of {args.seeds} seeds, {task}"
+        )
+        results.add(
+            "design_de_worst", max(final), "N", f"differential evolution, worst of {args.seeds} seeds, {task}"
+        )
+    results.add("design_evaluations", budget, "evaluations", f"evaluations spent by each method, {task}")
+    results.add("design_adam_wall_time", t_adam, "s", f"wall time of Adam including compile, {task}")
+    results.save()
     print(
         "Adam optimum:",
         {n: round(float(v), 5) for n, v in zip(problem.variables, adam.optimized["x"], strict=True)},

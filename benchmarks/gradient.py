@@ -22,7 +22,7 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
-from timing import in_turn, median_time  # noqa: E402
+from timing import Results, add_record_options, in_turn, median_time  # noqa: E402
 
 import prr3jax as pj  # noqa: E402
 
@@ -33,7 +33,9 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--chunk", type=int, default=pj.GRADIENT_CHUNK)
     ap.add_argument("--devices", type=int, default=1, help="CPU devices the chunks go to in turn")
+    add_record_options(ap)
     args = ap.parse_args()
+    results = Results(args, "gradient.py")
     jax.config.update("jax_num_cpu_devices", args.devices)
     devices = jax.devices()
     print(
@@ -97,6 +99,35 @@ def main() -> None:
             f"summed_value_and_grad / forward: {rows[3][2] / rows[0][2]:.2f}x; "
             f"/ chunked forward: {rows[3][2] / rows[2][2]:.2f}x"
         )
+    tag = f"{args.batch}" + ("" if args.devices == 1 else f"_devices{args.devices}")
+    of = f"sum(f10**2) over {args.batch} poses" + (
+        "" if args.devices == 1 else f", {args.devices} CPU devices"
+    )
+    results.add(f"gradient_{tag}_forward_time", rows[0][2], "s", f"forward pass of {of}")
+    results.add(f"gradient_{tag}_grad_time", rows[1][2], "s", f"jax.grad (every RobotParams field) of {of}")
+    results.add(f"gradient_{tag}_grad_ratio", rows[1][2] / rows[0][2], "x", f"jax.grad / forward, {of}")
+    results.add(f"gradient_{tag}_grad_compile", rows[1][1], "s", f"compile time of jax.grad of {of}")
+    if len(rows) > 2:
+        results.add(f"gradient_{tag}_summed_time", rows[3][2], "s", f"summed_value_and_grad of {of}")
+        results.add(
+            f"gradient_{tag}_summed_ratio",
+            rows[3][2] / rows[0][2],
+            "x",
+            f"summed_value_and_grad / forward, {of}",
+        )
+        results.add(
+            f"gradient_{tag}_summed_chunked_ratio",
+            rows[3][2] / rows[2][2],
+            "x",
+            f"summed_value_and_grad / the forward pass in chunks of {args.chunk}, {of}",
+        )
+        results.add(
+            f"gradient_{tag}_grad_over_summed",
+            rows[1][2] / rows[3][2],
+            "x",
+            f"jax.grad time / summed_value_and_grad time (speed-up of the chunked gradient), {of}",
+        )
+    results.save()
 
 
 if __name__ == "__main__":

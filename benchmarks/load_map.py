@@ -18,7 +18,7 @@ import platform
 import time
 
 import jax
-from timing import median_time
+from timing import Results, add_record_options, median_time
 
 
 def main() -> None:
@@ -28,7 +28,9 @@ def main() -> None:
     ap.add_argument("--dtype", choices=["float32", "float64"], default="float64")
     ap.add_argument("--peaks", action="store_true", help="time peak_map (per-(x, y) peaks only)")
     ap.add_argument("--devices", type=int, default=1, help="CPU devices the chunks go to in turn")
+    add_record_options(ap)
     args = ap.parse_args()
+    results = Results(args, "load_map.py")
     jax.config.update("jax_num_cpu_devices", args.devices)
     jax.config.update("jax_enable_x64", args.dtype == "float64")
     import numpy as np
@@ -63,6 +65,14 @@ def main() -> None:
         med = median_time(run, args.repeats)  # each map is dropped before the next
         print(f"{name}: first call {first:.2f} s, so compile ~ {first - med:.2f} s")
         print(f"{name}: median of {args.repeats}: {med:.2f} s -> {n / med / 1e6:.2f} M poses/s (target 5)")
+        tag = f"{fn.__name__}_{nx}x{ny}x{nphi}_{args.dtype}_devices{len(devices)}"
+        what = f"{fn.__name__} on a {nx} x {ny} x {nphi} grid, {args.dtype}, {len(devices)} CPU device(s)"
+        if len(jax.devices()) > 1:
+            what += f" of {len(jax.devices())}"
+            tag += f"of{len(jax.devices())}"
+        results.add(f"{tag}_throughput", n / med / 1e6, "M poses/s", what)
+        results.add(f"{tag}_compile", first - med, "s", f"compile time (first call - median), {what}")
+    results.save()
 
 
 if __name__ == "__main__":

@@ -17,6 +17,7 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
+from timing import Results, add_record_options  # noqa: E402
 
 import prr3jax as pj  # noqa: E402
 
@@ -24,7 +25,9 @@ import prr3jax as pj  # noqa: E402
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sizes", type=int, nargs="+", default=[1_000, 100_000, 1_000_000, 10_000_000])
+    add_record_options(ap)
     args = ap.parse_args()
+    results = Results(args, "memory.py")
     params = pj.paper_params()
     print(
         f"machine: {platform.machine()}, {os.cpu_count()} cpus, jax {jax.__version__} on "
@@ -40,6 +43,11 @@ def main() -> None:
             x / 1e6 for x in (ma.argument_size_in_bytes, ma.output_size_in_bytes, ma.temp_size_in_bytes)
         )
         print(f"{n:>10}{a:>10.1f}{o:>11.1f}{t:>10.1f}{t / o:>10.2f}")
+        of = f"the compiled inverse dynamics on {n} poses, float64"
+        results.add(f"memory_{n}_temp_over_output", t / o, "x", f"temporaries / output of {of}")
+        results.add(f"memory_{n}_temp", t, "MB", f"temporary buffers of {of}")
+        results.add(f"memory_{n}_output", o, "MB", f"output buffers of {of}")
+    results.save()
 
 
 if __name__ == "__main__":

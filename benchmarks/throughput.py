@@ -24,7 +24,7 @@ import platform
 import time
 
 import jax
-from timing import in_turn, median_time
+from timing import Results, add_record_options, in_turn, median_time
 
 
 def main() -> None:
@@ -35,7 +35,9 @@ def main() -> None:
     ap.add_argument("--devices", type=int, default=1, help="host devices to split the batch over")
     ap.add_argument("--methods", nargs="+", default=["virtual_work"])
     ap.add_argument("--chunk", type=int, default=16_384, help="poses per chunk of the chunked route")
+    add_record_options(ap)
     args = ap.parse_args()
+    results = Results(args, "throughput.py")
     jax.config.update("jax_num_cpu_devices", args.devices)
     jax.config.update("jax_enable_x64", args.dtype == "float64")
     import jax.numpy as jnp
@@ -80,6 +82,7 @@ def main() -> None:
                 t_compile = time.perf_counter() - t0
                 med = _median_run(compiled, arg, chunked, args.repeats)
                 print(f"{method:<14}{route:<10}{n:>10}{t_compile:>11.3f}{med:>11.4f}{n / med / 1e6:>10.2f}")
+                _record(results, args, method, route, n, t_compile, med)
             if args.devices > 1 and n > args.chunk:  # whole chunks to the devices in turn
                 calls = in_turn(jax.jit(design_loads), params, _chunks(unsharded, args.chunk), jax.devices())
 
@@ -93,6 +96,20 @@ def main() -> None:
                 t_compile = t_first - med
                 route = "rr chunks"
                 print(f"{method:<14}{route:<10}{n:>10}{t_compile:>11.3f}{med:>11.4f}{n / med / 1e6:>10.2f}")
+                _record(results, args, method, "rr_chunks", n, t_compile, med)
+    results.save()
+
+
+def _record(results, args, method, route, n, t_compile, med):
+    """Throughput and compile time of one route, named by dtype, size, route (and method and
+    device count where they are not the defaults)."""
+    tag = f"{args.dtype}_{n}_{route}"
+    tag += "" if method == "virtual_work" else f"_{method}"
+    tag += "" if args.devices == 1 else f"_devices{args.devices}"
+    what = f"inverse dynamics, all 21 loads, {n} poses, {args.dtype}, route {route!r}"
+    what += "" if args.devices == 1 else f", {args.devices} CPU devices"
+    results.add(f"throughput_{tag}", n / med / 1e6, "M poses/s", what)
+    results.add(f"compile_{tag}", t_compile, "s", f"compile time of {what}")
 
 
 def _median_run(compiled, arg, chunked, repeats):
