@@ -1,0 +1,122 @@
+"""The docs quote the results file, and nothing cites a file outside the repository.
+
+Every benchmark figure has one home, benchmarks/results.json (written by the scripts with
+``--record``); the table at the top of benchmarks/README.md is generated from it and the figures
+quoted in README.md and benchmarks/README.md (``<!-- result:NAME -->...<!-- /result -->``) must
+be its values to the digits shown. No timing happens here.
+"""
+
+import importlib.util
+import pathlib
+import subprocess
+import sys
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def _report():
+    spec = importlib.util.spec_from_file_location("benchmarks_report", ROOT / "benchmarks" / "report.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+report = _report()
+FIGURES = report.load()
+
+
+def test_every_entry_says_where_it_came_from():
+    assert FIGURES, "benchmarks/results.json has no figures"
+    assert report.entry_errors(FIGURES) == []
+
+
+def test_the_table_of_benchmarks_readme_is_generated_from_the_results_file():
+    text = (ROOT / "benchmarks" / "README.md").read_text()
+    assert report.BEGIN in text and report.END in text
+    assert report.readme_with_table(text, FIGURES) == text, "run: python benchmarks/report.py --write"
+
+
+@pytest.mark.parametrize("path", ["README.md", "benchmarks/README.md"])
+def test_quoted_figures_match_the_results_file(path):
+    text = (ROOT / path).read_text()
+    assert report.QUOTE.search(text), f"{path} quotes no figure"
+    assert report.quote_errors(text, FIGURES, path) == []
+
+
+def test_a_stale_quote_is_caught():
+    """The check can fail: a quote one digit off, a missing name and a quote without a number."""
+    name, entry = next((n, e) for n, e in FIGURES.items() if e["value"] > 0)
+    value = entry["value"]
+    good = f"<!-- result:{name} -->{value:.2e}<!-- /result -->"
+    bad = f"<!-- result:{name} -->{value * 1.1:.2e}<!-- /result -->"
+    assert report.quote_errors(good, FIGURES, "t") == []
+    assert len(report.quote_errors(bad, FIGURES, "t")) == 1
+    assert len(report.quote_errors("<!-- result:no_such_figure -->1<!-- /result -->", FIGURES, "t")) == 1
+    assert len(report.quote_errors(f"<!-- result:{name} -->many<!-- /result -->", FIGURES, "t")) == 1
+    assert len(report.quote_errors(f"<!-- result:{name}-x -->1<!-- /result -->", FIGURES, "t")) == 1
+
+
+def test_rounding_rule_of_quotes():
+    figures = {"a": {"value": 1721.4}, "b": {"value": 2.84e-15}, "c": {"value": 4.849}}
+    ok = "".join(
+        f"<!-- result:{n} -->{q}<!-- /result -->"
+        for n, q in [("a", "1721x"), ("a", "1,721"), ("b", "2.8e-15"), ("c", "4.8 M poses/s"), ("c", "5")]
+    )
+    assert report.quote_errors(ok, figures, "t") == []
+    for n, q in [("a", "1720x"), ("b", "2.9e-15"), ("c", "4.9"), ("c", "4.80")]:
+        assert report.quote_errors(f"<!-- result:{n} -->{q}<!-- /result -->", figures, "t"), q
+
+
+def test_report_check_command_passes():
+    out = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "report.py"), "--check"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_nothing_cites_a_file_outside_the_repository():
+    """The conventions live in docs/conventions.md; the design notes outside the repository are
+    never cited (README, docstrings, notebooks, benchmarks, tests, docs)."""
+    files = subprocess.run(
+        ["git", "ls-files", "--cached", "--others", "--exclude-standard"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.split()
+    me = pathlib.Path(__file__).resolve()
+    hits = []
+    for name in files:
+        path = ROOT / name
+        if path.resolve() == me or path.suffix not in {".md", ".py", ".ipynb", ".toml", ".txt", ".cfg"}:
+            continue
+        if not path.is_file():
+            continue
+        for k, line in enumerate(path.read_text(errors="replace").splitlines(), 1):
+            if "DESIGN.md" in line or "../shared" in line or "/work/shared" in line:
+                hits.append(f"{name}:{k}: {line.strip()[:100]}")
+    assert hits == [], "cite docs/conventions.md instead:\n" + "\n".join(hits)
+
+
+def test_conventions_has_the_sections_the_docs_cite():
+    text = (ROOT / "docs" / "conventions.md").read_text()
+    sections = {line[3:].strip() for line in text.splitlines() if line.startswith("## ")}
+    cited = {
+        "Units",
+        "Frames",
+        "Joint coordinates",
+        "Working mode",
+        "Singularities and flags",
+        "Motion",
+        "Loads",
+        "Load vector",
+        "Paper corrections",
+        "Reference values",
+    }
+    assert cited <= sections, cited - sections
