@@ -4,7 +4,7 @@ Usage: python benchmarks/gradient.py [--batch 100000] [--repeats 7] [--chunk 163
 
 Objective: sum of squared actuator forces over a batch of poses of the paper's rotation example.
 Prints the compiled forward and reverse-mode gradient times (medians) and their ratios to the
-forward (DESIGN.md target: gradient <= 3x forward), float64. Two gradient routes, timed in the
+forward (target: gradient <= 3x forward, benchmarks/README.md), float64. Two gradient routes, timed in the
 same process: ``jax.grad`` of the whole batch, and ``prr3jax.summed_value_and_grad``, which
 accumulates the value and gradient over chunks of ``--chunk`` poses. With ``--devices N`` the
 process has N CPU devices (``jax_num_cpu_devices``): ``summed_value_and_grad`` and the chunked

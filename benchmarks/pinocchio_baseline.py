@@ -8,8 +8,8 @@ A3_A by a revolute joint about z (frame origin A3_A, x axis at angle phi). Legs 
 loop at A3_B, A3_C by planar point constraints (x, y rows). The joint coordinates are lam_i,
 phi21_i and phi32_A.
 
-Per pose, written independently of prr3jax: q from the closed-form inverse kinematics of DESIGN.md
-section 1; v and a from Pinocchio's Jacobians and drift accelerations (platform twist at G given,
+Per pose, written independently of prr3jax: q from the closed-form inverse kinematics of docs/conventions.md
+(Working mode); v and a from Pinocchio's Jacobians and drift accelerations (platform twist at G given,
 closure points moving together); then ``rnea(q, v, a) = S^T f_act + J_c^T lambda`` (7 equations,
 3 actuator forces and 4 closure force components), and a second ``rnea`` with the closure forces
 applied as external forces, whose ``data.f`` gives every internal joint wrench.
@@ -97,7 +97,7 @@ def build_model(p: dict) -> Robot:
 
 
 def joint_positions(p: dict, pose) -> np.ndarray:
-    """``(lam_A..C, phi21_A..C, phi32_A)`` for a platform pose (DESIGN.md section 1, working mode);
+    """``(lam_A..C, phi21_A..C, phi32_A)`` for a platform pose (docs/conventions.md, Working mode);
     NaN out of reach."""
     x, y, phi = pose
     lam, phi21 = np.empty(3), np.empty(3)

@@ -14,7 +14,7 @@ Given several ``devices`` (for example ``jax.local_devices()`` after
 ``jax.config.update("jax_num_cpu_devices", 2)`` at the start of the program, so that each CPU
 core runs its own chunks), the chunks go to them in turn, each keeps its own sum, and the sums
 are added on the first device: XLA:CPU keeps both cores busier this way than by splitting each
-kernel between them (``benchmarks/README.md``). Each device compiles the step once per chunk
+kernel between them (``benchmarks/NOTES.md``). Each device compiles the step once per chunk
 shape, and the sum differs from that of one device by rounding (the order of the additions).
 
 It is a host-side driver (a Python loop over chunks, like :func:`~prr3jax.load_map`): call it
@@ -38,7 +38,7 @@ from .progress import progress as progress_bar
 __all__ = ["summed_value_and_grad", "GRADIENT_CHUNK"]
 
 #: Poses per chunk: 16 384 poses keep a chunk's reverse pass in cache (measured best of 4 096 -
-#: 32 768 at 10^5 poses on the 2-core CI machine; benchmarks/README.md).
+#: 32 768 at 10^5 poses on the 2-core CI machine; benchmarks/NOTES.md).
 GRADIENT_CHUNK = 16_384
 
 

@@ -1,12 +1,12 @@
 """Inverse dynamics by the principle of virtual work: the paper's eqs. (10)-(17).
 
-Every load of DESIGN.md section 1 (actuator force ``f10``, guide force ``f10y`` and moment
+Every load of docs/conventions.md, Loads (actuator force ``f10``, guide force ``f10y`` and moment
 ``m10``, joint forces ``f21`` and ``f32``) is the virtual power, in one virtual motion of set
 (8), of the wrenches ``F_k``, ``M_k`` of the recursive relations (10)-(11). The virtual motion of
 a load component opens exactly the constraint that component enforces, with unit relative
 virtual velocity, keeping every actuator and every other constraint closed; eq. (7) then gives
 the virtual velocities of all bodies (the printed braces of (12)-(17) repeat one term loosely;
-here each component uses its own motion, DESIGN.md section 3).
+here each component uses its own motion, docs/conventions.md, Paper corrections).
 
 Sign conventions: ``F_k0 = m_k a_k - m_k g - f_ext`` and ``M_k0`` (about joint ``A_k``; the
 platform's is computed about G and moved to ``A3`` of each leg in eq. 11) are the
@@ -174,7 +174,7 @@ def _virtual_work_loads(geo: kin.Geometry, legs: list[_LegWrench], platform, col
         # The terms in cols[j] are summed first and divided by det once (alpha, below): XLA does
         # not duplicate a division into its consumers, so it ends a stage that XLA:CPU, which has
         # no multi-output fusion, would otherwise recompute in each of the five output kernels
-        # (about 2x faster; benchmarks/README.md).
+        # (about 2x faster; benchmarks/NOTES.md).
         kx, ky, kw = cols[j]
         omega = [(-gi.ey * kx + gi.ex * ky + dot(gi.ex, gi.ey, gi.sx, gi.sy) * kw) / gi.l2 for gi in geo]
         others = sum(omega[i] * legs[i].rod_m for i in range(3) if i != j)

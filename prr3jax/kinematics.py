@@ -11,7 +11,7 @@ Planar vectors are kept as separate x and y arrays (struct of arrays); world-fra
 used throughout, so the paper's transformations ``a_{k,k-1}^T`` (eqs. 1-2) are identities on the
 world components and appear explicitly only in :func:`rotation_matrices`.
 
-Working mode (DESIGN.md section 1): with ``d = A3 - A0``,
+Working mode (docs/conventions.md, Working mode): with ``d = A3 - A0``,
 ``l1 + lam = d.u - sqrt((d.u)^2 - |d|^2 + l2^2)``, so that ``u . e = sqrt(...)/l2 > 0``.
 """
 
@@ -294,7 +294,7 @@ def relative_velocities(params: RobotParams, pose, vel) -> RelativeRates:
 
 
 def relative_accelerations(params: RobotParams, pose, vel, acc) -> RelativeAccelerations:
-    """Eq. (9), per leg: ``gamma10``, ``eps21``, ``eps32`` (misprints corrected, DESIGN.md 3); NaN
+    """Eq. (9), per leg: ``gamma10``, ``eps21``, ``eps32`` (misprints corrected, docs/conventions.md); NaN
     for legs out of reach."""
     geo = leg_geometry(check_params(params), pose)
     vel, acc = check_vector3("vel", vel), check_vector3("acc", acc)

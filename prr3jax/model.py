@@ -1,4 +1,4 @@
-"""Robot model: :class:`RobotParams` and the paper's defaults (DESIGN.md section 1).
+"""Robot model: :class:`RobotParams` and the paper's defaults (docs/conventions.md, Frames).
 
 ``RobotParams`` is a JAX pytree of float arrays. Per-leg fields have shape ``(..., 3)`` (legs
 A, B, C along the last axis, so legs may differ); the radii, platform mass and inertia have
@@ -101,7 +101,7 @@ def _check_field(name: str, value: jax.Array) -> jax.Array:
 
 @dataclasses.dataclass(frozen=True)
 class RobotParams:
-    """Geometry, masses and inertias of a 3-PRR robot (DESIGN.md section 1; SI units).
+    """Geometry, masses and inertias of a 3-PRR robot (docs/conventions.md, Frames; SI units).
 
     Leg ``i`` (A, B, C): base point ``A0 = base_radius (cos base_angles, sin base_angles)``,
     guide direction ``u = (cos guide_angles, sin guide_angles)``, slider length ``l1``, slider
@@ -183,7 +183,7 @@ jax.tree_util.register_pytree_with_keys(RobotParams, _flatten_with_keys, _unflat
 
 
 def paper_params() -> RobotParams:
-    """The paper's robot (Staicu, application section), with DESIGN.md defaults for the rest.
+    """The paper's robot (Staicu, application section), with docs/conventions.md defaults for the rest.
 
     ``l0 = 0.3``, ``r = 0.1``, ``l1 = r sqrt(3)``, ``l2 = 0.2`` (m); ``m1 = 1``, ``m2 = 1.5``,
     ``m3 = 3`` (kg); ``c1 = l1/2``, ``c2 = l2/2``, ``J2 = m2 l2^2/12``, ``J3 = m3 r^2/4``;

@@ -75,7 +75,7 @@ def newton_euler_loads(params: RobotParams, motion: PlatformMotion, wrench):
     """All 21 joint loads by the Newton-Euler equations of each body, one linear solve per pose.
 
     Unknowns per leg i (columns ``7 i + k``): f10, f10y, m10, f21 (x0, y0), f32 (x0, y0); the
-    conventions of DESIGN.md section 1. Returns a ``JointLoads`` with zero flags.
+    conventions of docs/conventions.md (Loads). Returns a ``JointLoads`` with zero flags.
     """
     st = body_states(params, motion)
     pose, acc = motion.pose, motion.acc

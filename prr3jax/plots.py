@@ -152,7 +152,7 @@ def save_example_figures(sim: Simulation, directory: Path, fmt: str = "png", dpi
 
 def draw_robot(ax, params: RobotParams, pose, *, color: str = "k", labels: bool = True):
     """Draw the robot at ``pose`` = (x, y, phi): guides (the base triangle's edges), sliders
-    A1A2, rods A2A3 and the platform A3B3C3 (DESIGN.md section 1, eq. 5)."""
+    A1A2, rods A2A3 and the platform A3B3C3 (docs/conventions.md, Frames; eq. 5)."""
     p = params.as_dict()
     pose = np.asarray(pose, dtype=float)
     legs = inverse_kinematics(params, pose)

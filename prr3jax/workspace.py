@@ -6,7 +6,7 @@ wrench at every point (all ``None``: the static map under gravity). :func:`peak_
 the peaks over orientations of each ``(x, y)`` point, so grids of 10^8 poses fit in memory;
 :func:`dynamic_envelope` takes, at each pose, the worst actuator force over a set of platform
 accelerations. Out-of-reach or singular poses are NaN in the loads and flagged in
-``diagnostics`` (DESIGN.md section 1); ``LoadMap.reachable`` is reach only, ``PeakMap.reachable``
+``diagnostics`` (docs/conventions.md, flags); ``LoadMap.reachable`` is reach only, ``PeakMap.reachable``
 also excludes singular poses (a point with at least one valid orientation).
 
 **Chunks.** The grid is flattened over ``(x, y)`` and evaluated ``chunk_size`` poses at a time
@@ -19,7 +19,7 @@ function per chunk shape, so memory stays bounded whatever the grid. The full ou
 in flight on each: every device computes whole chunks with the same compiled program, so results
 do not depend on the number of devices. On a CPU, ``jax.config.update("jax_num_cpu_devices", 2)``
 at the start of the program lets each core run its own chunks, which keeps both busier than XLA's
-splitting of every kernel between them (``benchmarks/README.md``). The returned arrays are jax
+splitting of every kernel between them (``benchmarks/NOTES.md``). The returned arrays are jax
 Arrays on a :class:`jax.sharding.Mesh` of the devices, sharded along the first grid axis the
 device count divides (else replicated).
 
