@@ -23,6 +23,15 @@ from .dynamics import BodyWrenches as BodyWrenches
 from .dynamics import body_wrenches as body_wrenches
 from .dynamics import inverse_dynamics as inverse_dynamics
 from .dynamics import paper_components as paper_components
+from .forward import ForwardSimulation as ForwardSimulation
+from .forward import ForwardSimulationError as ForwardSimulationError
+from .forward import PlatformAcceleration as PlatformAcceleration
+from .forward import TaskSpaceDynamics as TaskSpaceDynamics
+from .forward import computed_torque as computed_torque
+from .forward import forward_dynamics as forward_dynamics
+from .forward import simulate_forward as simulate_forward
+from .forward import task_space_dynamics as task_space_dynamics
+from .friction import Friction as Friction
 from .kinematics import FLAG_NONFINITE as FLAG_NONFINITE
 from .kinematics import FLAG_PARALLEL as FLAG_PARALLEL
 from .kinematics import FLAG_SERIAL as FLAG_SERIAL

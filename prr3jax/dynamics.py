@@ -32,6 +32,7 @@ import jax
 import jax.numpy as jnp
 
 from . import kinematics as kin
+from .friction import add_guide_friction, check_friction
 from .model import RobotParams
 from .motion import PlatformMotion
 from .planar import cross, dot, keep_where
@@ -276,6 +277,7 @@ def inverse_dynamics(
     method: str = "virtual_work",
     serial_tol: float = kin.SERIAL_TOL,
     parallel_tol: float = kin.PARALLEL_TOL,
+    friction=None,
 ) -> JointLoads:
     """Actuator forces and all joint forces and moments for a platform motion.
 
@@ -284,9 +286,17 @@ def inverse_dynamics(
     ``(Fx, Fy, Mz about G)`` on the platform, ``(..., 3)``. Poses out of reach or closer to a
     singularity than the tolerances give NaN loads and non-zero ``flags``. The result's dtype is
     the promotion of the params' and the motion's (cast both to float32 for a float32 run).
+    ``friction`` (a :class:`~prr3jax.Friction`) adds guide friction to the actuator forces, from
+    the guide's contact forces (:mod:`prr3jax.friction`); no other load changes.
     """
     return inverse_dynamics_with_diagnostics(
-        params, motion, wrench=wrench, method=method, serial_tol=serial_tol, parallel_tol=parallel_tol
+        params,
+        motion,
+        wrench=wrench,
+        method=method,
+        serial_tol=serial_tol,
+        parallel_tol=parallel_tol,
+        friction=friction,
     )[0]
 
 
@@ -298,6 +308,7 @@ def inverse_dynamics_with_diagnostics(
     method: str = "virtual_work",
     serial_tol: float = kin.SERIAL_TOL,
     parallel_tol: float = kin.PARALLEL_TOL,
+    friction=None,
 ) -> tuple[JointLoads, kin.Diagnostics]:
     """:func:`inverse_dynamics` and :func:`~prr3jax.kinematics.diagnostics` of the poses from one
     geometry: calling both separately computes the geometry twice (half the speed of a load map).
@@ -305,6 +316,7 @@ def inverse_dynamics_with_diagnostics(
     params = kin.check_params(params)
     motion = _check_motion(motion)
     wrench = _check_wrench(wrench, motion.pose)
+    friction = check_friction(friction)
     if method not in METHODS:
         raise ValueError(f"inverse_dynamics: unknown method {method!r}; expected one of {METHODS}")
     # non-finite inputs are flagged, and replaced by zeros so that no NaN reaches a gradient; the
@@ -323,6 +335,9 @@ def inverse_dynamics_with_diagnostics(
         loads = newton_euler_loads(params, motion, wrench)._replace(flags=flags)
     else:
         loads = _virtual_work(params, motion, wrench, jnp.all(flags == 0, axis=-1))._replace(flags=flags)
+    if friction is not None:
+        v10 = kin.stack_legs([kin.leg_rates(g, motion.vel).v10 for g in geo])
+        loads = add_guide_friction(params, loads, v10, friction)
     return _mask(loads), diag
 
 
