@@ -8,6 +8,8 @@ Newton-Euler. Routines are pure; callers ``jax.jit`` / ``jax.vmap`` / ``jax.grad
 
 from .accumulate import GRADIENT_CHUNK as GRADIENT_CHUNK
 from .accumulate import summed_value_and_grad as summed_value_and_grad
+from .assembly import AssemblyModes as AssemblyModes
+from .assembly import forward_kinematics_all as forward_kinematics_all
 from .checks import NearSingularityWarning as NearSingularityWarning
 from .checks import WorkspaceError as WorkspaceError
 from .checks import check_motion as check_motion
@@ -47,6 +49,8 @@ from .model import paper_params as paper_params
 from .motion import PAPER_EXAMPLES as PAPER_EXAMPLES
 from .motion import PlatformMotion as PlatformMotion
 from .motion import motion_from_function as motion_from_function
+from .motion import motion_from_samples as motion_from_samples
+from .motion import motion_from_waypoints as motion_from_waypoints
 from .motion import paper_motion as paper_motion
 from .newton_euler import energy_rate as energy_rate
 from .newton_euler import mechanical_energy as mechanical_energy

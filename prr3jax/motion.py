@@ -12,8 +12,17 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
-__all__ = ["PlatformMotion", "paper_motion", "motion_from_function", "PAPER_EXAMPLES"]
+__all__ = [
+    "PlatformMotion",
+    "paper_motion",
+    "motion_from_function",
+    "PAPER_EXAMPLES",
+    "motion_from_samples",
+    "motion_from_waypoints",
+    "WAYPOINT_VIA",
+]
 
 #: Amplitudes (x*, y*, phi*) of eq. (3) for the paper's examples; "general" combines both.
 PAPER_EXAMPLES: dict[str, tuple[float, float, float]] = {
@@ -78,3 +87,124 @@ def motion_from_function(pose_fn: Callable[[jax.Array], jax.Array], t) -> Platfo
     if t.ndim != 1:
         raise ValueError(f"motion_from_function: t must be a scalar or 1-D array, got shape {t.shape}")
     return jax.vmap(one)(t)
+
+
+# -- motions from data: sampled poses and waypoints ----------------------------------------------
+
+
+def _sample_array(name: str, value, n: int | None) -> np.ndarray:
+    """``value`` as a finite float64 array ``(n, 3)``, or a ``ValueError`` naming the sample."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name}: expected real numbers of shape (N, 3) = (x, y, phi): {exc}") from None
+    if arr.ndim != 2 or arr.shape[1] != 3 or (n is not None and arr.shape[0] != n):
+        want = f"({n}, 3)" if n is not None else "(N, 3)"
+        raise ValueError(f"{name}: expected shape {want} = (x, y, phi) per sample, got shape {arr.shape}")
+    bad = np.argwhere(~np.isfinite(arr))
+    if bad.size:
+        k, j = (int(v) for v in bad[0])
+        component = ("x", "y", "phi")[j]
+        raise ValueError(f"{name}: non-finite value {arr[k, j]} at sample {k}, component {component}")
+    return arr
+
+
+def _check_times(name: str, t, minimum: int) -> np.ndarray:
+    try:
+        t = np.asarray(t, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name}: expected a 1-D array of real times: {exc}") from None
+    if t.ndim != 1 or t.size < minimum:
+        raise ValueError(f"{name}: expected a 1-D array of at least {minimum} times, got shape {t.shape}")
+    bad = np.flatnonzero(~np.isfinite(t))
+    if bad.size:
+        raise ValueError(f"{name}: non-finite time {t[bad[0]]} at sample {bad[0]}")
+    step = np.flatnonzero(np.diff(t) <= 0)
+    if step.size:
+        k = int(step[0]) + 1
+        raise ValueError(
+            f"{name}: times must be strictly increasing, but sample {k} (t = {t[k]:.9g} s) "
+            f"follows sample {k - 1} (t = {t[k - 1]:.9g} s)"
+        )
+    return t
+
+
+def motion_from_samples(t, pose, vel=None, acc=None) -> PlatformMotion:
+    """A :class:`PlatformMotion` at the sample times ``t`` (N,) from sampled poses ``pose`` (N, 3).
+
+    ``t`` must be strictly increasing; ``phi`` is unwrapped (jumps of more than pi between samples
+    are taken as wraps of 2 pi). Rates not given are derivatives of a cubic interpolating spline
+    (``scipy.interpolate.CubicSpline``, twice continuously differentiable, "not-a-knot" end
+    conditions: the third derivative is continuous at the second and the second-last sample):
+    ``vel`` from the spline of the poses; ``acc`` from the spline of ``vel`` when ``vel`` is given,
+    else the second derivative of the spline of the poses. The error of the spline's first and
+    second derivatives falls as ``h^3`` and ``h^2`` with the sample spacing ``h`` (a smooth motion
+    sampled at 1 ms gives loads within about 1e-7 relative of the exact ones away from the two
+    ends; the ends are less accurate, as every end condition guesses there). With fewer than four
+    samples the spline is a parabola (three) or a line (two). Eager (NumPy), not traceable.
+    """
+    from scipy.interpolate import CubicSpline
+
+    t = _check_times("t", t, 2)
+    pose = _sample_array("pose", pose, t.size).copy()
+    pose[:, 2] = np.unwrap(pose[:, 2])
+    if vel is None:
+        spline = CubicSpline(t, pose, axis=0, bc_type="not-a-knot")
+        vel = spline(t, 1)
+        if acc is None:
+            acc = spline(t, 2)
+    else:
+        vel = _sample_array("vel", vel, t.size)
+        if acc is None:
+            acc = CubicSpline(t, vel, axis=0, bc_type="not-a-knot")(t, 1)
+    acc = _sample_array("acc", acc, t.size)
+    return PlatformMotion(jnp.asarray(pose), jnp.asarray(vel), jnp.asarray(acc))
+
+
+#: Velocity rules at the interior waypoints of :func:`motion_from_waypoints`.
+WAYPOINT_VIA = ("stop", "smooth")
+
+
+def motion_from_waypoints(times, poses, t, *, via: str = "stop") -> PlatformMotion:
+    """Quintic (minimum-jerk) segments through ``poses`` (K, 3) reached at ``times`` (K,), the
+    motion evaluated at the times ``t`` (scalar or 1-D).
+
+    Each segment ``k`` is the quintic in ``s = (t - t_k) / (t_{k+1} - t_k)`` that meets the
+    segment's end poses, velocities and accelerations. Acceleration is zero at every waypoint,
+    velocity zero at the first and last. ``via="stop"`` (default) also stops at every interior
+    waypoint (rest-to-rest segments: ``p_k + (p_{k+1} - p_k)(10 s^3 - 15 s^4 + 6 s^5)``);
+    ``via="smooth"`` passes through them with the velocity the classic via-point rule gives (the
+    mean of the two neighbouring segments' average velocities, zero where they differ in sign),
+    so velocity and acceleration are continuous. Before ``times[0]`` and after ``times[-1]`` the
+    platform rests at the first or last pose. ``phi`` is taken as given (not unwrapped).
+    Traceable in ``t`` (``jax.jit``, ``jax.vmap``).
+    """
+    if via not in WAYPOINT_VIA:
+        raise ValueError(f"motion_from_waypoints: via must be one of {WAYPOINT_VIA}, got {via!r}")
+    times = _check_times("times", times, 2)
+    poses = _sample_array("poses", poses, times.size)
+    dt = np.diff(times)
+    slope = np.diff(poses, axis=0) / dt[:, None]
+    v = np.zeros_like(poses)
+    if via == "smooth":
+        inner = 0.5 * (slope[:-1] + slope[1:])
+        v[1:-1] = np.where(slope[:-1] * slope[1:] > 0, inner, 0.0)
+    t = jnp.asarray(t)
+    if not jnp.issubdtype(t.dtype, jnp.floating):
+        t = t.astype(jnp.zeros(()).dtype)
+    k = jnp.clip(jnp.searchsorted(jnp.asarray(times), t, side="right") - 1, 0, times.size - 2)
+    t0, h = jnp.asarray(times[:-1])[k], jnp.asarray(dt)[k]
+    s = jnp.clip((t - t0) / h, 0.0, 1.0)[..., None]
+    inside = ((t >= times[0]) & (t <= times[-1]))[..., None]
+    p0, p1 = jnp.asarray(poses[:-1])[k], jnp.asarray(poses[1:])[k]
+    v0, v1 = (jnp.asarray(v[:-1])[k] * h[..., None], jnp.asarray(v[1:])[k] * h[..., None])
+    # quintic with p(0)=p0, p'(0)=v0, p(1)=p1, p'(1)=v1 (in s), p''(0)=p''(1)=0
+    dp = p1 - p0
+    c3 = 10 * dp - 6 * v0 - 4 * v1
+    c4 = -15 * dp + 8 * v0 + 7 * v1
+    c5 = 6 * dp - 3 * v0 - 3 * v1
+    pose = p0 + s * (v0 + s * s * (c3 + s * (c4 + s * c5)))
+    vel = (v0 + s * s * (3 * c3 + s * (4 * c4 + s * 5 * c5))) / h[..., None]
+    acc = s * (6 * c3 + s * (12 * c4 + s * 20 * c5)) / (h * h)[..., None]
+    zero = jnp.zeros_like(pose)
+    return PlatformMotion(pose, jnp.where(inside, vel, zero), jnp.where(inside, acc, zero))
