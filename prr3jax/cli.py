@@ -18,6 +18,7 @@ import jax
 from . import simulate as sim
 from .fileio import UserError, write_atomically
 from .model import PARAM_FIELDS, paper_params
+from .motion import PAPER_EXAMPLES
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 FIGURE_FORMATS = ("png", "pdf", "svg", "none")
@@ -97,7 +98,40 @@ def add_simulate_parser(subparsers) -> None:
         "--dpi", type=_int_at_least(1), default=150, help="resolution of raster figures (default %(default)s)"
     )
     parser.add_argument("--debug", action="store_true", help="show Python tracebacks on errors")
+    add_motion_options(parser)
     parser.set_defaults(func=run_simulate)
+
+
+def add_motion_options(parser) -> None:
+    """``simulate``'s motion sources other than the paper's examples, and the animation."""
+    group = parser.add_argument_group("motions of your own")
+    group.add_argument(
+        "--motion",
+        metavar="FILE.csv",
+        help="simulate a sampled motion instead of the paper's examples: a CSV file with header "
+        "t, x, y, phi (s, m, m, rad) and optional columns vx, vy, vphi and ax, ay, aphi (used as "
+        "given; missing rates come from a cubic not-a-knot spline of the samples) and Fx, Fy, Mz "
+        "(N, N m: an external wrench on the platform at G, base frame, per sample). Writes "
+        "<out>/<file stem>/ with one row of loads.csv per sample",
+    )
+    group.add_argument(
+        "--duration",
+        type=float,
+        metavar="S",
+        help="stretch the paper examples in time to last S seconds (eq. 3 with t/3 -> t/S; default 3)",
+    )
+    group.add_argument(
+        "--scale",
+        type=float,
+        metavar="K",
+        help="multiply the amplitudes x*, y*, phi* of the paper examples by K (default 1), e.g. "
+        "--example general --scale 0.5 to keep the general motion in the workspace",
+    )
+    group.add_argument(
+        "--animate",
+        action="store_true",
+        help="also write motion.gif: the robot moving, its actuator forces as arrows",
+    )
 
 
 def add_loadmap_parser(subparsers) -> None:
@@ -228,7 +262,7 @@ def run_optimize(args) -> int:
     else:
         problem = design.make_problem(**overrides)
     result = design.optimize(problem, args.steps if args.steps is not None else steps)
-    paths = design.write_result(result, args.out)
+    paths = design.write_result(result, args.out, extra_files={"run.json": _optimize_record(args, result)})
     init, best = result.initial, result.optimized
     unit = design.OBJECTIVES[problem.objective][0]
     print(f"prr3jax optimize: {args.config or 'default problem'}, {problem.objective}, float64")
@@ -236,6 +270,36 @@ def run_optimize(args) -> int:
     print(f"optimized {best['objective']:.6g} {unit} (peak |f10| {best['peak_actuator_force']:.6g} N)")
     print(f"-> {', '.join(os.path.relpath(p) for p in paths)}")
     return EXIT_OK
+
+
+def _optimize_record(args, result) -> str:
+    """``run.json`` of ``optimize``: the optimized design's parameters (and the initial ones)."""
+    import json
+
+    import numpy as np
+
+    from . import design
+
+    p = result.problem
+
+    def params_of(x):
+        values = dict(p.design)
+        values.update({n: float(v) for n, v in zip(p.variables, np.asarray(x), strict=True)})
+        return design.design_params(values)
+
+    from .motionfile import params_record
+
+    task = dict(p.task_spec)
+    record = sim.run_record(
+        _argv(args),
+        params_of(result.optimized["x"]),
+        {"kind": "paper examples", "examples": list(task.get("examples", ())), "samples": task["samples"]},
+        {},
+        initial_params=params_record(params_of(result.initial["x"])),
+        config=args.config,
+        files={"result.json": "the best feasible design and the history", "convergence.png": "figure"},
+    )
+    return json.dumps(record, indent=2, allow_nan=False) + "\n"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -252,18 +316,112 @@ def build_parser() -> argparse.ArgumentParser:
 
 def run_simulate(args) -> int:
     params = sim.load_params(args.params) if args.params else paper_params()
-    examples = (args.example,) if args.example else sim.DEFAULT_EXAMPLES
-    results = [sim.simulate(params, example, args.samples) for example in examples]
+    if args.motion is not None or args.duration is not None or args.scale is not None:
+        results, records, header = simulate_own_motion(args, params)
+    else:
+        examples = (args.example,) if args.example else sim.DEFAULT_EXAMPLES
+        results = [sim.simulate(params, example, args.samples) for example in examples]
+        records = [
+            sim.run_record(_argv(args), params, _example_record(r.example, args.samples), sim.column_units(r))
+            for r in results
+        ]
+        header = f"{args.samples} samples over 0..3 s"
     figure_format = None if args.figure_format == "none" else args.figure_format
-    directories = sim.write_results(results, args.out, args.data_format, figure_format, args.dpi)
+    directories = sim.write_results(
+        results,
+        args.out,
+        args.data_format,
+        figure_format,
+        args.dpi,
+        params=params,
+        records=records,
+        animate=args.animate,
+    )
     source = args.params or "paper_params()"
-    print(f"prr3jax simulate: {source}, {args.samples} samples over 0..3 s, float64")
+    print(f"prr3jax simulate: {source}, {header}, float64")
     for result, directory in zip(results, directories, strict=True):
         files = sorted(p.name for p in directory.iterdir())
         print(f"\n{result.example}: peak |value| per leg @ time of peak")
         print(sim.peak_table(result))
         print(f"-> {os.path.relpath(directory)}/ ({len(files)} files: {', '.join(files)})")
     return EXIT_OK
+
+
+def _argv(args) -> list[str]:
+    return list(getattr(args, "argv", None) or sys.argv[1:])
+
+
+def _example_record(example: str, samples: int, duration: float = 3.0, scale: float = 1.0) -> dict:
+    values = [scale * a for a in PAPER_EXAMPLES[example]]
+    amplitudes = {"x*": values[0], "y*": values[1], "phi*": values[2]}
+    return {
+        "kind": "paper example",
+        "example": example,
+        "law": "x/x* = y/y* = phi/phi* = 1 - cos(pi t / T) (eq. 3)",
+        "amplitudes": amplitudes,
+        "amplitude_units": {"x*": "m", "y*": "m", "phi*": "rad"},
+        "duration_s": duration,
+        "scale": scale,
+        "samples": samples,
+    }
+
+
+def simulate_own_motion(args, params):
+    """``simulate --motion FILE.csv``, or the paper examples with ``--duration``/``--scale``:
+    ``(simulations, run records, summary header)``."""
+    from pathlib import Path
+
+    from .motion import motion_from_samples
+    from .motionfile import MOTION_COLUMNS, read_motion_csv
+
+    if args.motion is None:
+        examples = (args.example,) if args.example else sim.DEFAULT_EXAMPLES
+        duration = 3.0 if args.duration is None else args.duration
+        scale = 1.0 if args.scale is None else args.scale
+        results, records = [], []
+        for example in examples:
+            t, motion = sim.example_motion(example, args.samples, duration, scale)
+            where = f"example {example!r} (duration {duration:g} s, scale {scale:g})"
+            result = sim.simulate_motion(params, example, t, motion, where=where)
+            record = _example_record(example, args.samples, duration, scale)
+            results.append(result)
+            records.append(sim.run_record(_argv(args), params, record, sim.column_units(result)))
+        return results, records, f"{args.samples} samples over 0..{duration:g} s, scale {scale:g}"
+    if args.example or args.duration is not None or args.scale is not None:
+        raise UserError("--motion: give either a motion file or --example/--duration/--scale, not both")
+    data = read_motion_csv(args.motion)
+    try:
+        motion = motion_from_samples(data.t, data.pose, data.vel, data.acc)
+    except ValueError as exc:
+        raise UserError(f"{args.motion}: {exc}") from exc
+    name = Path(args.motion).stem
+    result = sim.simulate_motion(
+        params, name, data.t, motion, data.wrench, where=f"motion file {args.motion}", rows=data.lines
+    )
+    rates = (
+        "from the file"
+        if data.acc is not None and data.vel is not None
+        else ("missing rates from a cubic not-a-knot spline of the samples (prr3jax.motion_from_samples)")
+    )
+    record = {
+        "kind": "file",
+        "file": os.path.abspath(args.motion),
+        "sha256": data.sha256,
+        "samples": int(data.t.size),
+        "columns": {c: MOTION_COLUMNS[c] for c in data.columns},
+        "rates": rates,
+    }
+    wrench = None
+    if data.wrench is not None:
+        wrench = {
+            "source": "motion file columns Fx, Fy, Mz, per sample",
+            "point": "G",
+            "frame": "base",
+            "units": {"Fx": "N", "Fy": "N", "Mz": "N m"},
+        }
+    run = sim.run_record(_argv(args), params, record, sim.column_units(result), wrench=wrench)
+    span = f"motion file {args.motion} ({data.t.size} samples over {data.t[0]:g}..{data.t[-1]:g} s)"
+    return [result], [run], span
 
 
 def run_loadmap(args) -> int:
@@ -292,9 +450,23 @@ def run_loadmap(args) -> int:
     )
     arrays.update({f"peak_{k}": v for k, v in peaks._asdict().items() if k not in ("x", "y", "phi")})
 
+    motion_record = {
+        "kind": "static" if args.acc is None else "constant platform acceleration",
+        "acc": None if args.acc is None else list(args.acc),
+        "acc_units": ["m/s^2", "m/s^2", "rad/s^2"],
+        "extent_m": list(args.extent),
+        "grid": list(args.grid),
+        "phi_deg": list(args.phi),
+        "margin": args.margin,
+    }
+    record = sim.run_record(
+        _argv(args), params, motion_record, {k: _loadmap_unit(k) for k in arrays}, file="loadmap.npz"
+    )
+
     def write(staging):
         np.savez(staging / "loadmap.npz", **{k: np.asarray(v) for k, v in arrays.items()})
-        return ["loadmap.npz"] + [
+        sim.write_run_json(record, staging)
+        return ["loadmap.npz", "run.json"] + [
             p.name for p in plots.save_load_map_figures(peaks, staging, "png", args.dpi)
         ]
 
@@ -320,6 +492,20 @@ def run_loadmap(args) -> int:
     return EXIT_OK
 
 
+def _loadmap_unit(name: str) -> str:
+    """Unit of an array of ``loadmap.npz``."""
+    base = name.removeprefix("peak_")
+    if base in ("x", "y"):
+        return "m"
+    if base == "phi" or base.endswith("_phi"):
+        return "rad"
+    if base in ("guide_moment",):
+        return "N m"
+    if base in ("actuator", "guide_normal", "slider_rod", "rod_platform", "joint_force"):
+        return "N"
+    return "1"
+
+
 def main(argv=None) -> int:
     """Entry point of ``prr3jax`` and ``python -m prr3jax``; returns the exit status."""
     parser = build_parser()
@@ -327,6 +513,7 @@ def main(argv=None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, or a usage error already printed by argparse
         return exc.code if isinstance(exc.code, int) else EXIT_USAGE
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # for run.json
     jax.config.update("jax_enable_x64", True)
     prefix = f"prr3jax {args.command}"
     try:

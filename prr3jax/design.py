@@ -675,9 +675,12 @@ def result_json(result: OptimizationResult) -> dict:
     }
 
 
-def write_result(result: OptimizationResult, out: str | os.PathLike, dpi: int = 120) -> list[Path]:
+def write_result(
+    result: OptimizationResult, out: str | os.PathLike, dpi: int = 120, *, extra_files=None
+) -> list[Path]:
     """Write ``<out>/result.json`` and ``<out>/convergence.png`` atomically
-    (:func:`prr3jax.fileio.write_atomically`)."""
+    (:func:`prr3jax.fileio.write_atomically`), and ``extra_files`` (name -> text, e.g. the
+    command line's ``run.json``) with them."""
     from . import plots
 
     text = json.dumps(result_json(result), indent=2, allow_nan=False)
@@ -687,6 +690,8 @@ def write_result(result: OptimizationResult, out: str | os.PathLike, dpi: int = 
         unit = OBJECTIVES[result.problem.objective][0]
         fig = plots.convergence_figure(result.history, objective=result.problem.objective, unit=unit)
         fig.savefig(staging / "convergence.png", dpi=dpi)
-        return ["result.json", "convergence.png"]
+        for name, extra in (extra_files or {}).items():
+            (staging / name).write_text(extra, encoding="utf-8")
+        return ["result.json", "convergence.png", *(extra_files or {})]
 
     return write_atomically(out, write)

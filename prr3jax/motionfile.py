@@ -107,7 +107,7 @@ def read_motion_csv(path: str | os.PathLike) -> MotionFile:
     columns = tuple(c.strip() for c in header)
     for j, name in enumerate(columns):
         if name not in MOTION_COLUMNS:
-            close = difflib.get_close_matches(name, MOTION_COLUMNS, n=1)
+            close = difflib.get_close_matches(name, MOTION_COLUMNS, n=1, cutoff=0.5)
             hint = f"did you mean {close[0]!r}?" if close else f"known columns: {', '.join(MOTION_COLUMNS)}"
             raise MotionFileError(
                 f"{path}: row {header_line}, column {j + 1}: unknown column {name!r}; {hint}"

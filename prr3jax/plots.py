@@ -30,6 +30,7 @@ __all__ = [
     "overview_figure",
     "save_example_figures",
     "draw_robot",
+    "save_motion_gif",
     "plot_load_map",
     "actuator_map_figure",
     "joint_force_map_figure",
@@ -125,10 +126,19 @@ def quantity_figure(sim: Simulation, name: str) -> Figure:
 OVERVIEW_PANELS = ("f10", "f10y", "m10", "f21x", "f21y", "f32x", "f32y", "p10", "lam")
 
 
-def overview_figure(sim: Simulation) -> Figure:
-    """Every load, the actuator power and the slider displacements of one example in a grid."""
-    fig = Figure(figsize=(12, 9), layout="constrained")
-    axes = fig.subplots(3, 3, sharex=True)
+def overview_figure(sim: Simulation, params: RobotParams | None = None) -> Figure:
+    """Every load, the actuator power and the slider displacements of one example in a grid;
+    with ``params``, beside it a drawing of the robot at the start pose and the path of G."""
+    fig = Figure(figsize=(12 if params is None else 16.5, 9), layout="constrained")
+    host = fig
+    if params is not None:
+        host, side = fig.subfigures(1, 2, width_ratios=(3, 1.3))
+        ax = side.add_subplot()
+        draw_robot(ax, params, sim.pose[0])
+        ax.plot(sim.pose[:, 0], sim.pose[:, 1], color="tab:orange", linewidth=1.5, label="path of G")
+        ax.legend(loc="lower right", fontsize="small")
+        ax.set_title(f"robot at the start pose (t = {sim.t[0]:.3g} s)", fontsize="medium")
+    axes = host.subplots(3, 3, sharex=True)
     for ax, name in zip(axes.flat, OVERVIEW_PANELS, strict=True):
         plot_legs(ax, sim.t, sim.series[name], name, legend=name == OVERVIEW_PANELS[0])
         number = figure_number(sim.example, name)
@@ -139,11 +149,14 @@ def overview_figure(sim: Simulation) -> Figure:
     return fig
 
 
-def save_example_figures(sim: Simulation, directory: Path, fmt: str = "png", dpi: int = 150) -> list[Path]:
-    """Write every figure of :func:`figure_stems` into ``directory``; returns the paths."""
+def save_example_figures(
+    sim: Simulation, directory: Path, fmt: str = "png", dpi: int = 150, *, params: RobotParams | None = None
+) -> list[Path]:
+    """Write every figure of :func:`figure_stems` into ``directory``; returns the paths. With
+    ``params`` the overview includes the robot at the start pose."""
     paths = []
     for name, stem in figure_stems(sim.example).items():
-        fig = overview_figure(sim) if name == "overview" else quantity_figure(sim, name)
+        fig = overview_figure(sim, params) if name == "overview" else quantity_figure(sim, name)
         path = Path(directory) / f"{stem}.{fmt}"
         fig.savefig(path, dpi=dpi, format=fmt)
         paths.append(path)
@@ -180,6 +193,51 @@ def draw_robot(ax, params: RobotParams, pose, *, color: str = "k", labels: bool 
     ax.set_aspect("equal")
     ax.set_xlabel("$x_0$ [m]")
     ax.set_ylabel("$y_0$ [m]")
+
+
+def save_motion_gif(
+    sim: Simulation, params: RobotParams, path, *, frames: int = 60, fps: int = 15, dpi: int = 80
+) -> Path:
+    """An animation of the robot following ``sim`` (at most ``frames`` frames, equally spaced in
+    time), with each actuator force ``f10`` drawn as an arrow along its guide at the slider
+    (length proportional to the force; the scale is the largest |f10| of the motion), written
+    as a GIF with matplotlib's Pillow writer."""
+    from matplotlib.animation import FuncAnimation, PillowWriter
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    p = params.as_dict()
+    u = np.stack([np.cos(p["guide_angles"]), np.sin(p["guide_angles"])], -1)
+    a0 = p["base_radius"] * np.stack([np.cos(p["base_angles"]), np.sin(p["base_angles"])], -1)
+    f10, lam = np.asarray(sim.series["f10"]), np.asarray(sim.series["lam"])
+    fmax = float(np.max(np.abs(f10))) or 1.0
+    arrow = 0.5 * float(p["base_radius"]) / fmax  # m per N
+    ks = np.unique(np.linspace(0, sim.t.size - 1, min(frames, sim.t.size)).round().astype(int))
+    fig = Figure(figsize=(5.5, 5.5), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    reach = 1.1 * float(p["base_radius"])
+
+    def frame(i):
+        k = ks[i]
+        ax.cla()
+        draw_robot(ax, params, sim.pose[k], labels=False)
+        ax.plot(sim.pose[: k + 1, 0], sim.pose[: k + 1, 1], color="tab:orange", linewidth=1)
+        for j, leg in enumerate(LEG_NAMES):
+            mid = a0[j] + (lam[k, j] + 0.5 * p["slider_length"][j]) * u[j]
+            d = f10[k, j] * arrow * u[j]
+            ax.annotate(
+                "", xy=mid + d, xytext=mid, arrowprops={"arrowstyle": "->", "color": "tab:red", "lw": 2}
+            )
+            ax.annotate(f"{leg}: {f10[k, j]:.1f} N", mid + d, fontsize="x-small", color="tab:red")
+        ax.set_xlim(-reach, reach)
+        ax.set_ylim(-reach, reach)
+        ax.set_title(f"{sim.example}: t = {sim.t[k]:.3f} s (red: actuator forces)", fontsize="medium")
+        return []
+
+    animation = FuncAnimation(fig, frame, frames=len(ks), blit=False)
+    path = Path(path)
+    animation.save(path, writer=PillowWriter(fps=fps), dpi=dpi)
+    return path
 
 
 def convergence_figure(history, *, objective: str = "objective", unit: str = "", baselines=None) -> Figure:

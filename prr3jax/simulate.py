@@ -165,18 +165,147 @@ def write_results(
     data_format: str = "csv",
     figure_format: str | None = "png",
     dpi: int = 150,
+    *,
+    params: RobotParams | None = None,
+    records: Sequence[dict] | None = None,
+    animate: bool = False,
 ) -> list[Path]:
     """Write ``<out>/<example>/`` (table and figures) for each simulation, atomically
-    (:func:`write_atomically`). ``figure_format=None`` writes no figures. Returns the example
-    directories."""
+    (:func:`write_atomically`). ``figure_format=None`` writes no figures. With ``params``, the
+    overview includes a drawing of the robot at the start pose and ``animate`` writes
+    ``motion.gif``; ``records`` (one per simulation, :func:`run_record`) are written as
+    ``run.json``. Returns the example directories."""
+    if records is not None and len(records) != len(simulations):
+        raise ValueError("write_results: one record per simulation expected")
 
     def write(staging: Path) -> list[str]:
-        for sim in simulations:
+        for k, sim in enumerate(simulations):
             directory = staging / sim.example
             directory.mkdir()
             write_table(load_columns(sim), directory, data_format)
             if figure_format is not None:
-                plots.save_example_figures(sim, directory, figure_format, dpi)
+                plots.save_example_figures(sim, directory, figure_format, dpi, params=params)
+            if animate and params is not None:
+                plots.save_motion_gif(sim, params, directory / "motion.gif")
+            if records is not None:
+                write_run_json(records[k], directory)
         return [sim.example for sim in simulations]
 
     return write_atomically(out, write)
+
+
+# -- motions other than the paper's (motion files, stretched or scaled examples), run records ----
+
+
+@jax.jit
+def _motion_quantities(params: RobotParams, motion: PlatformMotion, wrench):
+    loads = inverse_dynamics(params, motion, wrench=wrench)
+    legs = inverse_kinematics(params, motion.pose)
+    v10 = relative_velocities(params, motion.pose, motion.vel).v10
+    return legs, paper_components(params, motion.pose, loads), v10
+
+
+def example_motion(
+    example: str, samples: int = 301, duration: float | None = None, scale: float | None = None
+):
+    """The paper's example motion (eq. 3) stretched in time to ``duration`` s (default 3 s) and
+    its amplitudes ``x*, y*, phi*`` multiplied by ``scale`` (default 1): ``(t, motion)`` at
+    ``samples`` equally spaced times over ``0..duration``."""
+    duration = PAPER_DURATION if duration is None else float(duration)
+    scale = 1.0 if scale is None else float(scale)
+    if not (np.isfinite(duration) and duration > 0):
+        raise SimulationError(f"--duration: expected a positive number of seconds, got {duration}")
+    if not (np.isfinite(scale) and scale > 0):
+        raise SimulationError(f"--scale: expected a positive factor, got {scale}")
+    t = np.linspace(0.0, duration, samples)
+    base = paper_motion(t * (PAPER_DURATION / duration), example)
+    k = PAPER_DURATION / duration
+    motion = PlatformMotion(*(scale * np.asarray(a) * k**n for n, a in enumerate(base)))
+    return t, motion
+
+
+def simulate_motion(
+    params: RobotParams,
+    name: str,
+    t,
+    motion: PlatformMotion,
+    wrench=None,
+    *,
+    where: str | None = None,
+    rows=None,
+) -> Simulation:
+    """Loads of any sampled motion (``t`` (N,), ``motion`` fields (N, 3), optional external
+    ``wrench`` (N, 3) or (3,) = (Fx, Fy, Mz at G, base frame)), laid out like :func:`simulate`.
+
+    Raises :class:`SimulationError` naming ``where`` (e.g. the motion file), the sample (and its
+    ``rows[k]``, the line in the file, when given), its time and pose, and the leg that is out of
+    reach or singular.
+    """
+    t = np.asarray(t, dtype=float)
+    where = where or f"motion {name!r}"
+    try:
+        check_motion(params, motion)
+    except WorkspaceError as exc:
+        k = exc.sample[0]
+        x, y, phi = exc.pose
+        row = f"sample index {k} of {t.size}"
+        row = f"row {rows[k]} ({row})" if rows is not None else row
+        raise SimulationError(
+            f"{where} leaves the workspace at {row}, t = {t[k]:.6g} s, "
+            f"pose x = {x:.6g} m, y = {y:.6g} m, phi = {phi:.6g} rad: leg {exc.leg} is {exc.reason}"
+        ) from exc
+    except ValueError as exc:  # a non-finite or misshapen motion
+        raise SimulationError(f"{where}: {exc}") from exc
+    wrench = np.zeros(3) if wrench is None else np.asarray(wrench, dtype=float)
+    legs, paper, v10 = jax.device_get(_motion_quantities(params, motion, wrench))
+    series = {n: getattr(legs, n) for n in COORDINATES}
+    series.update(paper._asdict())
+    series["p10"] = paper.f10 * v10
+    return Simulation(name, t, np.asarray(motion.pose), {k: np.asarray(v) for k, v in series.items()})
+
+
+#: Unit of each per-leg series of ``loads.csv`` (before the ``_A``, ``_B``, ``_C`` suffix).
+SERIES_UNITS = {"lam": "m", "phi21": "rad", "phi32": "rad"} | {n: plots.QUANTITIES[n].unit for n in LOADS}
+
+
+def column_units(sim: Simulation) -> dict[str, str]:
+    """The unit of every column of :func:`load_columns`."""
+    units = {"t": "s", "x": "m", "y": "m", "phi": "rad"}
+    for name in load_columns(sim):
+        if name not in units:
+            units[name] = SERIES_UNITS[name.rsplit("_", 1)[0]]
+    return units
+
+
+def run_record(command: Sequence[str], params: RobotParams, motion: dict | None, columns: dict, **extra):
+    """The contents of ``run.json``: what produced an output folder. ``command`` is the command
+    line (argv), ``motion`` the motion source, ``columns`` the unit of every table column;
+    ``payload`` and ``wrench`` default to None (not applied)."""
+    import datetime
+    import shlex
+
+    from . import __version__
+    from .motionfile import params_record
+
+    record = {
+        "prr3jax_version": __version__,
+        "command": shlex.join(["prr3jax", *command]),
+        "argv": list(command),
+        "created_utc": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+        "precision": "float64" if jax.config.jax_enable_x64 else "float32",
+        "params": params_record(params),
+        "motion": motion,
+        "payload": None,  # hook: the payload options (issue 15, model) record mass, com and inertia here
+        "wrench": None,
+        "columns": columns,
+    }
+    record.update(extra)
+    return record
+
+
+def write_run_json(record: dict, directory: Path) -> Path:
+    import json
+
+    path = Path(directory) / "run.json"
+    path.write_text(json.dumps(record, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    return path
