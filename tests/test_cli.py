@@ -100,7 +100,7 @@ def test_default_run_writes_both_paper_examples(default_run):
     assert sorted(p.name for p in out.iterdir()) == ["rotation", "translation"]
     for example, figures in PAPER_FIGURES.items():
         names = {p.name for p in (out / example).iterdir()}
-        assert names == {"loads.csv"} | {f"{stem}.png" for stem in figures + EXTRA_FIGURES}
+        assert names == {"loads.csv", "run.json"} | {f"{stem}.png" for stem in figures + EXTRA_FIGURES}
     assert not [p for p in out.parent.iterdir() if p.name != "prr3jax-out"]  # no temporary leftovers
 
 
@@ -170,7 +170,7 @@ def test_npz_format(tmp_path):
         ["simulate", "--example", "rotation", "--format", "npz", "--out", str(tmp_path)] + FAST
     )
     assert code == 0, stderr
-    assert [p.name for p in (tmp_path / "rotation").iterdir()] == ["loads.npz"]
+    assert sorted(p.name for p in (tmp_path / "rotation").iterdir()) == ["loads.npz", "run.json"]
     with np.load(tmp_path / "rotation" / "loads.npz") as data:
         assert sorted(data.files) == sorted(HEADER)
         assert_columns_match(data, expected_columns("rotation", 31))
@@ -353,7 +353,7 @@ def test_failed_runs_leave_earlier_results_untouched(tmp_path, monkeypatch):
     # a successful run replaces the earlier result as a whole
     monkeypatch.undo()
     assert run(["simulate", "--example", "rotation", "--out", str(out), "--format", "npz"] + FAST)[0] == 0
-    assert sorted(tree(out)) == ["rotation/loads.npz"]
+    assert sorted(tree(out)) == ["rotation/loads.npz", "rotation/run.json"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
 
 

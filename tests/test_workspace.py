@@ -240,6 +240,7 @@ def test_cli_writes_npz_and_heatmaps(tmp_path):
         "actuator_peak.png",
         "joint_force_peak.png",
         "loadmap.npz",
+        "run.json",
     ]
     assert all(
         (out / n).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
