@@ -163,19 +163,27 @@ def save_example_figures(
     return paths
 
 
-def draw_robot(ax, params: RobotParams, pose, *, color: str = "k", labels: bool = True):
+def draw_robot(ax, params: RobotParams, pose, *, color: str = "k", labels: bool = True, lam=None):
     """Draw the robot at ``pose`` = (x, y, phi): guides (the base triangle's edges), sliders
-    A1A2, rods A2A3 and the platform A3B3C3 (DESIGN.md section 1, eq. 5)."""
+    A1A2, rods A2A3 and the platform A3B3C3 (docs/conventions.md, eq. 5). The sliders are placed
+    by the inverse kinematics (working mode +1), or at ``lam`` when given (an assembly mode of
+    :func:`prr3jax.forward_kinematics_all`, in any working mode)."""
     p = params.as_dict()
     pose = np.asarray(pose, dtype=float)
-    legs = inverse_kinematics(params, pose)
-    lam, phi21 = np.asarray(legs.lam), np.asarray(legs.phi21)
     u = np.stack([np.cos(p["guide_angles"]), np.sin(p["guide_angles"])], -1)
     a0 = p["base_radius"] * np.stack([np.cos(p["base_angles"]), np.sin(p["base_angles"])], -1)
-    a1 = a0 + lam[:, None] * u
-    a2 = a1 + p["slider_length"][:, None] * u
-    theta = p["guide_angles"] + math.pi / 6 + phi21
-    a3 = a2 + p["rod_length"][:, None] * np.stack([np.cos(theta), np.sin(theta)], -1)
+    if lam is None:
+        legs = inverse_kinematics(params, pose)
+        lam, phi21 = np.asarray(legs.lam), np.asarray(legs.phi21)
+        a1 = a0 + lam[:, None] * u
+        a2 = a1 + p["slider_length"][:, None] * u
+        theta = p["guide_angles"] + math.pi / 6 + phi21
+        a3 = a2 + p["rod_length"][:, None] * np.stack([np.cos(theta), np.sin(theta)], -1)
+    else:
+        a1 = a0 + np.asarray(lam, dtype=float)[:, None] * u
+        a2 = a1 + p["slider_length"][:, None] * u
+        angle = pose[2] + p["platform_angles"]
+        a3 = pose[:2] + p["platform_radius"] * np.stack([np.cos(angle), np.sin(angle)], -1)
     base = np.vstack([a0, a0[:1]])
     ax.plot(base[:, 0], base[:, 1], color="0.6", linewidth=1, zorder=1)
     for i in range(3):
