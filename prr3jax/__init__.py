@@ -42,8 +42,10 @@ from .kinematics import relative_velocities as relative_velocities
 from .kinematics import rotation_matrices as rotation_matrices
 from .model import LEG_NAMES as LEG_NAMES
 from .model import PARAM_FIELDS as PARAM_FIELDS
+from .model import STATIC_FIELDS as STATIC_FIELDS
 from .model import RobotParams as RobotParams
 from .model import paper_params as paper_params
+from .model import with_payload as with_payload
 from .motion import PAPER_EXAMPLES as PAPER_EXAMPLES
 from .motion import PlatformMotion as PlatformMotion
 from .motion import motion_from_function as motion_from_function

@@ -52,8 +52,8 @@ METHODS = ("virtual_work", "newton_euler")
 
 
 class BodyWrenches(NamedTuple):
-    """Eq. (10)'s ``F_k0``, ``M_k0`` of slider (about A1), rod (about A2), platform (about G);
-    NaN for the legs out of reach."""
+    """Eq. (10)'s ``F_k0``, ``M_k0`` of slider (about A1), rod (about A2), platform (about G, with
+    its centre of mass at ``G + R(phi) platform_com``); NaN for the legs out of reach."""
 
     slider_fx: jax.Array
     slider_fy: jax.Array
@@ -127,13 +127,27 @@ def _leg_wrench(params: RobotParams, i: int, g: kin.LegGeometry, motion: Platfor
     )
 
 
+def _platform_com_offset(params: RobotParams, phi):
+    """``c = R(phi) platform_com``: the platform's centre of mass from G, base components."""
+    cx, cy = params.platform_com[..., 0], params.platform_com[..., 1]
+    cos, sin = jnp.cos(phi), jnp.sin(phi)
+    return cos * cx - sin * cy, sin * cx + cos * cy
+
+
 def _platform_wrench(params: RobotParams, motion: PlatformMotion, wrench):
-    """Eq. (10) for the platform, about its centre G; the external wrench acts at G."""
+    """Eq. (10) for the platform, about G; the external wrench acts at G.
+
+    With the centre of mass at ``C = G + c``, ``c = R(phi) platform_com``: ``a_C = a_G + phi'' k x
+    c - phi'^2 c``, ``F = m3 (a_C - g) - f_ext`` and ``M_G = J3 phi'' + c x m3 (a_C - g) - m_ext``
+    (``J3`` about C). With ``platform_com = 0`` this is the paper's ``m3 (a_G - g)``, ``J3 phi''``.
+    """
     acc = motion.acc
     m3, j3 = params.platform_mass, params.platform_inertia
-    fx = m3 * (acc[..., 0] - params.gravity[..., 0]) - wrench[..., 0]
-    fy = m3 * (acc[..., 1] - params.gravity[..., 1]) - wrench[..., 1]
-    return fx, fy, j3 * acc[..., 2] - wrench[..., 2]
+    cx, cy = _platform_com_offset(params, motion.pose[..., 2])
+    w, wd = motion.vel[..., 2], motion.acc[..., 2]
+    ix = m3 * (acc[..., 0] - wd * cy - w * w * cx - params.gravity[..., 0])
+    iy = m3 * (acc[..., 1] + wd * cx - w * w * cy - params.gravity[..., 1])
+    return ix - wrench[..., 0], iy - wrench[..., 1], j3 * wd + cross(cx, cy, ix, iy) - wrench[..., 2]
 
 
 def body_wrenches(params: RobotParams, motion: PlatformMotion, wrench=None) -> BodyWrenches:

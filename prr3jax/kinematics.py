@@ -12,7 +12,9 @@ used throughout, so the paper's transformations ``a_{k,k-1}^T`` (eqs. 1-2) are i
 world components and appear explicitly only in :func:`rotation_matrices`.
 
 Working mode (DESIGN.md section 1): with ``d = A3 - A0``,
-``l1 + lam = d.u - sqrt((d.u)^2 - |d|^2 + l2^2)``, so that ``u . e = sqrt(...)/l2 > 0``.
+``l1 + lam = d.u - m sqrt((d.u)^2 - |d|^2 + l2^2)``, so that ``u . e = m sqrt(...)/l2``, with
+``m = params.working_modes[i]`` in {+1, -1} (+1, the paper's branch: ``u . e > 0``). ``u . e`` keeps
+its sign everywhere; the serial margin is ``|u . e|``.
 """
 
 from __future__ import annotations
@@ -120,7 +122,7 @@ class LegGeometry(NamedTuple):
     lam: jax.Array  # actuated displacement lambda_10
     l1: jax.Array
     l2: jax.Array
-    ue: jax.Array  # u . e (> 0 in the working mode; 0 at a serial singularity)
+    ue: jax.Array  # u . e (its sign is the leg's working mode; 0 at a serial singularity)
     reachable: jax.Array  # bool: the leg's inverse kinematics has a real root
 
 
@@ -152,9 +154,11 @@ def _platform_vertices(params: RobotParams, phi):
 def leg_geometry(params: RobotParams, pose) -> Geometry:
     """Eq. (5) solved in closed form for each leg, with the points and directions dynamics needs.
 
-    The legs are unrolled (one array per leg quantity) and the platform vertices use one sine and
-    cosine of phi per pose (angle addition, :func:`_platform_vertices`). Unreachable legs get
-    placeholder finite values and ``reachable = False``; callers mask them.
+    Leg i takes the root of ``params.working_modes[i]`` (+1: ``l1 + lam = d.u - sqrt(...)``, the
+    paper's, ``u.e > 0``; -1: ``d.u + sqrt(...)``, ``u.e < 0``). The legs are unrolled (one array
+    per leg quantity) and the platform vertices use one sine and cosine of phi per pose (angle
+    addition, :func:`_platform_vertices`). Unreachable legs get placeholder finite values and
+    ``reachable = False``; callers mask them.
     """
     pose = check_vector3("pose", pose)
     x, y = pose[..., 0], pose[..., 1]
@@ -172,14 +176,14 @@ def leg_geometry(params: RobotParams, pose) -> Geometry:
         disc = du * du - (dx * dx + dy * dy) + l2 * l2
         reachable = disc > 0
         root = jnp.sqrt(keep_where(reachable, disc))
-        s = du - root  # l1 + lambda (working mode of the central configuration)
+        mode = params.working_modes[i]  # static: +1 the paper's root, -1 the other
+        s = du - root if mode > 0 else du + root  # l1 + lambda
+        ue = root / l2 if mode > 0 else -root / l2  # u . e = (du - s) / l2
         ex, ey = (dx - s * ux) / l2, (dy - s * uy) / l2
         lam = s - l1
         ux, uy, l1, l2 = (jnp.broadcast_to(v, s.shape) for v in (ux, uy, l1, l2))
         legs.append(
-            LegGeometry(
-                ux, uy, ex, ey, sx, sy, a0x + lam * ux, a0y + lam * uy, lam, l1, l2, root / l2, reachable
-            )
+            LegGeometry(ux, uy, ex, ey, sx, sy, a0x + lam * ux, a0y + lam * uy, lam, l1, l2, ue, reachable)
         )
     return tuple(legs)
 
@@ -254,7 +258,7 @@ class RelativeAccelerations(NamedTuple):
 def _solve_leg(g: LegGeometry, rhs_x, rhs_y):
     """Solve ``a u + b l2 e_perp = rhs`` for one leg (the 2x2 block of eqs. 6, 7 and 9): ``e .``
     of both sides gives ``a (u . e) = e . rhs``, then ``e x`` of the rest gives ``b``."""
-    a = dot(g.ex, g.ey, rhs_x, rhs_y) / keep_where(g.ue > 0, g.ue)
+    a = dot(g.ex, g.ey, rhs_x, rhs_y) / keep_where(g.ue != 0, g.ue)  # either working mode
     b = cross(g.ex, g.ey, rhs_x - a * g.ux, rhs_y - a * g.uy) / g.l2
     return a, b
 
@@ -354,7 +358,7 @@ class Diagnostics(NamedTuple):
     """Per-pose reach and singularity measures."""
 
     reachable: jax.Array  # (..., 3) bool
-    serial_margin: jax.Array  # (..., 3): u_i . e_i = cos of the angle rod-guide; 0 is singular
+    serial_margin: jax.Array  # (..., 3): |u_i . e_i| = |cos| of the angle rod-guide; 0 is singular
     parallel_margin: jax.Array  # (...,): |det J_p D| / prod |rows|, in [0, 1]; 0 is singular
     flags: jax.Array  # (..., 3) int32 bit flags (FLAG_*)
 
@@ -372,7 +376,7 @@ def geometry_diagnostics(params: RobotParams, geo: Geometry, det, serial_tol, pa
         norms = norms * jnp.sqrt(1.0 + c * c)  # |e| = 1
     parallel = jnp.abs(det / r) / norms
     reach = stack_legs([g.reachable for g in geo])
-    ue = stack_legs([g.ue for g in geo])
+    ue = jnp.abs(stack_legs([g.ue for g in geo]))  # |u . e|: either working mode
     all_reach = jnp.all(reach, axis=-1)
     flags = jnp.where(reach, 0, FLAG_UNREACHABLE)
     flags = flags | jnp.where(reach & (ue <= serial_tol), FLAG_SERIAL, 0)
@@ -386,7 +390,7 @@ def geometry_diagnostics(params: RobotParams, geo: Geometry, det, serial_tol, pa
 
 
 def diagnostics(params: RobotParams, pose, *, serial_tol=SERIAL_TOL, parallel_tol=PARALLEL_TOL):
-    """Each leg's reach, the serial margin ``u . e`` and the parallel margin of a pose."""
+    """Each leg's reach, the serial margin ``|u . e|`` and the parallel margin of a pose."""
     params = check_params(params)
     geo = leg_geometry(params, pose)
     return geometry_diagnostics(params, geo, platform_adjugate(geo)[1], serial_tol, parallel_tol)
@@ -399,7 +403,9 @@ def forward_kinematics(params: RobotParams, lam, initial_pose=None, *, iteration
     """Pose ``(x, y, phi)`` with slider displacements ``lam`` (``(3,)``), in the working mode.
 
     Newton iterations on ``inverse_kinematics(pose).lam = lam`` from ``initial_pose`` (default:
-    the central configuration), so the solution keeps the inverse kinematics' working mode.
+    the central configuration, reachable in every working mode of the paper's robot), so the
+    solution is in ``params.working_modes`` (the residual is that of the inverse kinematics' root)
+    and ``converged`` tests the same root.
     Differentiable by the implicit function theorem (``jax.lax.custom_root``). Returns
     ``(pose, converged)``; single pose only (``jax.vmap`` for batches).
     """

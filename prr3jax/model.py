@@ -2,8 +2,14 @@
 
 ``RobotParams`` is a JAX pytree of float arrays. Per-leg fields have shape ``(..., 3)`` (legs
 A, B, C along the last axis, so legs may differ); the radii, platform mass and inertia have
-shape ``(...)``; gravity has shape ``(..., 2)``. Leading dimensions are a stack of designs that
-``jax.vmap`` maps over.
+shape ``(...)``; gravity and ``platform_com`` have shape ``(..., 2)``. Leading dimensions are a
+stack of designs that ``jax.vmap`` maps over.
+
+Two fields are static (pytree auxiliary data, not leaves): ``working_modes``, a tuple of three
+ints in {+1, -1} (the branch of eq. 5 per leg), and ``allow_outside_com`` (bool). They are not
+differentiable: ``jax.grad`` over a ``RobotParams`` returns the same static values, ``jax.jit``
+compiles once per value, and a stack of designs (``jax.tree_util.tree_map(jnp.stack, ...)``)
+shares one working mode.
 
 Values are checked when a ``RobotParams`` is built from concrete numbers (positive masses,
 lengths and inertias, finite values, right shapes). Pytree reconstruction inside JAX
@@ -21,7 +27,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["RobotParams", "paper_params", "LEG_NAMES", "PARAM_FIELDS"]
+__all__ = ["RobotParams", "paper_params", "with_payload", "LEG_NAMES", "PARAM_FIELDS", "STATIC_FIELDS"]
 
 LEG_NAMES = ("A", "B", "C")
 
@@ -44,8 +50,12 @@ _FIELD_SPECS: dict[str, tuple[str, str]] = {
     "platform_mass": ("scalar", "positive"),
     "platform_inertia": ("scalar", "positive"),
     "gravity": ("vec2", "finite"),
+    "platform_com": ("vec2", "finite"),
 }
 PARAM_FIELDS = tuple(_FIELD_SPECS)
+#: Fields that are pytree auxiliary data (static under ``jax.jit``, not differentiable).
+STATIC_FIELDS = ("working_modes", "allow_outside_com")
+_VEC2_NAMES = {"gravity": "(gx, gy)", "platform_com": "(cx, cy)"}
 
 
 def _is_concrete(x: Any) -> bool:
@@ -79,7 +89,7 @@ def _check_field(name: str, value: jax.Array) -> jax.Array:
                 f"RobotParams.{name}: expected one value per leg, shape (..., 3), got shape {shape}"
             )
     elif kind == "vec2" and (shape == () or shape[-1] != 2):
-        raise ValueError(f"RobotParams.{name}: expected shape (..., 2) = (gx, gy), got {shape}")
+        raise ValueError(f"RobotParams.{name}: expected shape (..., 2) = {_VEC2_NAMES[name]}, got {shape}")
     if _is_concrete(value):
         arr = np.asarray(value)
         bad = ~np.isfinite(arr)
@@ -101,13 +111,30 @@ def _check_field(name: str, value: jax.Array) -> jax.Array:
 
 @dataclasses.dataclass(frozen=True)
 class RobotParams:
-    """Geometry, masses and inertias of a 3-PRR robot (DESIGN.md section 1; SI units).
+    """Geometry, masses and inertias of a 3-PRR robot (docs/conventions.md; SI units).
 
     Leg ``i`` (A, B, C): base point ``A0 = base_radius (cos base_angles, sin base_angles)``,
     guide direction ``u = (cos guide_angles, sin guide_angles)``, slider length ``l1``, slider
     centre of mass at ``slider_com`` along ``u`` from A1, rod length ``l2`` with centre of mass at
     ``rod_com`` from A2 along the rod and ``rod_inertia`` about it. Platform vertex
     ``A3 = G + platform_radius (cos(phi + platform_angles), sin(phi + platform_angles))``.
+
+    ``platform_com`` ``(..., 2)``: the platform's centre of mass C from G, in the platform frame
+    (it turns with ``phi``: ``C = G + R(phi) platform_com``); default ``(0, 0)``.
+    ``platform_inertia`` is about C. The pose is that of G, and an external wrench acts at G.
+
+    ``working_modes``: three ints in {+1, -1} (default ``(1, 1, 1)``), the root of eq. (5) per
+    leg: +1 is the paper's branch ``l1 + lam = d.u - sqrt((d.u)^2 - |d|^2 + l2^2)`` (``d = A3 -
+    A0``), with ``u.e > 0``; -1 is the other root (``+ sqrt``, ``u.e < 0``). Static (pytree
+    auxiliary data): not differentiable, ``jax.jit`` specialises on it, stacked designs share it.
+
+    Every field is explicit: nothing is re-derived when another changes (``replace(rod_length=
+    ...)`` keeps ``rod_com`` and ``rod_inertia``). The paper's derived values (``slider_com =
+    l1/2``, ``rod_com = l2/2``, ``rod_inertia = m2 l2^2/12``, ``platform_inertia = m3 r^2/4``)
+    are re-derived only by the TOML loader (:func:`prr3jax.simulate.load_params`), for the
+    fields a file does not give. A centre of mass outside its body (``slider_com`` outside
+    ``[0, slider_length]`` or ``rod_com`` outside ``[0, rod_length]``) is refused unless
+    ``allow_outside_com=True`` (static too; kept by :meth:`replace`).
     """
 
     base_radius: jax.Array
@@ -125,23 +152,83 @@ class RobotParams:
     platform_mass: jax.Array
     platform_inertia: jax.Array
     gravity: jax.Array
+    platform_com: jax.Array = None  # type: ignore[assignment]  # None: zeros of the design shape
+    working_modes: tuple[int, int, int] = (1, 1, 1)
+    allow_outside_com: bool = False
 
     def __post_init__(self) -> None:
+        if self.platform_com is None:
+            batch = np.shape(self.platform_mass)
+            object.__setattr__(self, "platform_com", np.zeros(batch + (2,)))
         for name in PARAM_FIELDS:
             value = _as_float_array(name, getattr(self, name))
             object.__setattr__(self, name, _check_field(name, value))
+        object.__setattr__(self, "working_modes", _check_working_modes(self.working_modes))
+        if not isinstance(self.allow_outside_com, bool | np.bool_):
+            raise TypeError(
+                f"RobotParams.allow_outside_com: expected True or False, got {self.allow_outside_com!r}"
+            )
+        object.__setattr__(self, "allow_outside_com", bool(self.allow_outside_com))
         _check_design_axes(self)
+        if not self.allow_outside_com:
+            _check_com_inside(self)
 
     def replace(self, **changes: Any) -> RobotParams:
         """A copy with some fields changed (checked like a new ``RobotParams``)."""
-        unknown = set(changes) - set(PARAM_FIELDS)
+        unknown = set(changes) - set(PARAM_FIELDS) - set(STATIC_FIELDS)
         if unknown:
-            raise TypeError(f"RobotParams has no field(s) {sorted(unknown)}; fields: {PARAM_FIELDS}")
+            raise TypeError(
+                f"RobotParams has no field(s) {sorted(unknown)}; fields: {PARAM_FIELDS + STATIC_FIELDS}"
+            )
         return dataclasses.replace(self, **changes)
 
     def as_dict(self) -> dict[str, np.ndarray]:
-        """Fields as NumPy arrays, by name."""
-        return {name: np.asarray(getattr(self, name)) for name in PARAM_FIELDS}
+        """Fields as NumPy arrays, by name (the array fields, then ``working_modes``)."""
+        out = {name: np.asarray(getattr(self, name)) for name in PARAM_FIELDS}
+        out["working_modes"] = np.asarray(self.working_modes)
+        return out
+
+
+def _check_working_modes(value: Any) -> tuple[int, int, int]:
+    """``working_modes`` as a tuple of three Python ints in {+1, -1}, or a clear error."""
+    if isinstance(value, jax.core.Tracer) or isinstance(value, jax.Array):
+        raise TypeError(
+            "RobotParams.working_modes is static (not differentiable): give a tuple of ints such as "
+            f"(1, -1, 1), not a JAX array ({value!r})"
+        )
+    try:
+        modes = tuple(value)
+    except TypeError:
+        raise TypeError(
+            f"RobotParams.working_modes: expected three values in {{+1, -1}}, e.g. (1, -1, 1), got {value!r}"
+        ) from None
+    ok = len(modes) == 3 and all(
+        not isinstance(m, bool | np.bool_) and isinstance(m, int | float | np.number) and m in (1, -1)
+        for m in modes
+    )
+    if not ok:
+        raise ValueError(
+            "RobotParams.working_modes: expected three values in {+1, -1} (legs A, B, C; +1 the paper's "
+            f"branch u.e > 0, -1 the other root u.e < 0), got {value!r}"
+        )
+    return tuple(int(m) for m in modes)  # type: ignore[return-value]
+
+
+def _check_com_inside(p: RobotParams) -> None:
+    """Refuse a slider or rod centre of mass outside its body (concrete values only)."""
+    for com, length in (("slider_com", "slider_length"), ("rod_com", "rod_length")):
+        c, ell = getattr(p, com), getattr(p, length)
+        if not (_is_concrete(c) and _is_concrete(ell)):
+            continue
+        c, ell = np.broadcast_arrays(np.asarray(c), np.asarray(ell))
+        bad = (c < 0) | (c > ell)
+        if bad.any():
+            idx = tuple(int(i) for i in np.argwhere(bad)[0])
+            design = f", design {idx[:-1]}" if idx[:-1] else ""
+            raise ValueError(
+                f"RobotParams.{com} (leg {LEG_NAMES[idx[-1]]}{design}): {c[idx]:g} m is outside the body "
+                f"[0, {length} = {ell[idx]:g} m]; pass allow_outside_com=True if this is meant"
+            )
 
 
 def _check_design_axes(p: RobotParams) -> None:
@@ -163,19 +250,25 @@ def _check_design_axes(p: RobotParams) -> None:
         )
 
 
+def _aux(p: RobotParams):
+    return tuple(getattr(p, n) for n in STATIC_FIELDS)
+
+
 def _flatten(p: RobotParams):
-    return tuple(getattr(p, n) for n in PARAM_FIELDS), None
+    return tuple(getattr(p, n) for n in PARAM_FIELDS), _aux(p)
 
 
 def _flatten_with_keys(p: RobotParams):
-    return tuple((jax.tree_util.GetAttrKey(n), getattr(p, n)) for n in PARAM_FIELDS), None
+    return tuple((jax.tree_util.GetAttrKey(n), getattr(p, n)) for n in PARAM_FIELDS), _aux(p)
 
 
-def _unflatten(_aux, children) -> RobotParams:
+def _unflatten(aux, children) -> RobotParams:
     # Bypass __init__/__post_init__: leaves may be tracers, tangents or sentinels.
     obj = object.__new__(RobotParams)
     for name, child in zip(PARAM_FIELDS, children, strict=True):
         object.__setattr__(obj, name, child)
+    for name, value in zip(STATIC_FIELDS, aux, strict=True):
+        object.__setattr__(obj, name, value)
     return obj
 
 
@@ -183,11 +276,11 @@ jax.tree_util.register_pytree_with_keys(RobotParams, _flatten_with_keys, _unflat
 
 
 def paper_params() -> RobotParams:
-    """The paper's robot (Staicu, application section), with DESIGN.md defaults for the rest.
+    """The paper's robot (Staicu, application section), with the defaults of docs/conventions.md.
 
     ``l0 = 0.3``, ``r = 0.1``, ``l1 = r sqrt(3)``, ``l2 = 0.2`` (m); ``m1 = 1``, ``m2 = 1.5``,
     ``m3 = 3`` (kg); ``c1 = l1/2``, ``c2 = l2/2``, ``J2 = m2 l2^2/12``, ``J3 = m3 r^2/4``;
-    gravity ``(0, -9.81)``.
+    gravity ``(0, -9.81)``; platform centre of mass at G, working modes ``(1, 1, 1)``.
     """
     r, l0, l2 = 0.1, 0.3, 0.2
     l1 = r * math.sqrt(3.0)
@@ -211,3 +304,31 @@ def paper_params() -> RobotParams:
         platform_inertia=m3 * r**2 / 4,
         gravity=np.array([0.0, -9.81]),
     )
+
+
+def with_payload(params: RobotParams, mass, com=(0.0, 0.0), inertia=0.0) -> RobotParams:
+    """``params`` with a rigid payload fixed to the platform (parallel-axis theorem).
+
+    ``mass`` (kg), ``com`` (m, the payload's centre of mass from G in the platform frame, like
+    ``platform_com``) and ``inertia`` (kg m^2, about the payload's own centre of mass) combine
+    with the platform into ``m = m3 + mp``, ``c = (m3 c3 + mp cp) / m`` and ``J = J3 + m3 |c3 -
+    c|^2 + Jp + mp |cp - c|^2`` (about the new centre ``c``). Differentiable in all three
+    arguments and in ``params``; they broadcast against a stack of designs. Concrete values must
+    be finite with ``mass >= 0`` and ``inertia >= 0``.
+    """
+    com = jnp.asarray(com)
+    if com.ndim == 0 or com.shape[-1] != 2:
+        raise ValueError(f"with_payload: com must have shape (..., 2) = (cx, cy), got {com.shape}")
+    for name, value, nonneg in (("mass", mass, True), ("com", com, False), ("inertia", inertia, True)):
+        if _is_concrete(value):
+            arr = np.asarray(value, dtype=float)
+            if not np.all(np.isfinite(arr)) or (nonneg and np.any(arr < 0)):
+                need = "finite and >= 0" if nonneg else "finite"
+                raise ValueError(f"with_payload: {name} = {value!r} is not physical; it must be {need}")
+    m3, c3, j3 = params.platform_mass, params.platform_com, params.platform_inertia
+    mp, jp = jnp.asarray(mass), jnp.asarray(inertia)
+    m = m3 + mp
+    c = (m3[..., None] * c3 + mp[..., None] * com) / m[..., None]
+    d3, dp = c3 - c, com - c
+    j = j3 + m3 * jnp.sum(d3 * d3, -1) + jp + mp * jnp.sum(dp * dp, -1)
+    return params.replace(platform_mass=m, platform_com=c, platform_inertia=j)

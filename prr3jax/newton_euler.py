@@ -18,7 +18,14 @@ from .model import RobotParams
 from .motion import PlatformMotion
 from .results import JointLoads
 
-__all__ = ["BodyStates", "body_states", "newton_euler_loads", "mechanical_energy", "energy_rate"]
+__all__ = [
+    "BodyStates",
+    "body_states",
+    "platform_com_states",
+    "newton_euler_loads",
+    "mechanical_energy",
+    "energy_rate",
+]
 
 
 class _Positions(NamedTuple):
@@ -71,6 +78,29 @@ def body_states(params: RobotParams, motion: PlatformMotion) -> BodyStates:
     return BodyStates(pos, vel, acc)
 
 
+def _platform_com(params: RobotParams, pose):
+    """The platform's centre of mass ``C = G + R(phi) platform_com``, as ``(Cx, Cy)``."""
+    cx, cy = params.platform_com[..., 0], params.platform_com[..., 1]
+    c, s = jnp.cos(pose[..., 2]), jnp.sin(pose[..., 2])
+    return pose[..., 0] + c * cx - s * cy, pose[..., 1] + s * cx + c * cy
+
+
+def platform_com_states(params: RobotParams, motion: PlatformMotion):
+    """Position, velocity and acceleration of the platform's centre of mass, each ``(Cx, Cy)``,
+    by nested ``jax.jvp`` of its position along the motion (as :func:`body_states`)."""
+    p, v, a = motion
+
+    def along(t):
+        return _platform_com(params, p + v * t + 0.5 * a * t * t)
+
+    def with_rate(t):
+        return jax.jvp(along, (t,), (jnp.ones_like(t),))
+
+    t0 = jnp.zeros((), p.dtype)
+    (pos, vel), (_, acc) = jax.jvp(with_rate, (t0,), (jnp.ones_like(t0),))
+    return pos, vel, acc
+
+
 def newton_euler_loads(params: RobotParams, motion: PlatformMotion, wrench):
     """All 21 joint loads by the Newton-Euler equations of each body, one linear solve per pose.
 
@@ -79,6 +109,7 @@ def newton_euler_loads(params: RobotParams, motion: PlatformMotion, wrench):
     """
     st = body_states(params, motion)
     pose, acc = motion.pose, motion.acc
+    com, _, com_acc = platform_com_states(params, motion)
     geo = kin.leg_geometry(params, pose)
     ux, uy, ex, ey, sx, sy, l1, l2 = (
         kin.stack_legs([getattr(g, f) for g in geo]) for f in ("ux", "uy", "ex", "ey", "sx", "sy", "l1", "l2")
@@ -124,12 +155,15 @@ def newton_euler_loads(params: RobotParams, motion: PlatformMotion, wrench):
         A = A.at[..., r + 5, c + 3].set(ci * e[1]).at[..., r + 5, c + 4].set(-ci * e[0])
         A = A.at[..., r + 5, c + 5].set(lo * e[1]).at[..., r + 5, c + 6].set(-lo * e[0])
         b = b.at[..., r + 5].set(leg(j2, i) * leg(st.acc.theta, i))
-        # platform: sum f32 = m3 (a_G - g) - F_ext ; sum sigma x f32 = J3 phi'' - M_ext
+        # platform, moments about G (C: centre of mass, G + R(phi) platform_com):
+        # sum f32 = m3 (a_C - g) - F_ext ; sum sigma x f32 = J3 phi'' + (C - G) x m3 (a_C - g) - M_ext
         A = A.at[..., 18, c + 5].set(1.0 + zero).at[..., 19, c + 6].set(1.0 + zero)
         A = A.at[..., 20, c + 5].set(-leg(sy, i)).at[..., 20, c + 6].set(leg(sx, i))
-    b = b.at[..., 18].set(m3 * (acc[..., 0] - gx[..., 0]) - wrench[..., 0])
-    b = b.at[..., 19].set(m3 * (acc[..., 1] - gy[..., 0]) - wrench[..., 1])
-    b = b.at[..., 20].set(j3 * acc[..., 2] - wrench[..., 2])
+    f3x, f3y = m3 * (com_acc[0] - gx[..., 0]), m3 * (com_acc[1] - gy[..., 0])
+    arm_x, arm_y = com[0] - pose[..., 0], com[1] - pose[..., 1]
+    b = b.at[..., 18].set(f3x - wrench[..., 0])
+    b = b.at[..., 19].set(f3y - wrench[..., 1])
+    b = b.at[..., 20].set(j3 * acc[..., 2] + arm_x * f3y - arm_y * f3x - wrench[..., 2])
     x = jnp.linalg.solve(A, b[..., None])[..., 0].reshape(batch + (3, 7))
     return JointLoads(
         actuator=x[..., 0],
@@ -143,7 +177,8 @@ def newton_euler_loads(params: RobotParams, motion: PlatformMotion, wrench):
 
 def mechanical_energy(params: RobotParams, pose, vel):
     """Kinetic plus potential energy of all bodies (``V = -sum m g . c``), ``(...)``; NaN where
-    a leg is out of reach."""
+    a leg is out of reach. The platform's terms are those of its centre of mass ``C = G + R(phi)
+    platform_com`` (``J3`` about C)."""
     pose, vel = kin.check_vector3("pose", pose), kin.check_vector3("vel", vel)
     ok = jnp.all(kin.stack_legs([g.reachable for g in kin.leg_geometry(params, pose)]), axis=-1)
     motion = PlatformMotion(pose, vel, jnp.zeros_like(pose))
@@ -159,10 +194,11 @@ def mechanical_energy(params: RobotParams, pose, vel):
         - m1 * (gx * p.c1x + gy * p.c1y)
         - m2 * (gx * p.c2x + gy * p.c2y)
     )
+    com, com_vel, _ = platform_com_states(params, motion)
     platform = (
-        0.5 * m3 * (vel[..., 0] ** 2 + vel[..., 1] ** 2)
+        0.5 * m3 * (com_vel[0] ** 2 + com_vel[1] ** 2)
         + 0.5 * j3 * vel[..., 2] ** 2
-        - m3 * (gx[..., 0] * pose[..., 0] + gy[..., 0] * pose[..., 1])
+        - m3 * (gx[..., 0] * com[0] + gy[..., 0] * com[1])
     )
     return jnp.where(ok, jnp.sum(legs, axis=-1) + platform, jnp.nan)
 

@@ -32,6 +32,7 @@ def random_params(rng: np.random.Generator) -> pj.RobotParams:
         platform_mass=rng.uniform(1.0, 5.0),
         platform_inertia=rng.uniform(0.005, 0.05),
         gravity=9.81 * rng.uniform(0.0, 1.5) * np.array([np.cos(g_angle), np.sin(g_angle)]),
+        allow_outside_com=True,  # slider_com in [-0.2, 1.2] l1: offsets beyond the slider too
     )
 
 

@@ -28,7 +28,7 @@ def test_paper_params_values():
 def test_every_field_is_a_float_leaf():
     p = pj.paper_params()
     leaves, treedef = jax.tree_util.tree_flatten(p)
-    assert len(leaves) == len(pj.PARAM_FIELDS) == 15
+    assert len(leaves) == len(pj.PARAM_FIELDS) == 16  # working_modes, allow_outside_com: static
     assert all(jnp.issubdtype(x.dtype, jnp.floating) for x in leaves)
     assert jax.tree_util.tree_unflatten(treedef, leaves).as_dict().keys() == p.as_dict().keys()
 

@@ -43,6 +43,7 @@ def designs(draw):
         platform_mass=draw(positive),
         platform_inertia=p["platform_inertia"] * draw(positive),
         gravity=draw(st.floats(0, 20)) * np.array([np.cos(g), np.sin(g)]),
+        allow_outside_com=True,  # centres of mass up to 0.1 l beyond the body
     )
 
 
