@@ -17,7 +17,7 @@ import jax
 
 from . import simulate as sim
 from .fileio import UserError, write_atomically
-from .model import PARAM_FIELDS, paper_params
+from .model import PARAM_FIELDS, STATIC_FIELDS, paper_params, with_payload
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 FIGURE_FORMATS = ("png", "pdf", "svg", "none")
@@ -50,8 +50,8 @@ def add_simulate_parser(subparsers) -> None:
             "the peak |load| of each leg. Files are replaced only when the whole run succeeded."
         ),
         epilog=(
-            f"Fields for --params: {', '.join(PARAM_FIELDS)}. Exit status: 0 done, 2 bad input "
-            "(options, parameters file, a motion out of the workspace, unwritable --out; nothing "
+            f"Fields for --params: {', '.join(PARAM_FIELDS + STATIC_FIELDS)}. Exit status: 0 done, "
+            "2 bad input (options, parameters file, a motion out of the workspace, unwritable --out; nothing "
             "written), 130 interrupted, 1 internal error."
         ),
     )
@@ -73,9 +73,23 @@ def add_simulate_parser(subparsers) -> None:
         metavar="FILE.toml",
         help="TOML file overriding fields of the paper's robot by RobotParams field name, e.g. "
         "'rod_mass = [1.5, 1.5, 2.0]' (per leg A, B, C; one number means all legs), "
-        "'platform_mass = 3.5', 'gravity = [0.0, -9.81]'. SI units. Fields not named keep the paper's "
-        "values (derived ones such as rod_com = rod_length / 2 are not recomputed). "
-        "Default: the paper's robot",
+        "'platform_mass = 3.5', 'gravity = [0.0, -9.81]', 'platform_com = [0.01, 0.0]', "
+        "'working_modes = [1, -1, 1]'. SI units. Fields not named keep the paper's values, except "
+        "that slider_com, rod_com, rod_inertia and platform_inertia are re-derived (l1/2, l2/2, "
+        "m2 l2^2/12, m3 r^2/4) when the file changes their inputs without giving them (a note "
+        "says so). Default: the paper's robot",
+    )
+    parser.add_argument(
+        "--payload",
+        metavar="MASS[,CX,CY[,IZZ]]",
+        help="a rigid payload on the platform: mass in kg, its centre of mass from G in the platform "
+        "frame in m (default 0,0) and its own inertia about that centre in kg m^2 (default 0), "
+        "combined with the platform by the parallel-axis theorem (prr3jax.with_payload)",
+    )
+    parser.add_argument(
+        "--wrench",
+        metavar="FX,FY,MZ",
+        help="constant external wrench on the platform at G, base frame: N, N, N m (default none)",
     )
     parser.add_argument(
         "--out", default="prr3jax-out", metavar="DIR", help="output directory (default %(default)s)"
@@ -250,13 +264,50 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _numbers_option(option: str, text: str, counts: tuple[int, ...], form: str) -> list[float]:
+    """Comma-separated finite numbers for ``option``, as many as one of ``counts``, or a
+    :class:`UserError` in one line."""
+    import math
+
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = None
+    if values is None or len(values) not in counts or not all(math.isfinite(v) for v in values):
+        raise UserError(f"{option}: expected {form} (finite numbers separated by commas), got {text!r}")
+    return values
+
+
+def payload_and_wrench(args) -> tuple[list[float] | None, list[float] | None]:
+    """``--payload`` as ``[mass, cx, cy, izz]`` and ``--wrench`` as ``[fx, fy, mz]`` (None when
+    not given); a :class:`UserError` for a bad value."""
+    payload = wrench = None
+    if getattr(args, "payload", None) is not None:
+        payload = _numbers_option("--payload", args.payload, (1, 3, 4), "MASS[,CX,CY[,IZZ]]")
+        payload += [0.0, 0.0, 0.0, 0.0][len(payload) :]  # defaults: centre at G, no own inertia
+        if payload[0] < 0 or payload[3] < 0:
+            raise UserError(f"--payload: MASS and IZZ must be >= 0, got {args.payload!r}")
+    if getattr(args, "wrench", None) is not None:
+        wrench = _numbers_option("--wrench", args.wrench, (3,), "FX,FY,MZ")
+    return payload, wrench
+
+
 def run_simulate(args) -> int:
+    payload, wrench = payload_and_wrench(args)
     params = sim.load_params(args.params) if args.params else paper_params()
+    if payload is not None:
+        params = with_payload(params, payload[0], payload[1:3], payload[3])
     examples = (args.example,) if args.example else sim.DEFAULT_EXAMPLES
-    results = [sim.simulate(params, example, args.samples) for example in examples]
+    results = [sim.simulate(params, example, args.samples, wrench=wrench) for example in examples]
     figure_format = None if args.figure_format == "none" else args.figure_format
     directories = sim.write_results(results, args.out, args.data_format, figure_format, args.dpi)
     source = args.params or "paper_params()"
+    if payload is not None:
+        source += (
+            f", payload {payload[0]:g} kg at ({payload[1]:g}, {payload[2]:g}) m, J {payload[3]:g} kg m^2"
+        )
+    if wrench is not None:
+        source += f", wrench ({wrench[0]:g} N, {wrench[1]:g} N, {wrench[2]:g} N m) at G"
     print(f"prr3jax simulate: {source}, {args.samples} samples over 0..3 s, float64")
     for result, directory in zip(results, directories, strict=True):
         files = sorted(p.name for p in directory.iterdir())

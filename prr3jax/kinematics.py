@@ -402,10 +402,14 @@ def diagnostics(params: RobotParams, pose, *, serial_tol=SERIAL_TOL, parallel_to
 def forward_kinematics(params: RobotParams, lam, initial_pose=None, *, iterations: int = 30):
     """Pose ``(x, y, phi)`` with slider displacements ``lam`` (``(3,)``), in the working mode.
 
-    Newton iterations on ``inverse_kinematics(pose).lam = lam`` from ``initial_pose`` (default:
-    the central configuration, reachable in every working mode of the paper's robot), so the
+    Newton iterations on ``inverse_kinematics(pose).lam = lam`` from ``initial_pose``, so the
     solution is in ``params.working_modes`` (the residual is that of the inverse kinematics' root)
-    and ``converged`` tests the same root.
+    and ``converged`` tests the same root. Default start: the central configuration, or, where
+    that pose is flagged in the params' working modes (e.g. every leg of the paper's robot in mode
+    -1 makes it a parallel singularity), the central position turned by ``phi = 0.1`` rad.
+    Several platform poses (assembly modes) may close the legs in the same working modes; Newton
+    may reach another one than expected (more often with legs in mode -1): pass an
+    ``initial_pose`` near the one meant, or find them all.
     Differentiable by the implicit function theorem (``jax.lax.custom_root``). Returns
     ``(pose, converged)``; single pose only (``jax.vmap`` for batches).
     """
@@ -415,7 +419,9 @@ def forward_kinematics(params: RobotParams, lam, initial_pose=None, *, iteration
         raise ValueError(f"forward_kinematics: lam must have shape (3,), got {lam.shape}")
     dtype = jnp.result_type(lam, params.rod_length)
     if initial_pose is None:
-        initial_pose = jnp.zeros(3, dtype)
+        central = jnp.zeros(3, dtype)
+        flagged = jnp.any(diagnostics(params, central, parallel_tol=1e-6).flags != 0)
+        initial_pose = jnp.where(flagged, jnp.array([0.0, 0.0, 0.1], dtype), central)
     initial_pose = check_vector3("initial_pose", initial_pose).astype(dtype)
 
     def residual(pose):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import difflib
 import os
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -21,7 +22,7 @@ from .checks import WorkspaceError, check_motion
 from .dynamics import inverse_dynamics, paper_components
 from .fileio import OutputError, UserError, read_toml, write_atomically
 from .kinematics import inverse_kinematics, relative_velocities
-from .model import LEG_NAMES, PARAM_FIELDS, RobotParams, paper_params
+from .model import LEG_NAMES, PARAM_FIELDS, STATIC_FIELDS, RobotParams, paper_params
 from .motion import PAPER_DURATION, PlatformMotion, paper_motion
 from .results import PaperLoads, Simulation
 
@@ -29,6 +30,8 @@ __all__ = [
     "Simulation",
     "SimulationError",
     "ParamsError",
+    "DerivedFieldsNote",
+    "DERIVED_FIELDS",
     "OutputError",
     "DATA_FORMATS",
     "DEFAULT_EXAMPLES",
@@ -57,48 +60,116 @@ class ParamsError(SimulationError):
     """A parameters file that cannot be read or holds invalid values."""
 
 
+class DerivedFieldsNote(UserWarning):
+    """:func:`load_params` re-derived fields that a parameters file did not give (a note: the
+    command line prints it as one line)."""
+
+
+#: Fields derived from others in the paper's defaults: name -> (inputs, formula text, formula).
+DERIVED_FIELDS = {
+    "slider_com": (("slider_length",), "slider_length / 2", lambda v: v["slider_length"] / 2),
+    "rod_com": (("rod_length",), "rod_length / 2", lambda v: v["rod_length"] / 2),
+    "rod_inertia": (
+        ("rod_mass", "rod_length"),
+        "rod_mass rod_length^2 / 12",
+        lambda v: v["rod_mass"] * v["rod_length"] ** 2 / 12,
+    ),
+    "platform_inertia": (
+        ("platform_mass", "platform_radius"),
+        "platform_mass platform_radius^2 / 4",
+        lambda v: v["platform_mass"] * v["platform_radius"] ** 2 / 4,
+    ),
+}
+
+
+def _toml_static(path: Path, name: str, value):
+    """``working_modes`` (3 ints in {+1, -1}) or ``allow_outside_com`` (true/false) from a file."""
+    if name == "allow_outside_com":
+        if not isinstance(value, bool):
+            raise ParamsError(f"{path}: field 'allow_outside_com': expected true or false, got {value!r}")
+        return value
+    if not (
+        isinstance(value, list)
+        and len(value) == 3
+        and all(isinstance(v, int) and not isinstance(v, bool) and v in (1, -1) for v in value)
+    ):
+        raise ParamsError(
+            f"{path}: field 'working_modes': expected 3 integers, each 1 or -1 (legs A, B, C), got {value!r}"
+        )
+    return tuple(value)
+
+
 def load_params(path: str | os.PathLike) -> RobotParams:
     """``paper_params()`` with the fields named in a TOML file replaced.
 
-    Keys are :data:`~prr3jax.PARAM_FIELDS`; a per-leg field takes a list of 3 numbers or one
-    number for all legs, ``gravity`` a list ``[gx, gy]``, the others one number. Fields derived
-    from others in the paper's defaults (e.g. ``slider_com = slider_length / 2``) are not
-    recomputed. Raises :class:`ParamsError` naming the file, the field and the reason.
+    Keys are :data:`~prr3jax.PARAM_FIELDS`, ``working_modes`` (``[1, -1, 1]``) and
+    ``allow_outside_com`` (``true`` to accept a centre of mass outside its body); a per-leg field
+    takes a list of 3 numbers or one number for all legs, ``gravity`` a list ``[gx, gy]``,
+    ``platform_com`` a list ``[cx, cy]`` (m, platform frame, from G), the others one number.
+
+    Derived fields (rule): the fields the paper's defaults derive from others
+    (:data:`DERIVED_FIELDS`: ``slider_com = slider_length / 2``, ``rod_com = rod_length / 2``,
+    ``rod_inertia = rod_mass rod_length^2 / 12``, ``platform_inertia = platform_mass
+    platform_radius^2 / 4``) are re-derived from the file's values when the file sets one of their
+    inputs but not the field itself; a :class:`DerivedFieldsNote` warning says which. A field
+    given in the file is used as given. Raises :class:`ParamsError` naming the file, the field
+    and the reason.
     """
     path = Path(path)
     table = read_toml(path, ParamsError, "parameters file")
     defaults = paper_params()
+    known = PARAM_FIELDS + STATIC_FIELDS
     changes = {}
     for name, value in table.items():
-        if name not in PARAM_FIELDS:
-            close = difflib.get_close_matches(name, PARAM_FIELDS, n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else f"; known fields: {', '.join(PARAM_FIELDS)}"
+        if name not in known:
+            close = difflib.get_close_matches(name, known, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else f"; known fields: {', '.join(known)}"
             raise ParamsError(f"{path}: unknown field {name!r}{hint}")
+        if name in STATIC_FIELDS:
+            changes[name] = _toml_static(path, name, value)
+            continue
         default_shape = np.shape(getattr(defaults, name))
         allowed = {default_shape, ()} if default_shape == (3,) else {default_shape}
         numbers = value if isinstance(value, list) else [value]
         if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in numbers):
             raise ParamsError(f"{path}: field {name!r}: expected numbers, got {value!r}")
         if np.shape(value) not in allowed:
-            want = {(): "one number", (2,): "a list [gx, gy]", (3,): "3 numbers (legs A, B, C) or one number"}
+            want = {(): "one number", (3,): "3 numbers (legs A, B, C) or one number"}
+            want[(2,)] = "a list [cx, cy]" if name == "platform_com" else "a list [gx, gy]"
             raise ParamsError(f"{path}: field {name!r}: expected {want[default_shape]}, got {value!r}")
         changes[name] = np.asarray(value, dtype=float)
+    values = {**defaults.as_dict(), **changes}
+    derived = []
+    for name, (inputs, text, formula) in DERIVED_FIELDS.items():
+        if name not in table and any(k in table for k in inputs):
+            changes[name] = np.asarray(formula(values), dtype=float)
+            derived.append(f"{name} = {text} = {np.array2string(changes[name], precision=6)}")
     try:
-        return defaults.replace(**changes)
+        params = defaults.replace(**changes)
     except (ValueError, TypeError) as exc:
         raise ParamsError(f"{path}: {exc}") from exc
+    if derived:
+        warnings.warn(
+            f"{path}: derived from the file's values (not given in it): {'; '.join(derived)}",
+            DerivedFieldsNote,
+            stacklevel=2,
+        )
+    return params
 
 
 @jax.jit
-def _paper_quantities(params: RobotParams, motion: PlatformMotion):
-    loads = inverse_dynamics(params, motion)
+def _paper_quantities(params: RobotParams, motion: PlatformMotion, wrench=None):
+    loads = inverse_dynamics(params, motion, wrench=wrench)
     legs = inverse_kinematics(params, motion.pose)
     v10 = relative_velocities(params, motion.pose, motion.vel).v10
     return legs, paper_components(params, motion.pose, loads), v10
 
 
-def simulate(params: RobotParams, example: str, samples: int = 301) -> Simulation:
+def simulate(params: RobotParams, example: str, samples: int = 301, *, wrench=None) -> Simulation:
     """The paper's example motion (eq. 3) at ``samples`` equally spaced times over 0..3 s.
+
+    ``wrench``: an optional constant external wrench ``(Fx, Fy, Mz)`` on the platform at G (base
+    frame; N, N, N m).
 
     Loads by virtual work (eqs. 10-17), in the paper's frames (Figs. 2-13). Raises
     :class:`SimulationError` naming the first sample where a leg is out of reach or singular
@@ -117,7 +188,8 @@ def simulate(params: RobotParams, example: str, samples: int = 301) -> Simulatio
             f"example {example!r} leaves the workspace at sample index {k} of {samples} (t = {t[k]:.6g} s), "
             f"pose x = {x:.6g} m, y = {y:.6g} m, phi = {phi:.6g} rad: leg {exc.leg} is {exc.reason}"
         ) from exc
-    legs, paper, v10 = jax.device_get(_paper_quantities(params, motion))
+    wrench = None if wrench is None else np.asarray(wrench, dtype=np.asarray(motion.pose).dtype)
+    legs, paper, v10 = jax.device_get(_paper_quantities(params, motion, wrench))
     series = {name: getattr(legs, name) for name in COORDINATES}
     series.update(paper._asdict())
     series["p10"] = paper.f10 * v10

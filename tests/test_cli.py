@@ -187,7 +187,14 @@ def test_params_file_changes_the_robot(tmp_path):
         ["simulate", "--example", "translation", "--params", str(params_file), "--out", str(out)] + FAST
     )
     assert code == 0, stderr
-    params = pj.paper_params().replace(platform_mass=4.5, rod_length=np.array([0.2, 0.2, 0.21]))
+    l2 = np.array([0.2, 0.2, 0.21])  # rod_com, rod_inertia, platform_inertia re-derived (load_params)
+    params = pj.paper_params().replace(
+        platform_mass=4.5,
+        rod_length=l2,
+        rod_com=l2 / 2,
+        rod_inertia=1.5 * l2**2 / 12,
+        platform_inertia=4.5e-2 / 4,
+    )
     table = np.genfromtxt(out / "translation" / "loads.csv", delimiter=",", names=True)
     assert_columns_match(table, expected_columns("translation", 31, params))
     paper = expected_columns("translation", 31)
