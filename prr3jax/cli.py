@@ -18,7 +18,7 @@ import jax
 
 from . import simulate as sim
 from .fileio import UserError, discard_staging, installed_outputs, write_atomically
-from .model import PARAM_FIELDS, paper_params
+from .model import PARAM_FIELDS, STATIC_FIELDS, paper_params, with_payload
 from .motion import PAPER_EXAMPLES
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -62,8 +62,8 @@ def add_simulate_parser(subparsers) -> None:
             "the peak |load| of each leg. Files are replaced only when the whole run succeeded."
         ),
         epilog=(
-            f"Fields for --params: {', '.join(PARAM_FIELDS)}. Exit status: 0 done, 2 bad input "
-            "(options, parameters file, a motion out of the workspace, unwritable --out; nothing "
+            f"Fields for --params: {', '.join(PARAM_FIELDS + STATIC_FIELDS)}. Exit status: 0 done, "
+            "2 bad input (options, parameters file, a motion out of the workspace, unwritable --out; nothing "
             "written), 130 interrupted, 1 internal error."
         ),
     )
@@ -86,9 +86,23 @@ def add_simulate_parser(subparsers) -> None:
         metavar="FILE.toml",
         help="TOML file overriding fields of the paper's robot by RobotParams field name, e.g. "
         "'rod_mass = [1.5, 1.5, 2.0]' (per leg A, B, C; one number means all legs), "
-        "'platform_mass = 3.5', 'gravity = [0.0, -9.81]'. SI units. Fields not named keep the paper's "
-        "values (derived ones such as rod_com = rod_length / 2 are not recomputed). "
-        "Default: the paper's robot",
+        "'platform_mass = 3.5', 'gravity = [0.0, -9.81]', 'platform_com = [0.01, 0.0]', "
+        "'working_modes = [1, -1, 1]'. SI units. Fields not named keep the paper's values, except "
+        "that slider_com, rod_com, rod_inertia and platform_inertia are re-derived (l1/2, l2/2, "
+        "m2 l2^2/12, m3 r^2/4) when the file changes their inputs without giving them (a note "
+        "says so). Default: the paper's robot",
+    )
+    parser.add_argument(
+        "--payload",
+        metavar="MASS[,CX,CY[,IZZ]]",
+        help="a rigid payload on the platform: mass in kg, its centre of mass from G in the platform "
+        "frame in m (default 0,0) and its own inertia about that centre in kg m^2 (default 0), "
+        "combined with the platform by the parallel-axis theorem (prr3jax.with_payload)",
+    )
+    parser.add_argument(
+        "--wrench",
+        metavar="FX,FY,MZ",
+        help="constant external wrench on the platform at G, base frame: N, N, N m (default none)",
     )
     parser.add_argument(
         "--out", default="prr3jax-out", metavar="DIR", help="output directory (default %(default)s)"
@@ -339,15 +353,49 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _numbers_option(option: str, text: str, counts: tuple[int, ...], form: str) -> list[float]:
+    """Comma-separated finite numbers for ``option``, as many as one of ``counts``, or a
+    :class:`UserError` in one line."""
+    import math
+
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = None
+    if values is None or len(values) not in counts or not all(math.isfinite(v) for v in values):
+        raise UserError(f"{option}: expected {form} (finite numbers separated by commas), got {text!r}")
+    return values
+
+
+def payload_and_wrench(args) -> tuple[list[float] | None, list[float] | None]:
+    """``--payload`` as ``[mass, cx, cy, izz]`` and ``--wrench`` as ``[fx, fy, mz]`` (None when
+    not given); a :class:`UserError` for a bad value."""
+    payload = wrench = None
+    if getattr(args, "payload", None) is not None:
+        payload = _numbers_option("--payload", args.payload, (1, 3, 4), "MASS[,CX,CY[,IZZ]]")
+        payload += [0.0, 0.0, 0.0, 0.0][len(payload) :]  # defaults: centre at G, no own inertia
+        if payload[0] < 0 or payload[3] < 0:
+            raise UserError(f"--payload: MASS and IZZ must be >= 0, got {args.payload!r}")
+    if getattr(args, "wrench", None) is not None:
+        wrench = _numbers_option("--wrench", args.wrench, (3,), "FX,FY,MZ")
+    return payload, wrench
+
+
 def run_simulate(args) -> int:
+    payload, wrench = payload_and_wrench(args)
     params = sim.load_params(args.params) if args.params else paper_params()
+    if payload is not None:
+        params = with_payload(params, payload[0], payload[1:3], payload[3])
+    extra = _load_records(payload, wrench)
     if args.motion is not None or args.duration is not None or args.scale is not None:
-        results, records, header = simulate_own_motion(args, params)
+        results, records, header = simulate_own_motion(args, params, wrench, extra)
     else:
         examples = (args.example,) if args.example else sim.DEFAULT_EXAMPLES
-        results = [sim.simulate(params, example, args.samples) for example in examples]
+        results = [sim.simulate(params, example, args.samples, wrench=wrench) for example in examples]
         records = [
-            sim.run_record(_argv(args), params, _example_record(r.example, args.samples), sim.column_units(r))
+            sim.run_record(
+                _argv(args), params, _example_record(r.example, args.samples), sim.column_units(r), **extra
+            )
             for r in results
         ]
         header = f"{args.samples} samples over 0..3 s"
@@ -363,6 +411,12 @@ def run_simulate(args) -> int:
         animate=args.animate,
     )
     source = args.params or "paper_params()"
+    if payload is not None:
+        source += (
+            f", payload {payload[0]:g} kg at ({payload[1]:g}, {payload[2]:g}) m, J {payload[3]:g} kg m^2"
+        )
+    if wrench is not None:
+        source += f", wrench ({wrench[0]:g} N, {wrench[1]:g} N, {wrench[2]:g} N m) at G"
     print(f"prr3jax simulate: {source}, {header}, float64")
     for result, directory in zip(results, directories, strict=True):
         files = sorted(p.name for p in directory.iterdir())
@@ -391,9 +445,21 @@ def _example_record(example: str, samples: int, duration: float = 3.0, scale: fl
     }
 
 
-def simulate_own_motion(args, params):
+def _load_records(payload, wrench) -> dict:
+    """``run.json``'s ``payload`` and ``wrench`` entries for the ``--payload``/``--wrench`` options."""
+    extra = {}
+    if payload is not None:
+        extra["payload"] = {"mass": payload[0], "com": list(payload[1:3]), "inertia": payload[3]}
+    if wrench is not None:
+        extra["wrench"] = {"source": "--wrench", "value": list(wrench), "point": "G", "frame": "base"}
+    return extra
+
+
+def simulate_own_motion(args, params, wrench=None, extra=None):
     """``simulate --motion FILE.csv``, or the paper examples with ``--duration``/``--scale``:
-    ``(simulations, run records, summary header)``."""
+    ``(simulations, run records, summary header)``; ``wrench`` is ``--wrench`` (constant) and
+    ``extra`` the run records' payload and wrench entries."""
+    extra = {} if extra is None else extra
     from pathlib import Path
 
     from .motion import motion_from_samples
@@ -407,21 +473,29 @@ def simulate_own_motion(args, params):
         for example in examples:
             t, motion = sim.example_motion(example, args.samples, duration, scale)
             where = f"example {example!r} (duration {duration:g} s, scale {scale:g})"
-            result = sim.simulate_motion(params, example, t, motion, where=where)
+            result = sim.simulate_motion(params, example, t, motion, wrench, where=where)
             record = _example_record(example, args.samples, duration, scale)
             results.append(result)
-            records.append(sim.run_record(_argv(args), params, record, sim.column_units(result)))
+            records.append(sim.run_record(_argv(args), params, record, sim.column_units(result), **extra))
         return results, records, f"{args.samples} samples over 0..{duration:g} s, scale {scale:g}"
     if args.example or args.duration is not None or args.scale is not None:
         raise UserError("--motion: give either a motion file or --example/--duration/--scale, not both")
     data = read_motion_csv(args.motion)
+    if wrench is not None and data.wrench is not None:
+        raise UserError(f"--wrench: {args.motion} has wrench columns Fx, Fy, Mz; give one or the other")
     try:
         motion = motion_from_samples(data.t, data.pose, data.vel, data.acc)
     except ValueError as exc:
         raise UserError(f"{args.motion}: {exc}") from exc
     name = Path(args.motion).stem
     result = sim.simulate_motion(
-        params, name, data.t, motion, data.wrench, where=f"motion file {args.motion}", rows=data.lines
+        params,
+        name,
+        data.t,
+        motion,
+        data.wrench if wrench is None else wrench,
+        where=f"motion file {args.motion}",
+        rows=data.lines,
     )
     rates = (
         "from the file"
@@ -436,15 +510,16 @@ def simulate_own_motion(args, params):
         "columns": {c: MOTION_COLUMNS[c] for c in data.columns},
         "rates": rates,
     }
-    wrench = None
     if data.wrench is not None:
-        wrench = {
-            "source": "motion file columns Fx, Fy, Mz, per sample",
-            "point": "G",
-            "frame": "base",
-            "units": {"Fx": "N", "Fy": "N", "Mz": "N m"},
+        extra = extra | {
+            "wrench": {
+                "source": "motion file columns Fx, Fy, Mz, per sample",
+                "point": "G",
+                "frame": "base",
+                "units": {"Fx": "N", "Fy": "N", "Mz": "N m"},
+            }
         }
-    run = sim.run_record(_argv(args), params, record, sim.column_units(result), wrench=wrench)
+    run = sim.run_record(_argv(args), params, record, sim.column_units(result), **extra)
     span = f"motion file {args.motion} ({data.t.size} samples over {data.t[0]:g}..{data.t[-1]:g} s)"
     return [result], [run], span
 
