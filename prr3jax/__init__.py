@@ -23,6 +23,10 @@ from .dynamics import BodyWrenches as BodyWrenches
 from .dynamics import body_wrenches as body_wrenches
 from .dynamics import inverse_dynamics as inverse_dynamics
 from .dynamics import paper_components as paper_components
+from .identification import Excitation as Excitation
+from .identification import Identification as Identification
+from .identification import excitation_trajectory as excitation_trajectory
+from .identification import identify as identify
 from .kinematics import FLAG_NONFINITE as FLAG_NONFINITE
 from .kinematics import FLAG_PARALLEL as FLAG_PARALLEL
 from .kinematics import FLAG_SERIAL as FLAG_SERIAL
@@ -50,6 +54,13 @@ from .motion import motion_from_function as motion_from_function
 from .motion import paper_motion as paper_motion
 from .newton_euler import energy_rate as energy_rate
 from .newton_euler import mechanical_energy as mechanical_energy
+from .regressor import INERTIAL_PARAMETER_NAMES as INERTIAL_PARAMETER_NAMES
+from .regressor import LOAD_NAMES as LOAD_NAMES
+from .regressor import BaseParameters as BaseParameters
+from .regressor import base_parameters as base_parameters
+from .regressor import inertial_parameters as inertial_parameters
+from .regressor import load_regressor as load_regressor
+from .regressor import with_inertial_parameters as with_inertial_parameters
 from .results import JointLoads as JointLoads
 from .results import PaperLoads as PaperLoads
 from .workspace import Envelope as Envelope
