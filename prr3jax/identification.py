@@ -94,8 +94,9 @@ class Identification:
     def params(self) -> RobotParams | None:
         """A physically consistent ``RobotParams`` with these base parameters: the one nearest
         (relative to typical magnitudes) to the reference design's inertial parameters, with the
-        reference's geometry. ``None`` when that one has a non-positive mass or inertia about a
-        centre of mass (centres of mass are not constrained: body shapes are not modelled)."""
+        reference's geometry. ``None`` when that one is not physical: a non-positive mass or
+        inertia about a centre of mass, or (unless the reference has ``allow_outside_com``) a
+        centre of mass outside its slider or rod."""
         pi0 = np.asarray(inertial_parameters(self.reference), float)
         s2 = (np.abs(pi0) + _TYPICAL) ** 2
         m = self.basis.matrix
@@ -341,10 +342,17 @@ def excitation_trajectory(
         cond = scaled_condition(a)
         m = margins(c)
         # soft barrier, active within 20 % of each limit
-        penalty = jnp.sum(jax.nn.relu(1.2 - m) ** 2)
-        return jnp.log(cond) + 10.0 * penalty, (cond, m)
+        value = jnp.log(cond) + 10.0 * jnp.sum(jax.nn.relu(1.2 - m) ** 2)
+        return value, (value, cond, m)
 
-    step_fn = jax.jit(jax.value_and_grad(objective, has_aux=True))
+    # forward mode over the few coefficients: it compiles far faster than reverse mode through
+    # the regressor's own forward-mode derivative
+    grad_fn = jax.jit(jax.jacfwd(objective, has_aux=True))
+
+    def step_fn(c):
+        grad, (value, cond, m) = grad_fn(c)
+        return (value, (cond, m)), grad
+
     opt = optax.adam(1.0)
     c = jnp.asarray(c0, dtype)
     state = opt.init(c)

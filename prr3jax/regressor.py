@@ -77,7 +77,7 @@ import numpy as np
 
 from . import kinematics as kin
 from .dynamics import inverse_dynamics
-from .model import LEG_NAMES, PARAM_FIELDS, RobotParams
+from .model import LEG_NAMES, RobotParams
 from .motion import PlatformMotion
 from .results import JointLoads
 
@@ -120,15 +120,6 @@ LOAD_NAMES: tuple[str, ...] = (
 #: Named row sets for :func:`base_parameters` and :func:`~prr3jax.identify`.
 ROW_SETS: dict[str, tuple[int, ...]] = {"actuator": (0, 1, 2), "all": tuple(range(21))}
 
-# the platform's centre of mass is a field of RobotParams from issue 10 on
-_HAS_PLATFORM_COM = "platform_com" in PARAM_FIELDS
-
-
-def _platform_com(params: RobotParams):
-    if _HAS_PLATFORM_COM:
-        return params.platform_com
-    return jnp.zeros(jnp.shape(params.platform_mass) + (2,), jnp.result_type(params.platform_mass))
-
 
 def inertial_parameters(params: RobotParams) -> jax.Array:
     """The inertial parameter vector ``pi`` ``(..., 19)`` of :data:`INERTIAL_PARAMETER_NAMES`:
@@ -137,7 +128,7 @@ def inertial_parameters(params: RobotParams) -> jax.Array:
     m1, c1, m2, c2, j2 = p.slider_mass, p.slider_com, p.rod_mass, p.rod_com, p.rod_inertia
     leg = jnp.stack([m1, m1 * c1, m2, m2 * c2, j2 + m2 * c2 * c2], axis=-1)  # (..., 3, 5)
     leg = leg.reshape(leg.shape[:-2] + (15,))
-    m3, c = p.platform_mass, _platform_com(p)
+    m3, c = p.platform_mass, p.platform_com
     j3 = p.platform_inertia + m3 * jnp.sum(c * c, axis=-1)
     platform = jnp.stack([m3, m3 * c[..., 0], m3 * c[..., 1], j3], axis=-1)
     return jnp.concatenate([leg, platform], axis=-1)
@@ -156,7 +147,7 @@ def with_inertial_parameters(params: RobotParams, pi) -> RobotParams:
     m3, h3, i3 = pi[..., 15], pi[..., 16:18], pi[..., 18]
     c2 = h2 / m2
     c3 = h3 / m3[..., None]
-    changes = dict(
+    return params.replace(
         slider_mass=m1,
         slider_com=h1 / m1,
         rod_mass=m2,
@@ -164,10 +155,8 @@ def with_inertial_parameters(params: RobotParams, pi) -> RobotParams:
         rod_inertia=i2 - m2 * c2 * c2,
         platform_mass=m3,
         platform_inertia=i3 - m3 * jnp.sum(c3 * c3, axis=-1),
+        platform_com=c3,
     )
-    if _HAS_PLATFORM_COM:
-        changes["platform_com"] = c3
-    return params.replace(**changes)
 
 
 def load_vector(loads: JointLoads) -> jax.Array:
@@ -186,22 +175,6 @@ def _reference_pi(dtype) -> jax.Array:
     params' inertial fields bit for bit)."""
     leg = np.array([1.0, 0.0, 1.0, 0.0, 1.0])
     return jnp.asarray(np.concatenate([leg, leg, leg, [1.0, 0.0, 0.0, 1.0]]), dtype)
-
-
-def _first_moment_wrench(params: RobotParams, motion: PlatformMotion, h):
-    """External wrench ``(..., 3)`` at G equivalent to platform first moments ``h = m3 c``
-    (platform frame), used while ``RobotParams`` has no ``platform_com`` field: minus their part of
-    eq. (10)'s platform wrench about G, ``m3 (eps k x c - omega^2 c)`` and ``m3 c x (a_G - g)``."""
-    pose, vel, acc = (jnp.asarray(a) for a in motion)
-    phi, w, eps = pose[..., 2], vel[..., 2], acc[..., 2]
-    cph, sph = jnp.cos(phi), jnp.sin(phi)
-    hx = cph * h[..., 0] - sph * h[..., 1]
-    hy = sph * h[..., 0] + cph * h[..., 1]
-    g = params.gravity
-    fx = -eps * hy - w * w * hx
-    fy = eps * hx - w * w * hy
-    m = hx * (acc[..., 1] - g[..., 1]) - hy * (acc[..., 0] - g[..., 0])
-    return -jnp.stack([fx, fy, m], axis=-1)
 
 
 def load_regressor(
@@ -227,10 +200,7 @@ def load_regressor(
 
     def loads_of(pi):
         p = with_inertial_parameters(params, pi)
-        wrench = None if _HAS_PLATFORM_COM else _first_moment_wrench(params, motion, pi[16:18])
-        loads = inverse_dynamics(
-            p, motion, wrench=wrench, method=method, serial_tol=serial_tol, parallel_tol=parallel_tol
-        )
+        loads = inverse_dynamics(p, motion, method=method, serial_tol=serial_tol, parallel_tol=parallel_tol)
         return load_vector(loads), loads.flags
 
     y, flags = jax.jacfwd(loads_of, has_aux=True)(pi0)

@@ -18,6 +18,7 @@ def test_there_are_notebooks():
         "01_paper_reproduction.ipynb",
         "02_workspace_load_maps.ipynb",
         "03_design_sizing.ipynb",
+        "05_identification.ipynb",
     ]
 
 

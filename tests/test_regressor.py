@@ -13,10 +13,11 @@ import pytest
 import prr3jax as pj
 from prr3jax import regressor as reg
 
-from .helpers import random_case
+from .helpers import random_motion, random_params, well_posed
 
 N = 32  # poses per case: one shape, one compile
-SEEDS = (0, 1, 2)
+SEEDS = (0, 1)  # each working mode compiles anew: two cases cover both modes
+MODES = {0: (1, 1, 1), 1: (-1, 1, -1)}  # working modes per seed
 
 _Y = jax.jit(reg.load_regressor, static_argnames="method")
 _LOADS = jax.jit(
@@ -25,8 +26,14 @@ _LOADS = jax.jit(
 
 
 def case(seed):
-    params, motion, _ = random_case(seed)
-    return params, pj.PlatformMotion(*(np.asarray(a)[:N] for a in motion))
+    """A random design with an off-centre platform and the working modes of MODES[seed], and N
+    well-posed random motion samples."""
+    rng = np.random.default_rng(seed)
+    params = random_params(rng).replace(platform_com=rng.uniform(-0.03, 0.03, 2), working_modes=MODES[seed])
+    motion = random_motion(rng, 8 * N)
+    keep = well_posed(params, motion.pose)
+    assert keep.sum() >= N, "too few well-posed random poses"
+    return params, pj.PlatformMotion(*(np.asarray(a)[keep][:N] for a in motion))
 
 
 @pytest.fixture(scope="module", params=SEEDS)
@@ -43,7 +50,15 @@ def test_parameter_names_and_round_trip():
     i = pj.INERTIAL_PARAMETER_NAMES.index("I2_B")
     assert pi[i] == pytest.approx(params.rod_inertia[1] + params.rod_mass[1] * params.rod_com[1] ** 2)
     back = pj.with_inertial_parameters(params, pi)
-    for f in ("slider_mass", "slider_com", "rod_mass", "rod_com", "rod_inertia", "platform_mass"):
+    for f in (
+        "slider_mass",
+        "slider_com",
+        "rod_mass",
+        "rod_com",
+        "rod_inertia",
+        "platform_mass",
+        "platform_com",
+    ):
         np.testing.assert_allclose(getattr(back, f), getattr(params, f), rtol=1e-14)
     np.testing.assert_allclose(back.platform_inertia, params.platform_inertia, rtol=1e-13)
     bad = pi.copy()
@@ -79,6 +94,7 @@ def test_regressor_does_not_depend_on_inertial_fields(regressor_case):
         rod_inertia=rng.uniform(1e-3, 0.1, 3),
         platform_mass=rng.uniform(0.5, 9),
         platform_inertia=rng.uniform(1e-3, 0.1),
+        platform_com=rng.uniform(-0.05, 0.05, 2),
     )
     np.testing.assert_array_equal(np.asarray(_Y(other, motion)), y)
 
@@ -86,11 +102,7 @@ def test_regressor_does_not_depend_on_inertial_fields(regressor_case):
 @jax.jit
 def _NE_PI(p, m, pi):
     """Newton-Euler loads of the design with inertial parameters pi."""
-    # until RobotParams has platform_com, its first moments enter as the equivalent wrench at G
-    wrench = None if reg._HAS_PLATFORM_COM else reg._first_moment_wrench(p, m, pi[16:18])
-    return reg.load_vector(
-        pj.inverse_dynamics(pj.with_inertial_parameters(p, pi), m, wrench=wrench, method="newton_euler")
-    )
+    return reg.load_vector(pj.inverse_dynamics(pj.with_inertial_parameters(p, pi), m, method="newton_euler"))
 
 
 def _rank(a, rtol):
@@ -157,7 +169,9 @@ def test_flagged_poses_give_nan_rows():
 
 def test_regressor_batched_over_designs_equals_one_by_one():
     p0, motion = case(0)
-    p1, _ = case(1)
+    p1 = p0.replace(
+        rod_length=1.02 * p0.rod_length, platform_com=np.array([0.01, -0.02]), rod_mass=p0.rod_mass + 0.1
+    )
     stacked = jax.tree_util.tree_map(lambda a, b: jnp.stack([a, b]), p0, p1)
     m = pj.PlatformMotion(*(np.asarray(a)[:4] for a in motion))
     both = np.asarray(jax.jit(jax.vmap(reg.load_regressor, in_axes=(0, None)))(stacked, m))
