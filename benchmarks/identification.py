@@ -55,7 +55,8 @@ def main() -> None:
     res = pj.identify(params, motion, measured, rows=args.rows)
 
     print(f"prr3jax identification benchmark: {platform.machine()} {platform.processor() or ''}".rstrip())
-    print(f"jax {jax.__version__}, {jax.devices()[0].platform}, float64, {args.samples} samples, rows {args.rows}")
+    device = jax.devices()[0].platform
+    print(f"jax {jax.__version__}, {device}, float64, {args.samples} samples, rows {args.rows}")
     print(f"  regressor first call (compile + run) {first:8.3f} s")
     print(f"  regressor (21 x 19 per sample)       {regressor * 1e3:8.1f} ms")
     print(f"  base parameters (SVD, names)         {base * 1e3:8.1f} ms")

@@ -20,6 +20,7 @@ RUNS = {
     "load_map": (["--grid", "8", "8", "2", "--repeats", "1"], "poses/s"),
     "baselines": (["--loop-poses", "2", "--batch", "100", "--repeats", "1"], "NumPy loop"),
     "design_baseline": (["--steps", "3", "--seeds", "1"], "initial peak"),
+    "identification": (["--samples", "200", "--repeats", "1"], "identify end to end"),
 }
 
 
