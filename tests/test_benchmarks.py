@@ -21,6 +21,7 @@ RUNS = {
     "baselines": (["--loop-poses", "2", "--batch", "100", "--repeats", "1"], "NumPy loop"),
     "design_baseline": (["--steps", "3", "--seeds", "1"], "initial peak"),
     "assembly": (["--batch", "20", "--repeats", "1"], "inputs/s"),
+    "identification": (["--samples", "200", "--repeats", "1"], "identify end to end"),
 }
 
 
