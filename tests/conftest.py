@@ -1,5 +1,39 @@
-"""Strict numerics for the test suite only (never at library import): float64 on."""
+"""Test-session settings (never at library import): float64 on, and one persistent compilation
+cache per test session.
+
+The cache is a temporary folder created here and removed when the session ends; the processes the
+tests start (the benchmark scripts, ``python -m prr3jax``, the notebooks' kernels) inherit it through
+``JAX_COMPILATION_CACHE_DIR``, so a program compiled by one of them is loaded, not compiled again, by
+the next. Nothing is written to the user's home.
+"""
+
+import os
+import shutil
+import tempfile
 
 import jax
 
 jax.config.update("jax_enable_x64", True)
+
+_CACHE_DIR = tempfile.mkdtemp(prefix="prr3jax-test-jax-cache-")
+_CACHE_ENV = {
+    "JAX_COMPILATION_CACHE_DIR": _CACHE_DIR,
+    # cache every program, however small or quick to compile: most of the suite's programs are
+    # small, and start-up of a subprocess is where they add up
+    "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0",
+    "JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES": "0",
+}
+_SAVED_ENV = {name: os.environ.get(name) for name in _CACHE_ENV}
+os.environ.update(_CACHE_ENV)
+jax.config.update("jax_compilation_cache_dir", _CACHE_DIR)
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0)
+jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+
+
+def pytest_sessionfinish(session, exitstatus):
+    for name, value in _SAVED_ENV.items():
+        if value is None:
+            os.environ.pop(name, None)
+        else:
+            os.environ[name] = value
+    shutil.rmtree(_CACHE_DIR, ignore_errors=True)
