@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
+import importlib.util
 from collections.abc import Iterable
 
-from tqdm.auto import tqdm
+# A notebook widget only where ipywidgets can draw one: without it, tqdm.auto warns ("IProgress not
+# found") on every bar; plain tqdm writes a text bar to stderr instead.
+if importlib.util.find_spec("ipywidgets") is not None:
+    from tqdm.auto import tqdm
+else:
+    from tqdm import tqdm
 
 __all__ = ["progress"]
 
