@@ -3,6 +3,9 @@
 120 designs x 128 poses (> 10^4 poses in total), drawn over a box that is partly out of reach and
 crosses singularities: no exception escapes; where a pose is reachable and away from singularities
 every load is finite and the two methods agree; elsewhere the flags say why and the loads are NaN.
+
+Each hypothesis example is a batch of designs (each with its own motion), checked in one call of a
+jitted ``vmap``: one program compiled for the whole test, not one call per design.
 """
 
 import jax
@@ -57,18 +60,35 @@ def motions(draw):
     return pj.PlatformMotion(pose, vel, acc), wrench
 
 
+# a batch is one large example: hypothesis' size checks are expected to fire
+BATCH_HEALTH = [HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.large_base_example]
+DESIGNS_PER_EXAMPLE = 12  # 10 examples x 12 designs: the 120 designs x 128 poses of the docstring
+
+
+def stack(trees):
+    """A list of pytrees with the same structure as one pytree with a leading batch axis."""
+    return jax.tree.map(lambda *xs: np.stack(xs), *trees)
+
+
 @jax.jit
+@jax.vmap
 def evaluate(params, motion, wrench):
     vw = pj.inverse_dynamics(params, motion, wrench=wrench)
     ne = pj.inverse_dynamics(params, motion, wrench=wrench, method="newton_euler")
     return vw, ne, pj.diagnostics(params, motion.pose), pj.inverse_kinematics(params, motion.pose)
 
 
-@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True)
-@given(params=designs(), case=motions())
-def test_loads_are_right_or_flagged(params, case):
-    motion, wrench = case
+@settings(max_examples=10, deadline=None, suppress_health_check=BATCH_HEALTH, derandomize=True)
+@given(
+    cases=st.lists(
+        st.tuples(designs(), motions()), min_size=DESIGNS_PER_EXAMPLE, max_size=DESIGNS_PER_EXAMPLE
+    )
+)
+def test_loads_are_right_or_flagged(cases):
+    params = stack([p for p, _ in cases])
+    motion, wrench = stack([m for _, (m, _) in cases]), np.stack([w for _, (_, w) in cases])
     vw, ne, diag, legs = jax.device_get(evaluate(params, motion, wrench))
+    assert np.asarray(vw.flags).shape == (DESIGNS_PER_EXAMPLE, POSES, 3)
     flags = np.asarray(vw.flags)
     valid = np.all(flags == 0, axis=-1)
     a, b = load_vector(vw), load_vector(ne)
@@ -98,10 +118,14 @@ def test_non_physical_parameters_raise_naming_the_field(field, value):
 
 
 GRAD_MOTION = pj.paper_motion(np.linspace(0.0, 3.0, 16), "translation")
+GRAD_DESIGNS_PER_EXAMPLE = 10  # 3 examples x 10 designs
 
 
 @jax.jit
-def masked_objective_grad(params, ok):
+@jax.vmap
+def masked_objective_grad(params):
+    ok = pj.inverse_dynamics(params, GRAD_MOTION).valid  # reachable poses only
+
     def objective(p):
         loads = pj.inverse_dynamics(p, GRAD_MOTION)
         return jnp.sum(jnp.where(ok[:, None], loads.actuator, 0.0) ** 2)
@@ -109,12 +133,13 @@ def masked_objective_grad(params, ok):
     return jax.grad(objective)(params)
 
 
-@settings(max_examples=30, deadline=None, derandomize=True)
-@given(params=designs())
-def test_gradients_finite_for_reachable_designs(params):
-    ok = np.asarray(pj.inverse_dynamics(params, GRAD_MOTION).valid)
-    grads = masked_objective_grad(params, ok)
-    assert all(np.all(np.isfinite(np.asarray(g))) for g in jax.tree_util.tree_leaves(grads))
+@settings(max_examples=3, deadline=None, suppress_health_check=BATCH_HEALTH, derandomize=True)
+@given(batch=st.lists(designs(), min_size=GRAD_DESIGNS_PER_EXAMPLE, max_size=GRAD_DESIGNS_PER_EXAMPLE))
+def test_gradients_finite_for_reachable_designs(batch):
+    grads = masked_objective_grad(stack(batch))
+    leaves = jax.tree_util.tree_leaves(grads)
+    assert len(leaves) == len(pj.PARAM_FIELDS) and all(g.shape[0] == len(batch) for g in leaves)
+    assert all(np.all(np.isfinite(np.asarray(g))) for g in leaves)
 
 
 def test_the_pose_box_exercises_both_branches():
@@ -122,5 +147,5 @@ def test_the_pose_box_exercises_both_branches():
     robot), so both branches of the property are exercised."""
     rng = np.random.default_rng(0)
     pose = np.column_stack([rng.uniform(-0.2, 0.2, (4096, 2)), rng.uniform(-1.2, 1.2, 4096)])
-    valid = np.all(np.asarray(pj.diagnostics(pj.paper_params(), pose).flags) == 0, -1)
+    valid = np.all(np.asarray(jax.jit(pj.diagnostics)(pj.paper_params(), pose).flags) == 0, -1)
     assert 0.1 < valid.mean() < 0.9
