@@ -67,12 +67,20 @@ def load_vector_jnp(loads: pj.JointLoads):
 
 
 def random_case(seed: int, n: int = 128):
-    """A random design, its well-posed poses among ``n`` random motions, and random wrenches."""
+    """A random design, ``n`` well-posed poses of random motions, and random wrenches.
+
+    Always exactly ``n`` poses (drawn ``n`` at a time until enough are well posed), so that every
+    seed of a test has the same shapes and its programs are compiled once, not once per seed."""
     rng = np.random.default_rng(seed)
     params = random_params(rng)
-    motion = random_motion(rng, n)
-    keep = well_posed(params, motion.pose)
-    assert keep.sum() > n // 4, "too few well-posed random poses to test"
-    motion = pj.PlatformMotion(*(np.asarray(a)[keep] for a in motion))
-    wrench = rng.normal(0, 1, (int(keep.sum()), 3)) * np.array([20.0, 20.0, 2.0])
+    kept, drawn = [], 0
+    while sum(len(m.pose) for m in kept) < n:
+        motion = random_motion(rng, n)
+        keep = well_posed(params, motion.pose)
+        kept.append(pj.PlatformMotion(*(np.asarray(a)[keep] for a in motion)))
+        drawn += n
+    total = sum(len(m.pose) for m in kept)
+    assert total > drawn // 4, "too few well-posed random poses to test"
+    motion = pj.PlatformMotion(*(np.concatenate(parts)[:n] for parts in zip(*kept, strict=True)))
+    wrench = rng.normal(0, 1, (n, 3)) * np.array([20.0, 20.0, 2.0])
     return params, motion, wrench
