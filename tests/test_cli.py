@@ -361,10 +361,8 @@ def test_failed_runs_leave_earlier_results_untouched(tmp_path, monkeypatch):
 
 
 def test_help_explains_every_option():
-    proc = subprocess.run(
-        [sys.executable, "-m", "prr3jax", "simulate", "--help"], capture_output=True, text=True, timeout=120
-    )
-    assert proc.returncode == 0, proc.stderr
+    code, stdout, stderr = run(["simulate", "--help"])  # the parser itself: no process needed
+    assert code == 0, stderr
     for option in (
         "--example",
         "--samples",
@@ -375,8 +373,8 @@ def test_help_explains_every_option():
         "--dpi",
         "--debug",
     ):
-        assert option in proc.stdout
-    assert "TOML" in proc.stdout and "0..3 s" in proc.stdout
+        assert option in stdout
+    assert "TOML" in stdout and "0..3 s" in stdout
 
 
 def test_module_entry_point_runs_in_float64(tmp_path):
