@@ -37,3 +37,13 @@ def pytest_sessionfinish(session, exitstatus):
         else:
             os.environ[name] = value
     shutil.rmtree(_CACHE_DIR, ignore_errors=True)
+
+
+# Files whose tests start other processes (a kernel, a script) run last, so that those processes
+# find in the cache the programs the in-process tests compiled (the CLI's simulate, the default
+# design problem) instead of compiling them again.
+_LAST = ("test_benchmarks.py", "test_notebooks.py")
+
+
+def pytest_collection_modifyitems(session, config, items):
+    items.sort(key=lambda item: item.path.name in _LAST)  # stable: the order within each group stays
