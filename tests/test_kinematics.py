@@ -1,3 +1,4 @@
+import functools
 import math
 
 import jax
@@ -71,50 +72,66 @@ def _ik_coords(params, pose):
     return jnp.stack([legs.lam, legs.phi21, legs.phi32])
 
 
+@jax.jit
+@functools.partial(jax.vmap, in_axes=(None, 0, 0, 0))
+def _rates_and_autodiff(params, p, v, a):
+    """Eqs. (6) and (9) of one pose, and the same rates by forward-mode autodiff of eq. (5)."""
+
+    def derivative(q, v):
+        return jax.jvp(lambda q: _ik_coords(params, q), (q,), (v,))[1]
+
+    d1 = derivative(p, v)
+    d2 = jax.jvp(lambda q: derivative(q, v), (p,), (v,))[1] + derivative(p, a)
+    rates = jnp.stack(pj.relative_velocities(params, p, v))
+    accs = jnp.stack(pj.relative_accelerations(params, p, v, a))
+    return rates, d1, accs, d2
+
+
 @pytest.mark.parametrize("seed", RNG_SEEDS)
 def test_rates_eq6_and_accelerations_eq9_equal_autodiff(seed):
     params, motion = _cases(seed, 16)
+    rates, d1, accs, d2 = _rates_and_autodiff(params, *motion)  # every pose in one compiled call
+    assert rates.shape == d1.shape == accs.shape == d2.shape == (16, 3, 3)
+    for k in range(16):  # pose by pose, as the tolerances are meant
+        np.testing.assert_allclose(rates[k], d1[k], rtol=1e-10, atol=1e-12, err_msg=f"pose {k}")
+        np.testing.assert_allclose(accs[k], d2[k], rtol=1e-10, atol=1e-11, err_msg=f"pose {k}")
 
-    def f(q):
-        return _ik_coords(params, q)
 
-    def derivative(q, v):
-        return jax.jvp(f, (q,), (v,))[1]
-
-    for p, v, a in zip(*motion, strict=True):
-        d1 = derivative(p, v)
-        d2 = jax.jvp(lambda q, v=v: derivative(q, v), (p,), (v,))[1] + derivative(p, a)
-        rates = pj.relative_velocities(params, p, v)
-        accs = pj.relative_accelerations(params, p, v, a)
-        np.testing.assert_allclose(jnp.stack(rates), d1, rtol=1e-10, atol=1e-12)
-        np.testing.assert_allclose(jnp.stack(accs), d2, rtol=1e-10, atol=1e-11)
+@jax.jit
+@functools.partial(jax.vmap, in_axes=(None, 0))
+def _inverse_jacobian_and_jacfwd(params, p):
+    return pj.inverse_jacobian(params, p), jax.jacfwd(lambda q: pj.inverse_kinematics(params, q).lam)(p)
 
 
 @pytest.mark.parametrize("seed", RNG_SEEDS)
 def test_inverse_jacobian_equals_jacfwd(seed):
     params, motion = _cases(seed, 8)
-    for p in motion.pose:
-        expected = jax.jacfwd(lambda q: pj.inverse_kinematics(params, q).lam)(p)
-        np.testing.assert_allclose(pj.inverse_jacobian(params, p), expected, rtol=1e-11, atol=1e-13)
+    jac, expected = _inverse_jacobian_and_jacfwd(params, motion.pose)
+    assert jac.shape == (8, 3, 3)
+    for k in range(8):
+        np.testing.assert_allclose(jac[k], expected[k], rtol=1e-11, atol=1e-13, err_msg=f"pose {k}")
+
+
+_forward_kinematics = jax.jit(jax.vmap(pj.forward_kinematics, in_axes=(None, 0)))  # single pose: vmap
 
 
 @pytest.mark.parametrize("seed", RNG_SEEDS)
 def test_forward_kinematics_inverts_inverse_kinematics(seed):
     params, motion = _cases(seed, 8)
-    fk = jax.jit(lambda lam: pj.forward_kinematics(params, lam))
-    for p in motion.pose:
-        lam = pj.inverse_kinematics(params, p).lam
-        pose, ok = fk(lam)
-        assert bool(ok)
-        np.testing.assert_allclose(pose, p, atol=1e-12)
+    lam = jax.jit(pj.inverse_kinematics)(params, motion.pose).lam
+    pose, ok = _forward_kinematics(params, lam)  # a batch of slider positions: one program for all seeds
+    assert pose.shape == (8, 3) and np.asarray(ok).shape == (8,)
+    for k, p in enumerate(motion.pose):
+        assert bool(ok[k])
+        np.testing.assert_allclose(pose[k], p, atol=1e-12)
 
 
 def test_forward_kinematics_gradient_is_the_jacobian():
     params = pj.paper_params()
     p = jnp.array([0.01, -0.02, 0.1])
     lam = pj.inverse_kinematics(params, p).lam
-    jac = jax.jacfwd(lambda q: pj.forward_kinematics(params, q)[0])(lam)
-    jac_rev = jax.jacrev(lambda q: pj.forward_kinematics(params, q)[0])(lam)
+    jac = jax.jit(jax.jacfwd(lambda q: pj.forward_kinematics(params, q)[0]))(lam)
+    jac_rev = jax.jit(jax.jacrev(lambda q: pj.forward_kinematics(params, q)[0]))(lam)
     inv = jnp.linalg.inv(pj.inverse_jacobian(params, p))
     np.testing.assert_allclose(jac, inv, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(jac_rev, inv, rtol=1e-9, atol=1e-12)
@@ -142,10 +159,11 @@ def test_serial_singularity_is_flagged_at_the_reach_boundary():
     """At the reach boundary the rod is perpendicular to its guide: u.e = 0."""
     params = pj.paper_params()
     # move along +y until leg A's discriminant vanishes; bisection on reachability
+    reachable = jax.jit(lambda y: pj.inverse_kinematics(params, jnp.array([0.0, y, 0.0])).reachable.all())
     lo, hi = 0.0, 0.5
     for _ in range(60):
         mid = 0.5 * (lo + hi)
-        ok = bool(pj.inverse_kinematics(params, jnp.array([0.0, mid, 0.0])).reachable.all())
+        ok = bool(reachable(mid))
         lo, hi = (mid, hi) if ok else (lo, mid)
     d = pj.diagnostics(params, jnp.array([0.0, lo, 0.0]), serial_tol=1e-6)
     assert float(jnp.nanmin(d.serial_margin)) < 1e-6
@@ -167,8 +185,10 @@ def test_parallel_singularity_is_flagged():
     assert roots, "expected a sign change of det J_p inside the reachable workspace"
     a, b = float(phis[roots[0]]), float(phis[roots[0] + 1])
 
+    det_of = jax.jit(lambda phi: jnp.linalg.det(pj.platform_jacobian(params, jnp.array([*xy, phi]))[0]))
+
     def det_at(phi):
-        return float(jnp.linalg.det(pj.platform_jacobian(params, jnp.array([*xy, phi]))[0]))
+        return float(det_of(phi))
 
     for _ in range(60):
         m = 0.5 * (a + b)
