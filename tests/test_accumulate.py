@@ -34,11 +34,17 @@ def case():
     return params, pj.PlatformMotion(jnp.asarray(pose), *map(jnp.asarray, motion[1:]))
 
 
-def test_equals_value_and_grad_of_the_whole_batch(case):
+@pytest.fixture(scope="module")
+def reference(case):
+    """``jax.value_and_grad`` of the whole batch at once, compiled and computed once for the module."""
+    return jax.jit(jax.value_and_grad(masked_sum))(*case)
+
+
+def test_equals_value_and_grad_of_the_whole_batch(case, reference):
     params, motion = case
     # 700 = 2 x 256 + 188: two full chunks and a shorter last one
     value, grad = pj.summed_value_and_grad(masked_sum, params, motion, chunk_size=256)
-    ref_value, ref_grad = jax.jit(jax.value_and_grad(masked_sum))(params, motion)
+    ref_value, ref_grad = reference
     assert not bool(jnp.all(pj.inverse_dynamics(params, motion).valid))  # the mask is exercised
     np.testing.assert_allclose(value, ref_value, rtol=1e-13)
     assert isinstance(grad, pj.RobotParams)
@@ -48,10 +54,10 @@ def test_equals_value_and_grad_of_the_whole_batch(case):
         np.testing.assert_allclose(g, r, rtol=1e-12, atol=1e-12 * np.max(np.abs(r)), err_msg=name)
 
 
-def test_one_chunk_when_the_batch_is_small(case):
+def test_one_chunk_when_the_batch_is_small(case, reference):
     params, motion = case
     value, grad = pj.summed_value_and_grad(masked_sum, params, motion, chunk_size=10_000)
-    ref_value, ref_grad = jax.jit(jax.value_and_grad(masked_sum))(params, motion)
+    ref_value, ref_grad = reference
     assert float(value) == float(ref_value)
     for g, r in zip(jax.tree.leaves(grad), jax.tree.leaves(ref_grad), strict=True):
         np.testing.assert_array_equal(g, r)
@@ -126,11 +132,11 @@ class _Unhashable:
         return masked_sum(params, motion)
 
 
-def test_numpy_chunk_sizes_unhashable_objectives_and_time_axes(case):
+def test_numpy_chunk_sizes_unhashable_objectives_and_time_axes(case, reference):
     """``chunk_size`` may be a NumPy integer, the objective an unhashable callable, and the motion
     ``(N, T, 3)`` (N trajectories of T samples); the result is still that of the whole batch."""
     params, motion = case
-    ref_value, ref_grad = jax.jit(jax.value_and_grad(masked_sum))(params, motion)
+    ref_value, ref_grad = reference
     value, grad = pj.summed_value_and_grad(_Unhashable(), params, motion, chunk_size=np.int64(300))
     np.testing.assert_allclose(value, ref_value, rtol=1e-13)
     for g, r in zip(jax.tree.leaves(grad), jax.tree.leaves(ref_grad), strict=True):
