@@ -166,7 +166,6 @@ def test_gradients_stay_finite_next_to_unreachable_points():
     assert all(np.all(np.isfinite(np.asarray(g))) for g in jax.tree_util.tree_leaves(grads))
 
 
-@jax.jit  # one program (and one per derivative) for every field and test, not one per call op by op
 def _objective(params, motion, wrench):
     loads = pj.inverse_dynamics(params, motion, wrench=wrench)
     return jnp.sum(load_vector_jnp(loads) ** 2) * 1e-3
