@@ -26,12 +26,14 @@ differentiating the formulas through ``J_p^-1``. Forward mode and higher orders 
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 
 from . import kinematics as kin
+from ._entry import entry
 from .model import RobotParams
 from .motion import PlatformMotion
 from .planar import cross, dot, keep_where
@@ -94,6 +96,22 @@ def _check_motion(motion) -> PlatformMotion:
     return PlatformMotion(pose.astype(dtype), vel.astype(dtype), acc.astype(dtype))
 
 
+def _check_wrench_value(wrench):
+    """:func:`_check_wrench` at the Python boundary (the dtype follows the motion's inside)."""
+    return None if wrench is None else _check_wrench(wrench, jnp.asarray(wrench))
+
+
+def _check_method(method):
+    if method not in METHODS:
+        raise ValueError(f"inverse_dynamics: unknown method {method!r}; expected one of {METHODS}")
+    return method
+
+
+#: The eager checks of the public routines; their non-array options are static under ``jit``.
+_LOADS_CHECKS = dict(params=kin.check_params, motion=_check_motion, wrench=_check_wrench_value)
+_LOADS_OPTIONS = ("method", "serial_tol", "parallel_tol")
+
+
 class _LegWrench(NamedTuple):
     slider_fx: jax.Array
     slider_fy: jax.Array
@@ -136,6 +154,7 @@ def _platform_wrench(params: RobotParams, motion: PlatformMotion, wrench):
     return fx, fy, j3 * acc[..., 2] - wrench[..., 2]
 
 
+@entry(**_LOADS_CHECKS)
 def body_wrenches(params: RobotParams, motion: PlatformMotion, wrench=None) -> BodyWrenches:
     """Eq. (10)'s ``F_k0 = -f_in - f*``, ``M_k0 = -m_in - m*`` of every body (world components)."""
     params = kin.check_params(params)
@@ -268,6 +287,7 @@ def _mask(loads: JointLoads) -> JointLoads:
     )
 
 
+@entry(static_argnames=_LOADS_OPTIONS, method=_check_method, **_LOADS_CHECKS)
 def inverse_dynamics(
     params: RobotParams,
     motion: PlatformMotion,
@@ -290,6 +310,7 @@ def inverse_dynamics(
     )[0]
 
 
+@entry(static_argnames=_LOADS_OPTIONS, method=_check_method, **_LOADS_CHECKS)
 def inverse_dynamics_with_diagnostics(
     params: RobotParams,
     motion: PlatformMotion,
@@ -326,6 +347,7 @@ def inverse_dynamics_with_diagnostics(
     return _mask(loads), diag
 
 
+@entry(params=kin.check_params, pose=functools.partial(kin.check_vector3, "pose"))
 def paper_components(params: RobotParams, pose, loads: JointLoads) -> PaperLoads:
     """The paper's local-frame components (Figs. 2-13): ``f21`` along ``(u, n)`` of frame T1,
     ``f32`` along the rod and its left normal (frame T2)."""

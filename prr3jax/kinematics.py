@@ -17,12 +17,14 @@ Working mode (DESIGN.md section 1): with ``d = A3 - A0``,
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 
+from ._entry import entry
 from .model import RobotParams
 from .planar import cross, dot, keep_where
 
@@ -101,6 +103,24 @@ def check_params(params) -> RobotParams:
     if not isinstance(params, RobotParams):
         raise TypeError(f"params: expected prr3jax.RobotParams, got {type(params).__name__}")
     return params
+
+
+#: Boundary checks of the public routines (see prr3jax._entry): each names its argument.
+_POSE = dict(params=check_params, pose=functools.partial(check_vector3, "pose"))
+_VEL = dict(_POSE, vel=functools.partial(check_vector3, "vel"))
+_ACC = dict(_VEL, acc=functools.partial(check_vector3, "acc"))
+_TOLS = ("serial_tol", "parallel_tol")
+
+
+def _check_lam(lam) -> jax.Array:
+    lam = jnp.asarray(lam)
+    if lam.shape != (3,):
+        raise ValueError(f"forward_kinematics: lam must have shape (3,), got {lam.shape}")
+    return lam
+
+
+def _check_initial_pose(pose):
+    return None if pose is None else check_vector3("initial_pose", pose)
 
 
 # -- geometry and inverse kinematics (eqs. 4-5) --------------------------------------------------
@@ -193,6 +213,7 @@ class LegCoordinates(NamedTuple):
     reachable: jax.Array  # bool
 
 
+@entry(**_POSE)
 def inverse_kinematics(params: RobotParams, pose) -> LegCoordinates:
     """Eqs. (4)-(5): ``lambda_10``, ``phi21``, ``phi32`` of each leg for a platform pose."""
     params = check_params(params)
@@ -219,6 +240,7 @@ def _rot_z(angle):
     return jnp.stack([jnp.stack([c, s, z], -1), jnp.stack([-s, c, z], -1), jnp.stack([z, z, o], -1)], -2)
 
 
+@entry(params=check_params)
 def rotation_matrices(params: RobotParams, legs: LegCoordinates):
     """Eqs. (1)-(2): ``a10 = theta_alpha``, ``a21 = a21^phi theta``, ``a32 = a32^phi theta``.
 
@@ -285,6 +307,7 @@ def stack_masked(geo: Geometry, per_leg):
     return [jnp.where(ok, stack_legs(v), jnp.nan) for v in zip(*per_leg, strict=True)]
 
 
+@entry(**_VEL)
 def relative_velocities(params: RobotParams, pose, vel) -> RelativeRates:
     """Eq. (6), solved per leg in closed form for ``v10``, ``omega21``, ``omega32``; NaN for legs
     out of reach."""
@@ -293,6 +316,7 @@ def relative_velocities(params: RobotParams, pose, vel) -> RelativeRates:
     return RelativeRates(*stack_masked(geo, [leg_rates(g, vel) for g in geo]))
 
 
+@entry(**_ACC)
 def relative_accelerations(params: RobotParams, pose, vel, acc) -> RelativeAccelerations:
     """Eq. (9), per leg: ``gamma10``, ``eps21``, ``eps32`` (misprints corrected, DESIGN.md 3); NaN
     for legs out of reach."""
@@ -326,6 +350,7 @@ def platform_adjugate(geo: Geometry):
     return cols, det
 
 
+@entry(**_POSE)
 def platform_jacobian(params: RobotParams, pose):
     """``(J_p, d)``: the platform twist maps to slider rates by ``d * lam' = J_p (x', y', phi')``.
 
@@ -343,6 +368,7 @@ def jacobian_from_geometry(geo: Geometry):
     return jnp.stack(rows, axis=-2), stack_legs([g.ue for g in geo])
 
 
+@entry(**_POSE)
 def inverse_jacobian(params: RobotParams, pose):
     """``d lam / d pose`` (``(..., 3, 3)``): rows ``(e_i, sigma_i x e_i) / (u_i . e_i)``; NaN rows
     for legs out of reach."""
@@ -385,6 +411,7 @@ def geometry_diagnostics(params: RobotParams, geo: Geometry, det, serial_tol, pa
     )
 
 
+@entry(static_argnames=_TOLS, **_POSE)
 def diagnostics(params: RobotParams, pose, *, serial_tol=SERIAL_TOL, parallel_tol=PARALLEL_TOL):
     """Each leg's reach, the serial margin ``u . e`` and the parallel margin of a pose."""
     params = check_params(params)
@@ -395,6 +422,7 @@ def diagnostics(params: RobotParams, pose, *, serial_tol=SERIAL_TOL, parallel_to
 # -- forward kinematics -------------------------------------------------------------------------
 
 
+@entry(static_argnames=("iterations",), params=check_params, lam=_check_lam, initial_pose=_check_initial_pose)
 def forward_kinematics(params: RobotParams, lam, initial_pose=None, *, iterations: int = 30):
     """Pose ``(x, y, phi)`` with slider displacements ``lam`` (``(3,)``), in the working mode.
 

@@ -8,12 +8,14 @@ come from one linear solve of the 21 Newton-Euler balance equations (3 per slide
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 
 from . import kinematics as kin
+from ._entry import entry
 from .model import RobotParams
 from .motion import PlatformMotion
 from .results import JointLoads
@@ -141,6 +143,17 @@ def newton_euler_loads(params: RobotParams, motion: PlatformMotion, wrench):
     )
 
 
+def _check_motion(motion) -> PlatformMotion:
+    from .dynamics import _check_motion  # the same check and message as inverse_dynamics'
+
+    return _check_motion(motion)
+
+
+@entry(
+    params=kin.check_params,
+    pose=functools.partial(kin.check_vector3, "pose"),
+    vel=functools.partial(kin.check_vector3, "vel"),
+)
 def mechanical_energy(params: RobotParams, pose, vel):
     """Kinetic plus potential energy of all bodies (``V = -sum m g . c``), ``(...)``; NaN where
     a leg is out of reach."""
@@ -167,6 +180,7 @@ def mechanical_energy(params: RobotParams, pose, vel):
     return jnp.where(ok, jnp.sum(legs, axis=-1) + platform, jnp.nan)
 
 
+@entry(params=kin.check_params, motion=_check_motion)
 def energy_rate(params: RobotParams, motion: PlatformMotion):
     """``d/dt`` of :func:`mechanical_energy` along the motion (forward-mode AD)."""
     p, v, a = motion

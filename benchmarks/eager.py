@@ -1,0 +1,108 @@
+"""Eager (un-jitted) calls of the public routines: first and repeated calls, new route vs old.
+
+The new route is what a user calls (``prr3jax.inverse_dynamics``: checks in Python, then the
+library's own compiled program). The old route is the unjitted core, dispatched op by op
+(``inverse_dynamics_with_diagnostics.__wrapped__``; on a checkout without the compiled entry
+points it is the public function itself). First calls are timed in fresh subprocesses (one per
+route, so neither warms the other's caches); repeated calls are medians, side by side in one
+process. Float64, the paper's translation example on 301 samples; the gradient objective is
+``max |f10 of leg A|`` with respect to every design parameter.
+
+    python benchmarks/eager.py [--repeats 20]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import jax.numpy as jnp  # noqa: E402
+
+import prr3jax  # noqa: E402
+
+sys.path.insert(0, os.path.dirname(__file__))
+from timing import median_time  # noqa: E402
+
+
+def routes():
+    """``{route: forward(params, motion)}``; the old route is the unjitted core."""
+    core = getattr(prr3jax.dynamics.inverse_dynamics_with_diagnostics, "__wrapped__", None)
+    new = prr3jax.inverse_dynamics
+    if core is None:  # a checkout without compiled entry points: the public function is the old route
+        return {"old": new}
+    return {"new": new, "old": lambda p, m: core(p, m)[0]}
+
+
+def problem():
+    params = prr3jax.paper_params()
+    motion = prr3jax.paper_motion(jnp.linspace(0.0, 3.0, 301), "translation")
+    return params, motion
+
+
+def objective(forward, motion):
+    return lambda p: jnp.max(jnp.abs(forward(p, motion).actuator[:, 0]))
+
+
+def block(tree):
+    return jax.block_until_ready(tree)
+
+
+def first_calls(route: str) -> dict:
+    """In this (fresh) process: the first forward call, then the first gradient."""
+    params, motion = problem()
+    block((params, motion))
+    forward = routes()[route]
+    t0 = time.perf_counter()
+    block(forward(params, motion))
+    t1 = time.perf_counter()
+    block(jax.grad(objective(forward, motion))(params))
+    t2 = time.perf_counter()
+    return {"first_forward_s": t1 - t0, "first_grad_s": t2 - t1}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=20)
+    ap.add_argument("--first", choices=("new", "old"), help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.first:
+        print(json.dumps(first_calls(args.first)))
+        return
+    print(
+        f"machine: {platform.node()}, {os.cpu_count()} CPUs, {jax.devices()[0].device_kind}, "
+        f"jax {jax.__version__}"
+    )
+    params, motion = problem()
+    rows = {}
+    for route, forward in routes().items():
+        run = subprocess.run(
+            [sys.executable, __file__, "--first", route], capture_output=True, text=True, check=True
+        )
+        first = json.loads(run.stdout.strip().splitlines()[-1])
+        grad = jax.grad(objective(forward, motion))
+        block(forward(params, motion))
+        block(grad(params))
+        rows[route] = {
+            **first,
+            "forward_s": median_time(lambda f=forward: block(f(params, motion)), args.repeats),
+            "grad_s": median_time(lambda g=grad: block(g(params)), max(3, args.repeats // 4)),
+        }
+    print(f"{'route':6} {'1st forward':>12} {'forward':>10} {'1st grad':>10} {'grad':>10}")
+    for route, r in rows.items():
+        print(
+            f"{route:6} {r['first_forward_s']:11.3f}s {r['forward_s'] * 1e3:8.2f}ms "
+            f"{r['first_grad_s']:9.3f}s {r['grad_s'] * 1e3:8.2f}ms"
+        )
+
+
+if __name__ == "__main__":
+    main()
