@@ -568,7 +568,7 @@ def optimize(
     z = jnp.asarray(problem.to_unit(problem.initial))
     state = _optimizer(learning_rate).init(z)
     records, best = [], None
-    for k in progress(range(steps + 1), total=steps + 1, desc="optimize", enable=show_progress):
+    for k in progress(range(steps + 1), total=steps, desc="optimize", enable=show_progress):
         if k < steps:
             (_, m), g = _value_and_grad(problem, z)
             z_next, state = _update(z, g, state, learning_rate)
