@@ -320,6 +320,43 @@ def run_loadmap(args) -> int:
     return EXIT_OK
 
 
+#: Set (to anything but "" or "0") to run the commands without the persistent compilation cache.
+NO_CACHE_ENV = "PRR3JAX_NO_CACHE"
+
+
+def compilation_cache_dir() -> str | None:
+    """The commands' folder for JAX's persistent compilation cache: ``$XDG_CACHE_HOME/prr3jax``
+    (default ``~/.cache/prr3jax``) on Linux, ``~/Library/Caches/prr3jax`` on macOS,
+    ``%LOCALAPPDATA%\\prr3jax`` on Windows; None when ``PRR3JAX_NO_CACHE`` is set."""
+    if os.environ.get(NO_CACHE_ENV, "") not in ("", "0"):
+        return None
+    home = os.path.expanduser("~")
+    if sys.platform == "win32":
+        base = os.environ.get("LOCALAPPDATA") or os.path.join(home, "AppData", "Local")
+    elif sys.platform == "darwin":
+        base = os.path.join(home, "Library", "Caches")
+    else:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(home, ".cache")
+    return os.path.join(base, "prr3jax", "jax-compilation-cache")
+
+
+def _use_compilation_cache() -> None:
+    """Compiled programs persist between runs of a command (a repeated run skips XLA compilation).
+    Only the commands do this, never the library at import; a cache folder already configured
+    (``JAX_COMPILATION_CACHE_DIR``, e.g. by a test session) is kept, and a folder that cannot be
+    made just means no cache."""
+    path = compilation_cache_dir()
+    if path is None or jax.config.jax_compilation_cache_dir:
+        return
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError:
+        return
+    jax.config.update("jax_compilation_cache_dir", path)
+    # the commands compile many small programs; cache them all, not only those over 1 s
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+
+
 def main(argv=None) -> int:
     """Entry point of ``prr3jax`` and ``python -m prr3jax``; returns the exit status."""
     parser = build_parser()
@@ -328,6 +365,7 @@ def main(argv=None) -> int:
     except SystemExit as exc:  # --help, or a usage error already printed by argparse
         return exc.code if isinstance(exc.code, int) else EXIT_USAGE
     jax.config.update("jax_enable_x64", True)
+    _use_compilation_cache()
     prefix = f"prr3jax {args.command}"
     try:
         with warnings.catch_warnings():
