@@ -7,6 +7,9 @@ The first call compiles and runs (compile time = first call - median run); then 
 ``--repeats`` full maps is reported. ``--peaks`` times :func:`prr3jax.peak_map` instead.
 ``--devices N`` gives the process N CPU devices (``jax_num_cpu_devices``), which take the chunks
 in turn; the map is then also timed on the first device alone, in the same process.
+Side by side, in the same process, the chunked kernel alone (the same compiled chunk function on
+the same chunks, poses already on the device, results left there): the end-to-end map should run
+at 90 % or more of the kernel's throughput (issue 14).
 Target (issue 4): 5 M poses/s for a 1000 x 1000 x 8 map in float64.
 """
 
@@ -63,6 +66,38 @@ def main() -> None:
         med = median_time(run, args.repeats)  # each map is dropped before the next
         print(f"{name}: first call {first:.2f} s, so compile ~ {first - med:.2f} s")
         print(f"{name}: median of {args.repeats}: {med:.2f} s -> {n / med / 1e6:.2f} M poses/s (target 5)")
+        if not args.peaks:
+            kernel = kernel_route(params, x, y, phi, devices)
+            jax.block_until_ready(kernel())
+            med_k = median_time(lambda k=kernel: jax.block_until_ready(k()), args.repeats)
+            print(
+                f"{name}: chunked kernel alone: {med_k:.2f} s -> {n / med_k / 1e6:.2f} M poses/s; "
+                f"load_map at {med_k / med:.0%} of the kernel's throughput (target 90 %)"
+            )
+
+
+def kernel_route(params, x, y, phi, devices):
+    """The chunks of :func:`prr3jax.load_map`, built beforehand and put on the devices in turn,
+    through its compiled chunk function only (no grid building, no copy out)."""
+    import numpy as np
+    from timing import in_turn
+
+    from prr3jax import workspace
+
+    g = workspace._grid(
+        params, x, y, phi, None, None, None, devices, workspace.SERIAL_TOL, workspace.PARALLEL_TOL
+    )
+    points = workspace._chunk_points(g, None, 1)
+    total, ny = g.x.size * g.y.size, g.y.size
+    chunks = []
+    for start in range(0, total, points):
+        ix, iy = np.divmod(np.minimum(np.arange(start, start + points), total - 1), ny)
+        pose = np.empty((points, g.phi.size, 3), g.x.dtype)
+        pose[..., 0], pose[..., 1], pose[..., 2] = g.x[ix, None], g.y[iy, None], g.phi[None, :]
+        chunks.append(pose)
+    fn = workspace._kernel("full", False)
+    rest = (g.vel, g.acc, g.wrench, g.tols)
+    return in_turn(lambda p, c: fn(p[0], c, *p[1]), (g.params, rest), chunks, devices)
 
 
 if __name__ == "__main__":

@@ -304,6 +304,8 @@ def inverse_dynamics(
     ``(Fx, Fy, Mz about G)`` on the platform, ``(..., 3)``. Poses out of reach or closer to a
     singularity than the tolerances give NaN loads and non-zero ``flags``. The result's dtype is
     the promotion of the params' and the motion's (cast both to float32 for a float32 run).
+    An eager call runs a compiled program: the first call of each shape compiles (about 1-2 s
+    on a CPU), later ones reuse it (``prr3jax._entry``).
     """
     return inverse_dynamics_with_diagnostics(
         params, motion, wrench=wrench, method=method, serial_tol=serial_tol, parallel_tol=parallel_tol

@@ -340,28 +340,48 @@ def _chunk_points(g: _Grid, chunk_size, per_pose: int) -> int:
     return -(-points // block) * block
 
 
+@functools.partial(jax.jit, static_argnums=4)
+def _grid_poses(x, y, phi, start, points: int):
+    """Poses of (x, y) points ``start .. start + points - 1`` of the flattened grid (the last
+    point repeated past its end) at every ``phi``: ``(points, nphi, 3)``, built on the device."""
+    idx = jnp.minimum(start + jnp.arange(points), x.size * y.size - 1)
+    ix, iy = jnp.divmod(idx, y.size)
+    shape = (points, phi.size)
+    return jnp.stack(
+        [
+            jnp.broadcast_to(x[ix, None], shape),
+            jnp.broadcast_to(y[iy, None], shape),
+            jnp.broadcast_to(phi, shape),
+        ],
+        axis=-1,
+    )
+
+
 def _evaluate(g: _Grid, kind: str, extra, chunk_size, show, per_pose: int = 1):
-    """Run kernel ``kind`` over the grid in chunks; host arrays ``(designs?, nx, ny, ...)``."""
+    """Run kernel ``kind`` over the grid in chunks; host arrays ``(designs?, nx, ny, ...)``.
+
+    Each chunk's poses are built on its device and its results copied into one preallocated host
+    array per output; JAX dispatches asynchronously, so the devices compute the next chunks while
+    the host copies an earlier one out (two chunks queued per device).
+    """
     nx, ny, nphi = g.x.size, g.y.size, g.phi.size
     ndesigns = jnp.shape(g.params.platform_mass)[0] if g.designs else 1
     points = _chunk_points(g, chunk_size, per_pose * ndesigns)
     devices = list(g.mesh.devices.flat)
     args = [jax.device_put((g.params, g.vel, extra, g.wrench, g.tols), d) for d in devices]
+    axes = [jax.device_put((g.x, g.y, g.phi), d) for d in devices]
     fn = _kernel(kind, g.designs)
     total = nx * ny
     starts = range(0, total, points)
     lead = int(g.designs)
 
-    def chunk_poses(start, device):
-        idx = np.minimum(np.arange(start, start + points), total - 1)  # pad with the last point
-        ix, iy = np.divmod(idx, ny)
-        pose = np.empty((points, nphi, 3), g.x.dtype)
-        pose[..., 0], pose[..., 1], pose[..., 2] = g.x[ix, None], g.y[iy, None], g.phi[None, :]
-        return jax.device_put(pose, device)
-
     def run(k, start):
-        p, v, e, w, t = args[k % len(devices)]
-        return start, fn(p, chunk_poses(start, devices[k % len(devices)]), v, e, w, t)
+        d = k % len(devices)
+        p, v, e, w, t = args[d]
+        result = fn(p, _grid_poses(*axes[d], np.int32(start), points), v, e, w, t)
+        for leaf in jax.tree.leaves(result):
+            leaf.copy_to_host_async()  # starts as soon as the chunk is computed (GPU, TPU)
+        return start, result
 
     pose_shape = jax.ShapeDtypeStruct((points, nphi, 3), g.x.dtype)
     shapes = jax.eval_shape(fn, args[0][0], pose_shape, *args[0][1:])
@@ -374,13 +394,14 @@ def _evaluate(g: _Grid, kind: str, extra, chunk_size, show, per_pose: int = 1):
             o[head + (slice(start, start + n),)] = np.asarray(r)[head + (slice(0, n),)]
 
     pending = collections.deque()
-    bar = progress_bar(starts, total=len(starts), desc=f"load map ({kind})", enable=show)
-    for k, start in enumerate(bar):
-        # dispatched asynchronously: the devices compute while an earlier chunk is copied out
-        pending.append(run(k, start))
-        if len(pending) > len(devices):
-            store(*pending.popleft())
-    while pending:
+    done = progress_bar(starts, total=len(starts), desc=f"load map ({kind})", enable=show)
+    dispatched = iter(enumerate(starts))
+    for _ in done:  # one step per chunk stored, so the bar counts finished chunks
+        while len(pending) < 2 * len(devices):
+            nxt = next(dispatched, None)
+            if nxt is None:
+                break
+            pending.append(run(*nxt))
         store(*pending.popleft())
     return jax.tree.map(lambda o: o.reshape(o.shape[:lead] + (nx, ny) + o.shape[lead + 1 :]), out)
 
