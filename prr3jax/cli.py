@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 import traceback
 import warnings
@@ -16,15 +17,24 @@ import warnings
 import jax
 
 from . import simulate as sim
-from .fileio import UserError, write_atomically
-from .model import PARAM_FIELDS, paper_params
+from .fileio import UserError, discard_staging, installed_outputs, write_atomically
+from .model import PARAM_FIELDS, STATIC_FIELDS, paper_params, with_payload
+from .motion import PAPER_EXAMPLES
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 FIGURE_FORMATS = ("png", "pdf", "svg", "none")
 
 
-def _int_at_least(minimum: int, why: str = ""):
-    """An argparse ``type`` for integers ``>= minimum``."""
+#: Upper limits of the counts a command accepts (memory and time stay bounded; exit 2 beyond).
+MAX_SAMPLES = 100_000  # simulate: ~90 MB of CSV and figures of 1e5 points
+MAX_OPTIMIZE_SAMPLES = 10_000  # optimize: every step differentiates the whole task
+MAX_DPI = 1200  # a 1200 dpi figure is ~10^4 pixels wide
+MAX_STEPS = 1_000_000  # optimize: the history keeps every step
+MAX_GRID = 100_000  # points along one axis of a load map (the map's size is checked as well)
+
+
+def _int_at_least(minimum: int, why: str = "", maximum: int | None = None, limit_why: str = ""):
+    """An argparse ``type`` for integers ``>= minimum`` (and ``<= maximum``, when given)."""
 
     def parse(text: str) -> int:
         try:
@@ -33,6 +43,8 @@ def _int_at_least(minimum: int, why: str = ""):
             raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
         if value < minimum:
             raise argparse.ArgumentTypeError(f"must be >= {minimum}{why}, got {value}")
+        if maximum is not None and value > maximum:
+            raise argparse.ArgumentTypeError(f"must be <= {maximum:,}{limit_why}, got {value:,}")
         return value
 
     return parse
@@ -50,8 +62,8 @@ def add_simulate_parser(subparsers) -> None:
             "the peak |load| of each leg. Files are replaced only when the whole run succeeded."
         ),
         epilog=(
-            f"Fields for --params: {', '.join(PARAM_FIELDS)}. Exit status: 0 done, 2 bad input "
-            "(options, parameters file, a motion out of the workspace, unwritable --out; nothing "
+            f"Fields for --params: {', '.join(PARAM_FIELDS + STATIC_FIELDS)}. Exit status: 0 done, "
+            "2 bad input (options, parameters file, a motion out of the workspace, unwritable --out; nothing "
             "written), 130 interrupted, 1 internal error."
         ),
     )
@@ -64,18 +76,33 @@ def add_simulate_parser(subparsers) -> None:
     )
     parser.add_argument(
         "--samples",
-        type=_int_at_least(2, " (the two ends of 0..3 s)"),
+        type=_int_at_least(2, " (the two ends of 0..3 s)", MAX_SAMPLES, " (the limit of this command)"),
         default=301,
-        help="time samples, equally spaced over 0..3 s inclusive (>= 2; default %(default)s)",
+        help=f"time samples, equally spaced over 0..3 s inclusive (2 to {MAX_SAMPLES:,}; "
+        "default %(default)s)",
     )
     parser.add_argument(
         "--params",
         metavar="FILE.toml",
         help="TOML file overriding fields of the paper's robot by RobotParams field name, e.g. "
         "'rod_mass = [1.5, 1.5, 2.0]' (per leg A, B, C; one number means all legs), "
-        "'platform_mass = 3.5', 'gravity = [0.0, -9.81]'. SI units. Fields not named keep the paper's "
-        "values (derived ones such as rod_com = rod_length / 2 are not recomputed). "
-        "Default: the paper's robot",
+        "'platform_mass = 3.5', 'gravity = [0.0, -9.81]', 'platform_com = [0.01, 0.0]', "
+        "'working_modes = [1, -1, 1]'. SI units. Fields not named keep the paper's values, except "
+        "that slider_com, rod_com, rod_inertia and platform_inertia are re-derived (l1/2, l2/2, "
+        "m2 l2^2/12, m3 r^2/4) when the file changes their inputs without giving them (a note "
+        "says so). Default: the paper's robot",
+    )
+    parser.add_argument(
+        "--payload",
+        metavar="MASS[,CX,CY[,IZZ]]",
+        help="a rigid payload on the platform: mass in kg, its centre of mass from G in the platform "
+        "frame in m (default 0,0) and its own inertia about that centre in kg m^2 (default 0), "
+        "combined with the platform by the parallel-axis theorem (prr3jax.with_payload)",
+    )
+    parser.add_argument(
+        "--wrench",
+        metavar="FX,FY,MZ",
+        help="constant external wrench on the platform at G, base frame: N, N, N m (default none)",
     )
     parser.add_argument(
         "--out", default="prr3jax-out", metavar="DIR", help="output directory (default %(default)s)"
@@ -94,10 +121,46 @@ def add_simulate_parser(subparsers) -> None:
         help="figure file format, or none (default %(default)s)",
     )
     parser.add_argument(
-        "--dpi", type=_int_at_least(1), default=150, help="resolution of raster figures (default %(default)s)"
+        "--dpi",
+        type=_int_at_least(1, "", MAX_DPI, " (the limit for figures)"),
+        default=150,
+        help=f"resolution of raster figures (1 to {MAX_DPI}; default %(default)s)",
     )
     parser.add_argument("--debug", action="store_true", help="show Python tracebacks on errors")
+    add_motion_options(parser)
     parser.set_defaults(func=run_simulate)
+
+
+def add_motion_options(parser) -> None:
+    """``simulate``'s motion sources other than the paper's examples, and the animation."""
+    group = parser.add_argument_group("motions of your own")
+    group.add_argument(
+        "--motion",
+        metavar="FILE.csv",
+        help="simulate a sampled motion instead of the paper's examples: a CSV file with header "
+        "t, x, y, phi (s, m, m, rad) and optional columns vx, vy, vphi and ax, ay, aphi (used as "
+        "given; missing rates come from a cubic not-a-knot spline of the samples) and Fx, Fy, Mz "
+        "(N, N m: an external wrench on the platform at G, base frame, per sample). Writes "
+        "<out>/<file stem>/ with one row of loads.csv per sample",
+    )
+    group.add_argument(
+        "--duration",
+        type=float,
+        metavar="S",
+        help="stretch the paper examples in time to last S seconds (eq. 3 with t/3 -> t/S; default 3)",
+    )
+    group.add_argument(
+        "--scale",
+        type=float,
+        metavar="K",
+        help="multiply the amplitudes x*, y*, phi* of the paper examples by K (default 1), e.g. "
+        "--example general --scale 0.5 to keep the general motion in the workspace",
+    )
+    group.add_argument(
+        "--animate",
+        action="store_true",
+        help="also write motion.gif: the robot moving, its actuator forces as arrows",
+    )
 
 
 def add_loadmap_parser(subparsers) -> None:
@@ -128,10 +191,10 @@ def add_loadmap_parser(subparsers) -> None:
     parser.add_argument(
         "--grid",
         nargs=2,
-        type=_int_at_least(2),
+        type=_int_at_least(2, "", MAX_GRID, " (the limit per axis)"),
         default=(201, 201),
         metavar=("NX", "NY"),
-        help="grid points along x and y, ends included (>= 2; default %(default)s)",
+        help=f"grid points along x and y, ends included (2 to {MAX_GRID:,}; default %(default)s)",
     )
     parser.add_argument(
         "--phi",
@@ -163,7 +226,10 @@ def add_loadmap_parser(subparsers) -> None:
         "--out", default="prr3jax-loadmap", metavar="DIR", help="output directory (default %(default)s)"
     )
     parser.add_argument(
-        "--dpi", type=_int_at_least(1), default=150, help="resolution of the heatmaps (default %(default)s)"
+        "--dpi",
+        type=_int_at_least(1, "", MAX_DPI, " (the limit for figures)"),
+        default=150,
+        help=f"resolution of the heatmaps (1 to {MAX_DPI}; default %(default)s)",
     )
     parser.add_argument("--debug", action="store_true", help="show Python tracebacks on errors")
     parser.set_defaults(func=run_loadmap)
@@ -206,9 +272,16 @@ def add_optimize_parser(subparsers) -> None:
         help="problem file: objective, [variables] name = [lower, upper], [design], [task] "
         "(examples, samples), [constraints], steps (see prr3jax.design.load_problem)",
     )
-    parser.add_argument("--steps", type=_int_at_least(0), help="optimiser steps (default: config, else 200)")
     parser.add_argument(
-        "--samples", type=_int_at_least(2), help="time samples per example over 0..3 s (default 61)"
+        "--steps",
+        type=_int_at_least(0, "", MAX_STEPS, " (the limit of this command)"),
+        help=f"optimiser steps (0 to {MAX_STEPS:,}; default: config, else 200)",
+    )
+    parser.add_argument(
+        "--samples",
+        type=_int_at_least(2, "", MAX_OPTIMIZE_SAMPLES, " (the limit of this command)"),
+        help=f"time samples per example over 0..3 s (2 to {MAX_OPTIMIZE_SAMPLES:,}; "
+        "default: config, else 61)",
     )
     parser.add_argument(
         "--out", default="prr3jax-optimize", metavar="DIR", help="output directory (default %(default)s)"
@@ -228,13 +301,116 @@ def run_optimize(args) -> int:
     else:
         problem = design.make_problem(**overrides)
     result = design.optimize(problem, args.steps if args.steps is not None else steps)
-    paths = design.write_result(result, args.out)
+    paths = design.write_result(result, args.out, extra_files={"run.json": _optimize_record(args, result)})
     init, best = result.initial, result.optimized
     unit = design.OBJECTIVES[problem.objective][0]
     print(f"prr3jax optimize: {args.config or 'default problem'}, {problem.objective}, float64")
     print(f"initial   {init['objective']:.6g} {unit} (peak |f10| {init['peak_actuator_force']:.6g} N)")
     print(f"optimized {best['objective']:.6g} {unit} (peak |f10| {best['peak_actuator_force']:.6g} N)")
     print(f"-> {', '.join(os.path.relpath(p) for p in paths)}")
+    return EXIT_OK
+
+
+def _optimize_record(args, result) -> str:
+    """``run.json`` of ``optimize``: the optimized design's parameters (and the initial ones)."""
+    import json
+
+    import numpy as np
+
+    from . import design
+
+    p = result.problem
+
+    def params_of(x):
+        values = dict(p.design)
+        values.update({n: float(v) for n, v in zip(p.variables, np.asarray(x), strict=True)})
+        return design.design_params(values)
+
+    from .motionfile import params_record
+
+    task = dict(p.task_spec)
+    record = sim.run_record(
+        _argv(args),
+        params_of(result.optimized["x"]),
+        {"kind": "paper examples", "examples": list(task.get("examples", ())), "samples": task["samples"]},
+        {},
+        initial_params=params_record(params_of(result.initial["x"])),
+        config=args.config,
+        files={"result.json": "the best feasible design and the history", "convergence.png": "figure"},
+    )
+    return json.dumps(record, indent=2, allow_nan=False) + "\n"
+
+
+def add_identify_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "identify",
+        help="identify the base inertial parameters from measured loads (least squares)",
+        description=(
+            "Least-squares identification of the base inertial parameters (prr3jax.identify) from a "
+            "measured trajectory: a CSV file with columns t, x, y, phi (s, m, rad), optional rates "
+            "vx, vy, vphi, ax, ay, aphi (else a not-a-knot cubic spline of the poses gives them), and "
+            "the measured actuator forces f10_A, f10_B, f10_C (N); with --rows all also f10y_L, m10_L, "
+            "f21x_L, f21y_L, f32x_L, f32y_L (L = A, B, C, the paper's local frames, as loads.csv of "
+            "prr3jax simulate). Writes <out>/identified.json (base parameter names, values, std, "
+            "condition number, residual) and <out>/fit.png, in float64. Samples with a NaN load are "
+            "dropped with a warning."
+        ),
+        epilog="Exit status: 0 done, 2 bad input (data or parameters file, unwritable --out), 1 internal.",
+    )
+    parser.add_argument("--data", required=True, metavar="FILE.csv", help="measured trajectory and loads")
+    parser.add_argument(
+        "--params",
+        metavar="FILE.toml",
+        help="TOML file overriding fields of the paper's robot (as simulate): the geometry and gravity "
+        "used, and the prior for the physically consistent design",
+    )
+    parser.add_argument(
+        "--rows",
+        choices=("actuator", "all"),
+        default="actuator",
+        help="loads used: the actuator forces, or all 21 loads (default %(default)s)",
+    )
+    parser.add_argument(
+        "--out", default="prr3jax-identify", metavar="DIR", help="output directory (default %(default)s)"
+    )
+    parser.add_argument(
+        "--dpi", type=_int_at_least(1), default=150, help="resolution of fit.png (default %(default)s)"
+    )
+    parser.add_argument("--debug", action="store_true", help="show Python tracebacks on errors")
+    parser.set_defaults(func=run_identify)
+
+
+def run_identify(args) -> int:
+    import json
+
+    from . import identification as ident
+
+    params = sim.load_params(args.params) if args.params else paper_params()
+    data = ident.read_measurements(args.data, params, args.rows)
+    try:
+        result = ident.identify(params, data.motion, data.measured, rows=args.rows)
+    except ValueError as exc:
+        raise UserError(f"{args.data}: {exc}") from exc
+    predicted = result.predict(data.motion)
+
+    def write(staging):
+        (staging / "identified.json").write_text(json.dumps(ident.result_table(result), indent=2) + "\n")
+        ident.fit_figure(data.t, data.measured, predicted, result.rows).savefig(
+            staging / "fit.png", dpi=args.dpi
+        )
+        return ["identified.json", "fit.png"]
+
+    paths = write_atomically(args.out, write)
+    rates = "from the file" if data.rates_given else "from a cubic spline of the poses"
+    print(
+        f"prr3jax identify: {args.data}, {result.n_samples} samples ({result.dropped} dropped), rows "
+        f"{args.rows}, rates {rates}, float64"
+    )
+    print(f"condition number {result.condition:.4g}, residual rms {result.residual_rms:.4g}")
+    width = max(len(n) for n in result.names)
+    for name, value, std in zip(result.names, result.base, result.std, strict=True):
+        print(f"  {name:<{width}}  {value:14.6g} +- {std:.3g}")
+    print(f"-> {os.path.relpath(paths[0].parent)}/ ({', '.join(p.name for p in paths)})")
     return EXIT_OK
 
 
@@ -247,23 +423,179 @@ def build_parser() -> argparse.ArgumentParser:
     add_simulate_parser(subparsers)
     add_loadmap_parser(subparsers)
     add_optimize_parser(subparsers)
+    add_identify_parser(subparsers)
     return parser
 
 
+def _numbers_option(option: str, text: str, counts: tuple[int, ...], form: str) -> list[float]:
+    """Comma-separated finite numbers for ``option``, as many as one of ``counts``, or a
+    :class:`UserError` in one line."""
+    import math
+
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = None
+    if values is None or len(values) not in counts or not all(math.isfinite(v) for v in values):
+        raise UserError(f"{option}: expected {form} (finite numbers separated by commas), got {text!r}")
+    return values
+
+
+def payload_and_wrench(args) -> tuple[list[float] | None, list[float] | None]:
+    """``--payload`` as ``[mass, cx, cy, izz]`` and ``--wrench`` as ``[fx, fy, mz]`` (None when
+    not given); a :class:`UserError` for a bad value."""
+    payload = wrench = None
+    if getattr(args, "payload", None) is not None:
+        payload = _numbers_option("--payload", args.payload, (1, 3, 4), "MASS[,CX,CY[,IZZ]]")
+        payload += [0.0, 0.0, 0.0, 0.0][len(payload) :]  # defaults: centre at G, no own inertia
+        if payload[0] < 0 or payload[3] < 0:
+            raise UserError(f"--payload: MASS and IZZ must be >= 0, got {args.payload!r}")
+    if getattr(args, "wrench", None) is not None:
+        wrench = _numbers_option("--wrench", args.wrench, (3,), "FX,FY,MZ")
+    return payload, wrench
+
+
 def run_simulate(args) -> int:
+    payload, wrench = payload_and_wrench(args)
     params = sim.load_params(args.params) if args.params else paper_params()
-    examples = (args.example,) if args.example else sim.DEFAULT_EXAMPLES
-    results = [sim.simulate(params, example, args.samples) for example in examples]
+    if payload is not None:
+        params = with_payload(params, payload[0], payload[1:3], payload[3])
+    extra = _load_records(payload, wrench)
+    if args.motion is not None or args.duration is not None or args.scale is not None:
+        results, records, header = simulate_own_motion(args, params, wrench, extra)
+    else:
+        examples = (args.example,) if args.example else sim.DEFAULT_EXAMPLES
+        results = [sim.simulate(params, example, args.samples, wrench=wrench) for example in examples]
+        records = [
+            sim.run_record(
+                _argv(args), params, _example_record(r.example, args.samples), sim.column_units(r), **extra
+            )
+            for r in results
+        ]
+        header = f"{args.samples} samples over 0..3 s"
     figure_format = None if args.figure_format == "none" else args.figure_format
-    directories = sim.write_results(results, args.out, args.data_format, figure_format, args.dpi)
+    directories = sim.write_results(
+        results,
+        args.out,
+        args.data_format,
+        figure_format,
+        args.dpi,
+        params=params,
+        records=records,
+        animate=args.animate,
+    )
     source = args.params or "paper_params()"
-    print(f"prr3jax simulate: {source}, {args.samples} samples over 0..3 s, float64")
+    if payload is not None:
+        source += (
+            f", payload {payload[0]:g} kg at ({payload[1]:g}, {payload[2]:g}) m, J {payload[3]:g} kg m^2"
+        )
+    if wrench is not None:
+        source += f", wrench ({wrench[0]:g} N, {wrench[1]:g} N, {wrench[2]:g} N m) at G"
+    print(f"prr3jax simulate: {source}, {header}, float64")
     for result, directory in zip(results, directories, strict=True):
         files = sorted(p.name for p in directory.iterdir())
         print(f"\n{result.example}: peak |value| per leg @ time of peak")
         print(sim.peak_table(result))
         print(f"-> {os.path.relpath(directory)}/ ({len(files)} files: {', '.join(files)})")
     return EXIT_OK
+
+
+def _argv(args) -> list[str]:
+    return list(getattr(args, "argv", None) or sys.argv[1:])
+
+
+def _example_record(example: str, samples: int, duration: float = 3.0, scale: float = 1.0) -> dict:
+    values = [scale * a for a in PAPER_EXAMPLES[example]]
+    amplitudes = {"x*": values[0], "y*": values[1], "phi*": values[2]}
+    return {
+        "kind": "paper example",
+        "example": example,
+        "law": "x/x* = y/y* = phi/phi* = 1 - cos(pi t / T) (eq. 3)",
+        "amplitudes": amplitudes,
+        "amplitude_units": {"x*": "m", "y*": "m", "phi*": "rad"},
+        "duration_s": duration,
+        "scale": scale,
+        "samples": samples,
+    }
+
+
+def _load_records(payload, wrench) -> dict:
+    """``run.json``'s ``payload`` and ``wrench`` entries for the ``--payload``/``--wrench`` options."""
+    extra = {}
+    if payload is not None:
+        extra["payload"] = {"mass": payload[0], "com": list(payload[1:3]), "inertia": payload[3]}
+    if wrench is not None:
+        extra["wrench"] = {"source": "--wrench", "value": list(wrench), "point": "G", "frame": "base"}
+    return extra
+
+
+def simulate_own_motion(args, params, wrench=None, extra=None):
+    """``simulate --motion FILE.csv``, or the paper examples with ``--duration``/``--scale``:
+    ``(simulations, run records, summary header)``; ``wrench`` is ``--wrench`` (constant) and
+    ``extra`` the run records' payload and wrench entries."""
+    extra = {} if extra is None else extra
+    from pathlib import Path
+
+    from .motion import motion_from_samples
+    from .motionfile import MOTION_COLUMNS, read_motion_csv
+
+    if args.motion is None:
+        examples = (args.example,) if args.example else sim.DEFAULT_EXAMPLES
+        duration = 3.0 if args.duration is None else args.duration
+        scale = 1.0 if args.scale is None else args.scale
+        results, records = [], []
+        for example in examples:
+            t, motion = sim.example_motion(example, args.samples, duration, scale)
+            where = f"example {example!r} (duration {duration:g} s, scale {scale:g})"
+            result = sim.simulate_motion(params, example, t, motion, wrench, where=where)
+            record = _example_record(example, args.samples, duration, scale)
+            results.append(result)
+            records.append(sim.run_record(_argv(args), params, record, sim.column_units(result), **extra))
+        return results, records, f"{args.samples} samples over 0..{duration:g} s, scale {scale:g}"
+    if args.example or args.duration is not None or args.scale is not None:
+        raise UserError("--motion: give either a motion file or --example/--duration/--scale, not both")
+    data = read_motion_csv(args.motion)
+    if wrench is not None and data.wrench is not None:
+        raise UserError(f"--wrench: {args.motion} has wrench columns Fx, Fy, Mz; give one or the other")
+    try:
+        motion = motion_from_samples(data.t, data.pose, data.vel, data.acc)
+    except ValueError as exc:
+        raise UserError(f"{args.motion}: {exc}") from exc
+    name = Path(args.motion).stem
+    result = sim.simulate_motion(
+        params,
+        name,
+        data.t,
+        motion,
+        data.wrench if wrench is None else wrench,
+        where=f"motion file {args.motion}",
+        rows=data.lines,
+    )
+    rates = (
+        "from the file"
+        if data.acc is not None and data.vel is not None
+        else ("missing rates from a cubic not-a-knot spline of the samples (prr3jax.motion_from_samples)")
+    )
+    record = {
+        "kind": "file",
+        "file": os.path.abspath(args.motion),
+        "sha256": data.sha256,
+        "samples": int(data.t.size),
+        "columns": {c: MOTION_COLUMNS[c] for c in data.columns},
+        "rates": rates,
+    }
+    if data.wrench is not None:
+        extra = extra | {
+            "wrench": {
+                "source": "motion file columns Fx, Fy, Mz, per sample",
+                "point": "G",
+                "frame": "base",
+                "units": {"Fx": "N", "Fy": "N", "Mz": "N m"},
+            }
+        }
+    run = sim.run_record(_argv(args), params, record, sim.column_units(result), **extra)
+    span = f"motion file {args.motion} ({data.t.size} samples over {data.t[0]:g}..{data.t[-1]:g} s)"
+    return [result], [run], span
 
 
 def run_loadmap(args) -> int:
@@ -292,9 +624,23 @@ def run_loadmap(args) -> int:
     )
     arrays.update({f"peak_{k}": v for k, v in peaks._asdict().items() if k not in ("x", "y", "phi")})
 
+    motion_record = {
+        "kind": "static" if args.acc is None else "constant platform acceleration",
+        "acc": None if args.acc is None else list(args.acc),
+        "acc_units": ["m/s^2", "m/s^2", "rad/s^2"],
+        "extent_m": list(args.extent),
+        "grid": list(args.grid),
+        "phi_deg": list(args.phi),
+        "margin": args.margin,
+    }
+    record = sim.run_record(
+        _argv(args), params, motion_record, {k: _loadmap_unit(k) for k in arrays}, file="loadmap.npz"
+    )
+
     def write(staging):
         np.savez(staging / "loadmap.npz", **{k: np.asarray(v) for k, v in arrays.items()})
-        return ["loadmap.npz"] + [
+        sim.write_run_json(record, staging)
+        return ["loadmap.npz", "run.json"] + [
             p.name for p in plots.save_load_map_figures(peaks, staging, "png", args.dpi)
         ]
 
@@ -357,16 +703,37 @@ def _use_compilation_cache() -> None:
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 
 
+def _loadmap_unit(name: str) -> str:
+    """Unit of an array of ``loadmap.npz``."""
+    base = name.removeprefix("peak_")
+    if base in ("x", "y"):
+        return "m"
+    if base == "phi" or base.endswith("_phi"):
+        return "rad"
+    if base in ("guide_moment",):
+        return "N m"
+    if base in ("actuator", "guide_normal", "slider_rod", "rod_platform", "joint_force"):
+        return "N"
+    return "1"
+
+
 def main(argv=None) -> int:
-    """Entry point of ``prr3jax`` and ``python -m prr3jax``; returns the exit status."""
+    """Entry point of ``prr3jax`` and ``python -m prr3jax``; returns the exit status.
+
+    While a command runs, SIGINT (Ctrl-C) ends the process at once with status 130 and one line
+    on stderr that says whether the output was already in place (:func:`_interrupted`); a
+    ``KeyboardInterrupt`` raised otherwise gets the same line and status."""
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, or a usage error already printed by argparse
         return exc.code if isinstance(exc.code, int) else EXIT_USAGE
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # for run.json
     jax.config.update("jax_enable_x64", True)
     _use_compilation_cache()
     prefix = f"prr3jax {args.command}"
+    start = len(installed_outputs())
+    previous = _catch_interrupts(prefix, start)
     try:
         with warnings.catch_warnings():
             if not args.debug:  # one line per warning, without the source location
@@ -380,7 +747,7 @@ def main(argv=None) -> int:
         print(f"{prefix}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
-        print(f"{prefix}: interrupted; earlier results left as they were", file=sys.stderr)
+        print(_interrupted(prefix, start), file=sys.stderr)
         return EXIT_INTERRUPTED
     except Exception as exc:
         if args.debug:
@@ -388,3 +755,63 @@ def main(argv=None) -> int:
         print(f"{prefix}: internal error: {type(exc).__name__}: {exc}", file=sys.stderr)
         print(f"{prefix}: rerun with --debug for the traceback", file=sys.stderr)
         return EXIT_INTERNAL
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
+
+
+def _interrupted(prefix: str, start: int) -> str:
+    """The one line for an interrupt: what is on disk now (outputs are put in place whole)."""
+    written = installed_outputs()[start:]
+    if written:
+        where = ", ".join(f"{_relpath(p)}/" for p in written)
+        return (
+            f"{prefix}: interrupted after the output was written: {where} holds this run's complete results"
+        )
+    return f"{prefix}: interrupted; nothing written, earlier results left as they were"
+
+
+def _relpath(path) -> str:
+    try:
+        return os.path.relpath(path)
+    except (OSError, ValueError):
+        return str(path)
+
+
+def _catch_interrupts(prefix: str, start: int):
+    """Make SIGINT end the process with :func:`_interrupted`'s line and status 130 right away
+    (staging folders removed, no ``KeyboardInterrupt`` unwinding through JAX, no interpreter
+    shutdown, which could crash or print tracebacks while XLA threads run). Returns the previous
+    handler, or None where handlers cannot be set (not the main thread)."""
+
+    def handler(signum, frame):
+        discard_staging()
+        _exit(EXIT_INTERRUPTED, _interrupted(prefix, start))
+
+    try:
+        return signal.signal(signal.SIGINT, handler)
+    except ValueError:  # not the main thread
+        return None
+
+
+def _exit(code: int, line: str | None = None) -> None:
+    """Flush, write ``line`` to stderr, and end the process without the interpreter's shutdown."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except BaseException:  # a write interrupted by this very signal; its text may be cut
+            pass
+    if line is not None:
+        os.write(2, (line + "\n").encode(errors="replace"))
+    os._exit(code)
+
+
+def entry() -> None:
+    """The console script ``prr3jax`` and ``python -m prr3jax``: :func:`main`, then exit at once
+    (JAX's exit handlers are skipped, so a late Ctrl-C cannot print a traceback from them)."""
+    try:
+        code = main()
+    except KeyboardInterrupt:  # before main's handler was set
+        _exit(EXIT_INTERRUPTED, "prr3jax: interrupted; nothing written, earlier results left as they were")
+    _exit(code)

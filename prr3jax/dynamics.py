@@ -1,12 +1,12 @@
 """Inverse dynamics by the principle of virtual work: the paper's eqs. (10)-(17).
 
-Every load of DESIGN.md section 1 (actuator force ``f10``, guide force ``f10y`` and moment
+Every load of docs/conventions.md, Loads (actuator force ``f10``, guide force ``f10y`` and moment
 ``m10``, joint forces ``f21`` and ``f32``) is the virtual power, in one virtual motion of set
 (8), of the wrenches ``F_k``, ``M_k`` of the recursive relations (10)-(11). The virtual motion of
 a load component opens exactly the constraint that component enforces, with unit relative
 virtual velocity, keeping every actuator and every other constraint closed; eq. (7) then gives
 the virtual velocities of all bodies (the printed braces of (12)-(17) repeat one term loosely;
-here each component uses its own motion, DESIGN.md section 3).
+here each component uses its own motion, docs/conventions.md, Paper corrections).
 
 Sign conventions: ``F_k0 = m_k a_k - m_k g - f_ext`` and ``M_k0`` (about joint ``A_k``; the
 platform's is computed about G and moved to ``A3`` of each leg in eq. 11) are the
@@ -34,6 +34,7 @@ import jax.numpy as jnp
 
 from . import kinematics as kin
 from ._entry import entry
+from .friction import add_guide_friction, check_friction
 from .model import RobotParams
 from .motion import PlatformMotion
 from .planar import cross, dot, keep_where
@@ -54,8 +55,8 @@ METHODS = ("virtual_work", "newton_euler")
 
 
 class BodyWrenches(NamedTuple):
-    """Eq. (10)'s ``F_k0``, ``M_k0`` of slider (about A1), rod (about A2), platform (about G);
-    NaN for the legs out of reach."""
+    """Eq. (10)'s ``F_k0``, ``M_k0`` of slider (about A1), rod (about A2), platform (about G, with
+    its centre of mass at ``G + R(phi) platform_com``); NaN for the legs out of reach."""
 
     slider_fx: jax.Array
     slider_fy: jax.Array
@@ -76,6 +77,7 @@ def _check_wrench(wrench, like):
         raise TypeError(f"wrench: expected real floats (Fx, Fy, Mz), got dtype {wrench.dtype}")
     if wrench.ndim == 0 or wrench.shape[-1] != 3:
         raise ValueError(f"wrench: expected shape (..., 3) = (Fx, Fy, Mz about G), got {wrench.shape}")
+    kin.check_batch_shapes("wrench", wrench.shape[:-1], "motion.pose", like.shape[:-1])
     return wrench.astype(like.dtype)
 
 
@@ -145,13 +147,27 @@ def _leg_wrench(params: RobotParams, i: int, g: kin.LegGeometry, motion: Platfor
     )
 
 
+def _platform_com_offset(params: RobotParams, phi):
+    """``c = R(phi) platform_com``: the platform's centre of mass from G, base components."""
+    cx, cy = params.platform_com[..., 0], params.platform_com[..., 1]
+    cos, sin = jnp.cos(phi), jnp.sin(phi)
+    return cos * cx - sin * cy, sin * cx + cos * cy
+
+
 def _platform_wrench(params: RobotParams, motion: PlatformMotion, wrench):
-    """Eq. (10) for the platform, about its centre G; the external wrench acts at G."""
+    """Eq. (10) for the platform, about G; the external wrench acts at G.
+
+    With the centre of mass at ``C = G + c``, ``c = R(phi) platform_com``: ``a_C = a_G + phi'' k x
+    c - phi'^2 c``, ``F = m3 (a_C - g) - f_ext`` and ``M_G = J3 phi'' + c x m3 (a_C - g) - m_ext``
+    (``J3`` about C). With ``platform_com = 0`` this is the paper's ``m3 (a_G - g)``, ``J3 phi''``.
+    """
     acc = motion.acc
     m3, j3 = params.platform_mass, params.platform_inertia
-    fx = m3 * (acc[..., 0] - params.gravity[..., 0]) - wrench[..., 0]
-    fy = m3 * (acc[..., 1] - params.gravity[..., 1]) - wrench[..., 1]
-    return fx, fy, j3 * acc[..., 2] - wrench[..., 2]
+    cx, cy = _platform_com_offset(params, motion.pose[..., 2])
+    w, wd = motion.vel[..., 2], motion.acc[..., 2]
+    ix = m3 * (acc[..., 0] - wd * cy - w * w * cx - params.gravity[..., 0])
+    iy = m3 * (acc[..., 1] + wd * cx - w * w * cy - params.gravity[..., 1])
+    return ix - wrench[..., 0], iy - wrench[..., 1], j3 * wd + cross(cx, cy, ix, iy) - wrench[..., 2]
 
 
 @entry(**_LOADS_CHECKS)
@@ -193,7 +209,7 @@ def _virtual_work_loads(geo: kin.Geometry, legs: list[_LegWrench], platform, col
         # The terms in cols[j] are summed first and divided by det once (alpha, below): XLA does
         # not duplicate a division into its consumers, so it ends a stage that XLA:CPU, which has
         # no multi-output fusion, would otherwise recompute in each of the five output kernels
-        # (about 2x faster; benchmarks/README.md).
+        # (about 2x faster; benchmarks/NOTES.md).
         kx, ky, kw = cols[j]
         omega = [(-gi.ey * kx + gi.ex * ky + dot(gi.ex, gi.ey, gi.sx, gi.sy) * kw) / gi.l2 for gi in geo]
         others = sum(omega[i] * legs[i].rod_m for i in range(3) if i != j)
@@ -287,7 +303,7 @@ def _mask(loads: JointLoads) -> JointLoads:
     )
 
 
-@entry(static_argnames=_LOADS_OPTIONS, method=_check_method, **_LOADS_CHECKS)
+@entry(static_argnames=_LOADS_OPTIONS, method=_check_method, friction=check_friction, **_LOADS_CHECKS)
 def inverse_dynamics(
     params: RobotParams,
     motion: PlatformMotion,
@@ -296,6 +312,7 @@ def inverse_dynamics(
     method: str = "virtual_work",
     serial_tol: float = kin.SERIAL_TOL,
     parallel_tol: float = kin.PARALLEL_TOL,
+    friction=None,
 ) -> JointLoads:
     """Actuator forces and all joint forces and moments for a platform motion.
 
@@ -304,15 +321,23 @@ def inverse_dynamics(
     ``(Fx, Fy, Mz about G)`` on the platform, ``(..., 3)``. Poses out of reach or closer to a
     singularity than the tolerances give NaN loads and non-zero ``flags``. The result's dtype is
     the promotion of the params' and the motion's (cast both to float32 for a float32 run).
+    ``friction`` (a :class:`~prr3jax.Friction`) adds guide friction to the actuator forces, from
+    the guide's contact forces (:mod:`prr3jax.friction`); no other load changes.
     An eager call runs a compiled program: the first call of each shape compiles (about 1-2 s
     on a CPU), later ones reuse it (``prr3jax._entry``).
     """
     return inverse_dynamics_with_diagnostics(
-        params, motion, wrench=wrench, method=method, serial_tol=serial_tol, parallel_tol=parallel_tol
+        params,
+        motion,
+        wrench=wrench,
+        method=method,
+        serial_tol=serial_tol,
+        parallel_tol=parallel_tol,
+        friction=friction,
     )[0]
 
 
-@entry(static_argnames=_LOADS_OPTIONS, method=_check_method, **_LOADS_CHECKS)
+@entry(static_argnames=_LOADS_OPTIONS, method=_check_method, friction=check_friction, **_LOADS_CHECKS)
 def inverse_dynamics_with_diagnostics(
     params: RobotParams,
     motion: PlatformMotion,
@@ -321,6 +346,7 @@ def inverse_dynamics_with_diagnostics(
     method: str = "virtual_work",
     serial_tol: float = kin.SERIAL_TOL,
     parallel_tol: float = kin.PARALLEL_TOL,
+    friction=None,
 ) -> tuple[JointLoads, kin.Diagnostics]:
     """:func:`inverse_dynamics` and :func:`~prr3jax.kinematics.diagnostics` of the poses from one
     geometry: calling both separately computes the geometry twice (half the speed of a load map).
@@ -328,6 +354,7 @@ def inverse_dynamics_with_diagnostics(
     params = kin.check_params(params)
     motion = _check_motion(motion)
     wrench = _check_wrench(wrench, motion.pose)
+    friction = check_friction(friction)
     if method not in METHODS:
         raise ValueError(f"inverse_dynamics: unknown method {method!r}; expected one of {METHODS}")
     # non-finite inputs are flagged, and replaced by zeros so that no NaN reaches a gradient; the
@@ -346,6 +373,9 @@ def inverse_dynamics_with_diagnostics(
         loads = newton_euler_loads(params, motion, wrench)._replace(flags=flags)
     else:
         loads = _virtual_work(params, motion, wrench, jnp.all(flags == 0, axis=-1))._replace(flags=flags)
+    if friction is not None:
+        v10 = kin.stack_legs([kin.leg_rates(g, motion.vel).v10 for g in geo])
+        loads = add_guide_friction(params, loads, v10, friction)
     return _mask(loads), diag
 
 
@@ -354,6 +384,7 @@ def paper_components(params: RobotParams, pose, loads: JointLoads) -> PaperLoads
     """The paper's local-frame components (Figs. 2-13): ``f21`` along ``(u, n)`` of frame T1,
     ``f32`` along the rod and its left normal (frame T2)."""
     geo = kin.leg_geometry(kin.check_params(params), pose)
+    kin.check_batch_shapes("loads", jnp.shape(loads.actuator)[:-1], "pose", jnp.shape(pose)[:-1])
     f21, f32 = loads.slider_rod, loads.rod_platform
     st = kin.stack_legs
     return PaperLoads(

@@ -11,8 +11,10 @@ Planar vectors are kept as separate x and y arrays (struct of arrays); world-fra
 used throughout, so the paper's transformations ``a_{k,k-1}^T`` (eqs. 1-2) are identities on the
 world components and appear explicitly only in :func:`rotation_matrices`.
 
-Working mode (DESIGN.md section 1): with ``d = A3 - A0``,
-``l1 + lam = d.u - sqrt((d.u)^2 - |d|^2 + l2^2)``, so that ``u . e = sqrt(...)/l2 > 0``.
+Working mode (docs/conventions.md, Working mode): with ``d = A3 - A0``,
+``l1 + lam = d.u - m sqrt((d.u)^2 - |d|^2 + l2^2)``, so that ``u . e = m sqrt(...)/l2``, with
+``m = params.working_modes[i]`` in {+1, -1} (+1, the paper's branch: ``u . e > 0``). ``u . e`` keeps
+its sign everywhere; the serial margin is ``|u . e|``.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ._entry import entry
 from .model import RobotParams
@@ -35,6 +38,7 @@ __all__ = [
     "stack_masked",
     "check_vector3",
     "check_params",
+    "check_batch_shapes",
     "LegCoordinates",
     "RelativeRates",
     "RelativeAccelerations",
@@ -70,8 +74,24 @@ SERIAL_TOL = 1e-9
 PARALLEL_TOL = 1e-9
 
 
-def describe_flags(flag: int) -> str:
-    """Words for one leg's flag value."""
+def describe_flags(flag) -> str:
+    """Words for a flag value: one leg's (an integer), or each leg of an array of flags such as
+    a pose's ``loads.flags[k]`` (one line per leg, ``leg A: ...``; leading axes are indexed)."""
+    arr = np.asarray(flag)
+    if arr.dtype == bool or not np.issubdtype(arr.dtype, np.integer):
+        raise TypeError(f"describe_flags: expected integer flags (prr3jax.FLAG_*), got {flag!r}")
+    if arr.ndim == 0:
+        return _describe_flag(int(arr))
+    lines = []
+    for index in np.ndindex(arr.shape):
+        *lead, leg = index
+        where = f"[{', '.join(map(str, lead))}] " if lead else ""
+        name = f"leg {'ABC'[leg]}" if arr.shape[-1] == 3 else f"[{leg}]"
+        lines.append(f"{where}{name}: {_describe_flag(int(arr[index]))}")
+    return "\n".join(lines)
+
+
+def _describe_flag(flag: int) -> str:
     words = []
     if flag & FLAG_UNREACHABLE:
         words.append("out of reach (no real inverse-kinematics root)")
@@ -89,7 +109,14 @@ def describe_flags(flag: int) -> str:
 
 def check_vector3(name: str, value) -> jax.Array:
     """``value`` as a float array of shape ``(..., 3)``, or a clear error naming ``name``."""
-    arr = jnp.asarray(value)
+    if value is None or isinstance(value, str | bytes):
+        raise TypeError(f"{name}: expected a real float array of shape (..., 3), got {value!r}")
+    try:
+        arr = jnp.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(
+            f"{name}: expected a real float array of shape (..., 3), got {type(value).__name__} ({exc})"
+        ) from None
     if not (jnp.issubdtype(arr.dtype, jnp.floating) or jnp.issubdtype(arr.dtype, jnp.integer)):
         raise TypeError(f"{name}: expected a real float array of shape (..., 3), got dtype {arr.dtype}")
     if arr.ndim == 0 or arr.shape[-1] != 3:
@@ -97,6 +124,24 @@ def check_vector3(name: str, value) -> jax.Array:
     if jnp.issubdtype(arr.dtype, jnp.integer):
         arr = arr.astype(jnp.zeros(()).dtype)
     return arr
+
+
+def check_batch_shapes(name: str, shape, other: str, other_shape) -> tuple[int, ...]:
+    """The broadcast of two batch shapes, or a ``ValueError`` naming both and the rule."""
+    try:
+        return tuple(np.broadcast_shapes(tuple(shape), tuple(other_shape)))
+    except ValueError:
+        example = (
+            f"; e.g. {shape[0]} designs at each of {other_shape[0]} poses: designs ({shape[0]}, 1) with "
+            f"poses ({other_shape[0]}, 3), or map over the designs with jax.vmap"
+            if "design" in name and len(shape) == 1 and len(other_shape) == 1
+            else ""
+        )
+        raise ValueError(
+            f"{name} has batch shape {tuple(shape)} and {other} has batch shape {tuple(other_shape)}: "
+            "they must be equal or broadcast together (NumPy rules, aligned at the right; a 1 or a "
+            f"missing axis repeats){example}"
+        ) from None
 
 
 def check_params(params) -> RobotParams:
@@ -140,7 +185,7 @@ class LegGeometry(NamedTuple):
     lam: jax.Array  # actuated displacement lambda_10
     l1: jax.Array
     l2: jax.Array
-    ue: jax.Array  # u . e (> 0 in the working mode; 0 at a serial singularity)
+    ue: jax.Array  # u . e (its sign is the leg's working mode; 0 at a serial singularity)
     reachable: jax.Array  # bool: the leg's inverse kinematics has a real root
 
 
@@ -172,11 +217,14 @@ def _platform_vertices(params: RobotParams, phi):
 def leg_geometry(params: RobotParams, pose) -> Geometry:
     """Eq. (5) solved in closed form for each leg, with the points and directions dynamics needs.
 
-    The legs are unrolled (one array per leg quantity) and the platform vertices use one sine and
-    cosine of phi per pose (angle addition, :func:`_platform_vertices`). Unreachable legs get
-    placeholder finite values and ``reachable = False``; callers mask them.
+    Leg i takes the root of ``params.working_modes[i]`` (+1: ``l1 + lam = d.u - sqrt(...)``, the
+    paper's, ``u.e > 0``; -1: ``d.u + sqrt(...)``, ``u.e < 0``). The legs are unrolled (one array
+    per leg quantity) and the platform vertices use one sine and cosine of phi per pose (angle
+    addition, :func:`_platform_vertices`). Unreachable legs get placeholder finite values and
+    ``reachable = False``; callers mask them.
     """
     pose = check_vector3("pose", pose)
+    check_batch_shapes("params (a stack of designs)", jnp.shape(params.base_radius), "pose", pose.shape[:-1])
     x, y = pose[..., 0], pose[..., 1]
     vertices = _platform_vertices(params, pose[..., 2])
     l0 = params.base_radius
@@ -192,14 +240,14 @@ def leg_geometry(params: RobotParams, pose) -> Geometry:
         disc = du * du - (dx * dx + dy * dy) + l2 * l2
         reachable = disc > 0
         root = jnp.sqrt(keep_where(reachable, disc))
-        s = du - root  # l1 + lambda (working mode of the central configuration)
+        mode = params.working_modes[i]  # static: +1 the paper's root, -1 the other
+        s = du - root if mode > 0 else du + root  # l1 + lambda
+        ue = root / l2 if mode > 0 else -root / l2  # u . e = (du - s) / l2
         ex, ey = (dx - s * ux) / l2, (dy - s * uy) / l2
         lam = s - l1
         ux, uy, l1, l2 = (jnp.broadcast_to(v, s.shape) for v in (ux, uy, l1, l2))
         legs.append(
-            LegGeometry(
-                ux, uy, ex, ey, sx, sy, a0x + lam * ux, a0y + lam * uy, lam, l1, l2, root / l2, reachable
-            )
+            LegGeometry(ux, uy, ex, ey, sx, sy, a0x + lam * ux, a0y + lam * uy, lam, l1, l2, ue, reachable)
         )
     return tuple(legs)
 
@@ -276,7 +324,7 @@ class RelativeAccelerations(NamedTuple):
 def _solve_leg(g: LegGeometry, rhs_x, rhs_y):
     """Solve ``a u + b l2 e_perp = rhs`` for one leg (the 2x2 block of eqs. 6, 7 and 9): ``e .``
     of both sides gives ``a (u . e) = e . rhs``, then ``e x`` of the rest gives ``b``."""
-    a = dot(g.ex, g.ey, rhs_x, rhs_y) / keep_where(g.ue > 0, g.ue)
+    a = dot(g.ex, g.ey, rhs_x, rhs_y) / keep_where(g.ue != 0, g.ue)  # either working mode
     b = cross(g.ex, g.ey, rhs_x - a * g.ux, rhs_y - a * g.uy) / g.l2
     return a, b
 
@@ -313,15 +361,18 @@ def relative_velocities(params: RobotParams, pose, vel) -> RelativeRates:
     out of reach."""
     geo = leg_geometry(check_params(params), pose)
     vel = check_vector3("vel", vel)
+    check_batch_shapes("vel", vel.shape[:-1], "pose", jnp.shape(pose)[:-1])
     return RelativeRates(*stack_masked(geo, [leg_rates(g, vel) for g in geo]))
 
 
 @entry(**_ACC)
 def relative_accelerations(params: RobotParams, pose, vel, acc) -> RelativeAccelerations:
-    """Eq. (9), per leg: ``gamma10``, ``eps21``, ``eps32`` (misprints corrected, DESIGN.md 3); NaN
+    """Eq. (9), per leg: ``gamma10``, ``eps21``, ``eps32`` (misprints corrected, docs/conventions.md); NaN
     for legs out of reach."""
     geo = leg_geometry(check_params(params), pose)
     vel, acc = check_vector3("vel", vel), check_vector3("acc", acc)
+    for name, a in (("vel", vel), ("acc", acc)):
+        check_batch_shapes(name, a.shape[:-1], "pose", jnp.shape(pose)[:-1])
     per_leg = [leg_accelerations(g, acc, leg_rates(g, vel)) for g in geo]
     return RelativeAccelerations(*stack_masked(geo, per_leg))
 
@@ -380,7 +431,7 @@ class Diagnostics(NamedTuple):
     """Per-pose reach and singularity measures."""
 
     reachable: jax.Array  # (..., 3) bool
-    serial_margin: jax.Array  # (..., 3): u_i . e_i = cos of the angle rod-guide; 0 is singular
+    serial_margin: jax.Array  # (..., 3): |u_i . e_i| = |cos| of the angle rod-guide; 0 is singular
     parallel_margin: jax.Array  # (...,): |det J_p D| / prod |rows|, in [0, 1]; 0 is singular
     flags: jax.Array  # (..., 3) int32 bit flags (FLAG_*)
 
@@ -398,7 +449,7 @@ def geometry_diagnostics(params: RobotParams, geo: Geometry, det, serial_tol, pa
         norms = norms * jnp.sqrt(1.0 + c * c)  # |e| = 1
     parallel = jnp.abs(det / r) / norms
     reach = stack_legs([g.reachable for g in geo])
-    ue = stack_legs([g.ue for g in geo])
+    ue = jnp.abs(stack_legs([g.ue for g in geo]))  # |u . e|: either working mode
     all_reach = jnp.all(reach, axis=-1)
     flags = jnp.where(reach, 0, FLAG_UNREACHABLE)
     flags = flags | jnp.where(reach & (ue <= serial_tol), FLAG_SERIAL, 0)
@@ -413,7 +464,7 @@ def geometry_diagnostics(params: RobotParams, geo: Geometry, det, serial_tol, pa
 
 @entry(static_argnames=_TOLS, **_POSE)
 def diagnostics(params: RobotParams, pose, *, serial_tol=SERIAL_TOL, parallel_tol=PARALLEL_TOL):
-    """Each leg's reach, the serial margin ``u . e`` and the parallel margin of a pose."""
+    """Each leg's reach, the serial margin ``|u . e|`` and the parallel margin of a pose."""
     params = check_params(params)
     geo = leg_geometry(params, pose)
     return geometry_diagnostics(params, geo, platform_adjugate(geo)[1], serial_tol, parallel_tol)
@@ -426,8 +477,14 @@ def diagnostics(params: RobotParams, pose, *, serial_tol=SERIAL_TOL, parallel_to
 def forward_kinematics(params: RobotParams, lam, initial_pose=None, *, iterations: int = 30):
     """Pose ``(x, y, phi)`` with slider displacements ``lam`` (``(3,)``), in the working mode.
 
-    Newton iterations on ``inverse_kinematics(pose).lam = lam`` from ``initial_pose`` (default:
-    the central configuration), so the solution keeps the inverse kinematics' working mode.
+    Newton iterations on ``inverse_kinematics(pose).lam = lam`` from ``initial_pose``, so the
+    solution is in ``params.working_modes`` (the residual is that of the inverse kinematics' root)
+    and ``converged`` tests the same root. Default start: the central configuration, or, where
+    that pose is flagged in the params' working modes (e.g. every leg of the paper's robot in mode
+    -1 makes it a parallel singularity), the central position turned by ``phi = 0.1`` rad.
+    Several platform poses (assembly modes) may close the legs in the same working modes; Newton
+    may reach another one than expected (more often with legs in mode -1): pass an
+    ``initial_pose`` near the one meant, or find them all.
     Differentiable by the implicit function theorem (``jax.lax.custom_root``). Returns
     ``(pose, converged)``; single pose only (``jax.vmap`` for batches).
     """
@@ -437,7 +494,9 @@ def forward_kinematics(params: RobotParams, lam, initial_pose=None, *, iteration
         raise ValueError(f"forward_kinematics: lam must have shape (3,), got {lam.shape}")
     dtype = jnp.result_type(lam, params.rod_length)
     if initial_pose is None:
-        initial_pose = jnp.zeros(3, dtype)
+        central = jnp.zeros(3, dtype)
+        flagged = jnp.any(diagnostics(params, central, parallel_tol=1e-6).flags != 0)
+        initial_pose = jnp.where(flagged, jnp.array([0.0, 0.0, 0.1], dtype), central)
     initial_pose = check_vector3("initial_pose", initial_pose).astype(dtype)
 
     def residual(pose):

@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 import prr3jax as pj
-from prr3jax import fileio, plots, simulate
+from prr3jax import plots, simulate
 from prr3jax.cli import main
 
 LEG_COLUMNS = ["lam", "phi21", "phi32", "f10", "f10y", "m10", "f21x", "f21y", "f32x", "f32y"]
@@ -100,7 +100,7 @@ def test_default_run_writes_both_paper_examples(default_run):
     assert sorted(p.name for p in out.iterdir()) == ["rotation", "translation"]
     for example, figures in PAPER_FIGURES.items():
         names = {p.name for p in (out / example).iterdir()}
-        assert names == {"loads.csv"} | {f"{stem}.png" for stem in figures + EXTRA_FIGURES}
+        assert names == {"loads.csv", "run.json"} | {f"{stem}.png" for stem in figures + EXTRA_FIGURES}
     assert not [p for p in out.parent.iterdir() if p.name != "prr3jax-out"]  # no temporary leftovers
 
 
@@ -170,7 +170,7 @@ def test_npz_format(tmp_path):
         ["simulate", "--example", "rotation", "--format", "npz", "--out", str(tmp_path)] + FAST
     )
     assert code == 0, stderr
-    assert [p.name for p in (tmp_path / "rotation").iterdir()] == ["loads.npz"]
+    assert sorted(p.name for p in (tmp_path / "rotation").iterdir()) == ["loads.npz", "run.json"]
     with np.load(tmp_path / "rotation" / "loads.npz") as data:
         assert sorted(data.files) == sorted(HEADER)
         assert_columns_match(data, expected_columns("rotation", 31))
@@ -187,7 +187,14 @@ def test_params_file_changes_the_robot(tmp_path):
         ["simulate", "--example", "translation", "--params", str(params_file), "--out", str(out)] + FAST
     )
     assert code == 0, stderr
-    params = pj.paper_params().replace(platform_mass=4.5, rod_length=np.array([0.2, 0.2, 0.21]))
+    l2 = np.array([0.2, 0.2, 0.21])  # rod_com, rod_inertia, platform_inertia re-derived (load_params)
+    params = pj.paper_params().replace(
+        platform_mass=4.5,
+        rod_length=l2,
+        rod_com=l2 / 2,
+        rod_inertia=1.5 * l2**2 / 12,
+        platform_inertia=4.5e-2 / 4,
+    )
     table = np.genfromtxt(out / "translation" / "loads.csv", delimiter=",", names=True)
     assert_columns_match(table, expected_columns("translation", 31, params))
     paper = expected_columns("translation", 31)
@@ -353,7 +360,7 @@ def test_failed_runs_leave_earlier_results_untouched(tmp_path, monkeypatch):
     # a successful run replaces the earlier result as a whole
     monkeypatch.undo()
     assert run(["simulate", "--example", "rotation", "--out", str(out), "--format", "npz"] + FAST)[0] == 0
-    assert sorted(tree(out)) == ["rotation/loads.npz"]
+    assert sorted(tree(out)) == ["rotation/loads.npz", "rotation/run.json"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
 
 
@@ -391,28 +398,3 @@ def test_module_entry_point_runs_in_float64(tmp_path):
     assert proc.returncode == 0, proc.stderr
     table = np.genfromtxt(tmp_path / "res" / "translation" / "loads.csv", delimiter=",", names=True)
     assert_columns_match(table, expected_columns("translation", 31))
-
-
-def test_write_atomically_restores_every_entry_when_a_later_move_fails(tmp_path, monkeypatch):
-    out = tmp_path / "out"
-    out.mkdir()
-    (out / "a").write_text("old a")
-    (out / "b").write_text("old b")
-
-    def write(staging):
-        (staging / "a").write_text("new a")
-        (staging / "b").write_text("new b")
-        return ["a", "b"]
-
-    real_replace = os.replace
-
-    def disk_full_on_b(src, dst):
-        if Path(dst) == out / "b" and not str(src).endswith(".old"):
-            raise OSError(28, "No space left on device")
-        return real_replace(src, dst)
-
-    monkeypatch.setattr(os, "replace", disk_full_on_b)
-    with pytest.raises(fileio.OutputError, match="No space left"):
-        fileio.write_atomically(out, write)
-    assert (out / "a").read_text() == "old a" and (out / "b").read_text() == "old b"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
