@@ -16,7 +16,7 @@ def test_final_evaluation_is_not_a_step(capsys):
     # optimize: ``steps`` steps, then one evaluation of the last iterate
     assert len(list(progress(range(201), total=200, desc="optimize"))) == 201
     err = capsys.readouterr().err
-    assert "200/200" in _last_line(err) and "201" not in err
+    assert "200/200" in _last_line(err) and "/201" not in err and "201/" not in err
 
 
 def test_disabled_bar_is_silent(capsys):
