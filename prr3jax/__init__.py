@@ -24,6 +24,7 @@ from .dynamics import body_wrenches as body_wrenches
 from .dynamics import inverse_dynamics as inverse_dynamics
 from .dynamics import paper_components as paper_components
 from .kinematics import FLAG_NONFINITE as FLAG_NONFINITE
+from .kinematics import FLAG_OVERFLOW as FLAG_OVERFLOW
 from .kinematics import FLAG_PARALLEL as FLAG_PARALLEL
 from .kinematics import FLAG_SERIAL as FLAG_SERIAL
 from .kinematics import FLAG_UNREACHABLE as FLAG_UNREACHABLE
@@ -31,6 +32,7 @@ from .kinematics import Diagnostics as Diagnostics
 from .kinematics import LegCoordinates as LegCoordinates
 from .kinematics import RelativeAccelerations as RelativeAccelerations
 from .kinematics import RelativeRates as RelativeRates
+from .kinematics import default_tolerances as default_tolerances
 from .kinematics import describe_flags as describe_flags
 from .kinematics import diagnostics as diagnostics
 from .kinematics import forward_kinematics as forward_kinematics

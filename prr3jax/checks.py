@@ -49,6 +49,16 @@ def check_devices(devices) -> list:
 _diagnostics_jit = jax.jit(kin.diagnostics)
 
 
+@jax.jit
+def _motion_diagnostics(params, motion, serial_tol, parallel_tol):
+    """Diagnostics of a motion with the flags of its loads (``FLAG_OVERFLOW`` included)."""
+    from .dynamics import inverse_dynamics_with_diagnostics
+
+    return inverse_dynamics_with_diagnostics(
+        params, motion, serial_tol=serial_tol, parallel_tol=parallel_tol
+    )[1]
+
+
 class WorkspaceError(ValueError):
     """A pose is out of reach or singular. Attributes: ``leg``, ``sample``, ``pose``, ``reason``."""
 
@@ -69,12 +79,14 @@ def check_motion(
     params: RobotParams,
     pose,
     *,
-    serial_tol: float = kin.SERIAL_TOL,
-    parallel_tol: float = kin.PARALLEL_TOL,
+    serial_tol: float | None = kin.SERIAL_TOL,
+    parallel_tol: float | None = kin.PARALLEL_TOL,
     warn_margin: float = 0.05,
 ) -> kin.Diagnostics:
     """Raise :class:`WorkspaceError` at the first pose (``(..., 3)``, or a ``PlatformMotion``) that
-    is out of reach or singular; warn when a valid pose has a margin below ``warn_margin``.
+    is out of reach or singular, or (for a motion) whose loads overflow; warn when a valid pose has
+    a margin below ``warn_margin``. The tolerances default (None) to those of
+    :func:`~prr3jax.inverse_dynamics` (:func:`~prr3jax.default_tolerances` of the dtype).
 
     Returns the diagnostics of all poses.
     """
@@ -88,15 +100,19 @@ def check_motion(
         if not np.all(np.isfinite(arr)):
             idx = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
             raise ValueError(f"{name}: non-finite value {arr[idx].item()} at index {idx} (x, y, phi last)")
+    motion = None
     if isinstance(pose, PlatformMotion):
         if not pose.pose.shape == pose.vel.shape == pose.acc.shape:
             raise ValueError(
                 "motion: pose, vel and acc must have the same shape, got "
                 f"{pose.pose.shape}, {pose.vel.shape}, {pose.acc.shape}"
             )
-        pose = pose.pose
+        motion, pose = pose, pose.pose
     pose_np = np.asarray(kin.check_vector3("pose", pose))
-    diag = _diagnostics_jit(params, pose_np, serial_tol=serial_tol, parallel_tol=parallel_tol)
+    if motion is None:
+        diag = _diagnostics_jit(params, pose_np, serial_tol=serial_tol, parallel_tol=parallel_tol)
+    else:
+        diag = _motion_diagnostics(kin.check_params(params), motion, serial_tol, parallel_tol)
     flags = np.asarray(diag.flags)
     flat = flags.reshape(-1, 3)
     bad = np.flatnonzero(np.any(flat != 0, axis=-1))

@@ -254,10 +254,48 @@ def _virtual_work_jvp(primals, tangents):
     ``J_p^-1`` (gradient of ``sum(f10**2)`` on 16 384 poses: 7.3-8.2 ms against 10.3-11.3 ms)."""
     params, motion, wrench, valid = primals
     geo, cols, det, loads = _solve_virtual_work(params, motion, wrench, valid)
+    # where the loads overflowed (flagged FLAG_OVERFLOW by the caller) the derivative is taken at
+    # zero loads, velocity, acceleration and wrench instead, so that no inf or NaN reaches it
+    fits = _finite_loads(loads)
+    safe = _keep_finite(fits, loads)
+    motion = PlatformMotion(motion.pose, *(jnp.where(fits[..., None], a, 0) for a in motion[1:]))
+    wrench = jnp.where(fits[..., None], wrench, 0)
     _, (legs_dot, platform_dot) = jax.jvp(
-        lambda p, m, w: _balance_residual(p, m, w, loads), (params, motion, wrench), tangents[:3]
+        lambda p, m, w: _balance_residual(p, m, w, safe), (params, motion, wrench), tangents[:3]
     )
-    return loads, _virtual_work_loads(geo, legs_dot, platform_dot, cols, det)
+    return loads, _keep_finite(fits, _virtual_work_loads(geo, legs_dot, platform_dot, cols, det))
+
+
+def _finite_loads(loads: JointLoads) -> jax.Array:
+    """``(...)`` bool: every one of the 21 loads of the pose is finite."""
+    ok = [jnp.all(jnp.isfinite(x), axis=-1) for x in loads[:3]]
+    ok += [jnp.all(jnp.isfinite(x), axis=(-2, -1)) for x in loads[3:5]]
+    return ok[0] & ok[1] & ok[2] & ok[3] & ok[4]
+
+
+def _keep_finite(fits, loads: JointLoads) -> JointLoads:
+    """``loads`` where ``fits``, zero elsewhere (the flags are kept)."""
+    return loads._replace(
+        **{
+            k: jnp.where(fits.reshape(fits.shape + (1,) * (x.ndim - fits.ndim)), x, 0)
+            for k, x in zip(loads._fields[:5], loads[:5], strict=True)
+        }
+    )
+
+
+def _newton_euler(params: RobotParams, motion: PlatformMotion, wrench, valid):
+    """The Newton-Euler loads and where they are finite, by the safe-solve pattern: a first solve
+    without derivatives finds the poses whose loads overflow; the solve that is differentiated
+    gets, at those and at the flagged poses, zero velocity, acceleration and wrench and the
+    identity for its 21x21 matrix (:func:`~prr3jax.newton_euler.newton_euler_loads`' ``valid``),
+    so that its derivative stays finite there."""
+    from .newton_euler import newton_euler_loads
+
+    trial = newton_euler_loads(*jax.lax.stop_gradient((params, motion, wrench)), valid=valid)
+    fits = _finite_loads(trial)
+    ok = valid & fits
+    motion = PlatformMotion(motion.pose, *(jnp.where(ok[..., None], a, 0) for a in motion[1:]))
+    return newton_euler_loads(params, motion, jnp.where(ok[..., None], wrench, 0), valid=ok), fits
 
 
 def _mask(loads: JointLoads) -> JointLoads:
@@ -274,16 +312,20 @@ def inverse_dynamics(
     *,
     wrench=None,
     method: str = "virtual_work",
-    serial_tol: float = kin.SERIAL_TOL,
-    parallel_tol: float = kin.PARALLEL_TOL,
+    serial_tol: float | None = kin.SERIAL_TOL,
+    parallel_tol: float | None = kin.PARALLEL_TOL,
 ) -> JointLoads:
     """Actuator forces and all joint forces and moments for a platform motion.
 
     ``method="virtual_work"`` (default) is the paper's eqs. (10)-(17); ``"newton_euler"`` solves
     the 21 per-body balance equations instead (independent check). ``wrench`` is an external
     ``(Fx, Fy, Mz about G)`` on the platform, ``(..., 3)``. Poses out of reach or closer to a
-    singularity than the tolerances give NaN loads and non-zero ``flags``. The result's dtype is
-    the promotion of the params' and the motion's (cast both to float32 for a float32 run).
+    singularity than the tolerances give NaN loads and non-zero ``flags``; so do poses whose loads
+    overflow (``FLAG_OVERFLOW``; their derivatives are zero, never NaN). The tolerances default
+    (None) to :func:`~prr3jax.default_tolerances` of the dtype: ``serial_tol = 64 sqrt(eps)`` on
+    ``u.e``, ``parallel_tol = sqrt(eps)`` on the parallel margin, below which the loads are
+    rounding noise. The result's dtype is the promotion of the params' and the motion's (cast both
+    to float32 for a float32 run).
     """
     return inverse_dynamics_with_diagnostics(
         params, motion, wrench=wrench, method=method, serial_tol=serial_tol, parallel_tol=parallel_tol
@@ -296,12 +338,13 @@ def inverse_dynamics_with_diagnostics(
     *,
     wrench=None,
     method: str = "virtual_work",
-    serial_tol: float = kin.SERIAL_TOL,
-    parallel_tol: float = kin.PARALLEL_TOL,
+    serial_tol: float | None = kin.SERIAL_TOL,
+    parallel_tol: float | None = kin.PARALLEL_TOL,
 ) -> tuple[JointLoads, kin.Diagnostics]:
     """:func:`inverse_dynamics` and :func:`~prr3jax.kinematics.diagnostics` of the poses from one
     geometry: calling both separately computes the geometry twice (half the speed of a load map).
-    A non-finite pose gets the diagnostics of the zero pose (its loads are flagged)."""
+    A non-finite pose gets the diagnostics of the zero pose; the diagnostics' ``flags`` are those
+    of the loads (with ``FLAG_NONFINITE`` and ``FLAG_OVERFLOW``)."""
     params = kin.check_params(params)
     motion = _check_motion(motion)
     wrench = _check_wrench(wrench, motion.pose)
@@ -317,13 +360,15 @@ def inverse_dynamics_with_diagnostics(
     geo = kin.leg_geometry(params, motion.pose)
     diag = kin.geometry_diagnostics(params, geo, kin.platform_adjugate(geo)[1], serial_tol, parallel_tol)
     flags = diag.flags | jnp.where(finite, 0, kin.FLAG_NONFINITE)[..., None]
+    valid = jnp.all(flags == 0, axis=-1)
     if method == "newton_euler":
-        from .newton_euler import newton_euler_loads
-
-        loads = newton_euler_loads(params, motion, wrench)._replace(flags=flags)
+        loads, fits = _newton_euler(params, motion, wrench, valid)
     else:
-        loads = _virtual_work(params, motion, wrench, jnp.all(flags == 0, axis=-1))._replace(flags=flags)
-    return _mask(loads), diag
+        loads = _virtual_work(params, motion, wrench, valid)
+        fits = _finite_loads(loads)
+    # finite inputs, non-finite loads: an overflow (e.g. the v^2 terms of eqs. 9-10 for huge rates)
+    flags = flags | jnp.where(valid & ~fits, kin.FLAG_OVERFLOW, 0)[..., None]
+    return _mask(loads._replace(flags=flags)), diag._replace(flags=flags)
 
 
 def paper_components(params: RobotParams, pose, loads: JointLoads) -> PaperLoads:

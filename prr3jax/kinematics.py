@@ -41,6 +41,11 @@ __all__ = [
     "FLAG_SERIAL",
     "FLAG_PARALLEL",
     "FLAG_NONFINITE",
+    "FLAG_OVERFLOW",
+    "SERIAL_TOL_FACTOR",
+    "PARALLEL_TOL_FACTOR",
+    "default_tolerances",
+    "resolve_tolerances",
     "describe_flags",
     "leg_geometry",
     "leg_rates",
@@ -63,9 +68,44 @@ FLAG_UNREACHABLE = 1  # no real root of the inverse kinematics for this leg
 FLAG_SERIAL = 2  # rod (nearly) perpendicular to its guide: u . e <= serial_tol
 FLAG_PARALLEL = 4  # platform Jacobian (nearly) singular: set on every leg
 FLAG_NONFINITE = 8  # a pose, velocity, acceleration or wrench component is NaN or infinite
+FLAG_OVERFLOW = 16  # finite inputs, but a computed load is NaN or infinite: set on every leg
 
-SERIAL_TOL = 1e-9
-PARALLEL_TOL = 1e-9
+#: Defaults of every ``serial_tol`` / ``parallel_tol`` argument: None, the dtype rule of
+#: :func:`default_tolerances`.
+SERIAL_TOL = None
+PARALLEL_TOL = None
+#: ``serial_tol = SERIAL_TOL_FACTOR * sqrt(eps)``, ``parallel_tol = PARALLEL_TOL_FACTOR * sqrt(eps)``.
+SERIAL_TOL_FACTOR = 64.0
+PARALLEL_TOL_FACTOR = 1.0
+
+
+def default_tolerances(dtype) -> tuple[float, float]:
+    """``(serial_tol, parallel_tol)`` for a computation in ``dtype``: below them the loads are
+    rounding noise (float64: 9.5e-7 and 1.5e-8; float32: 0.022 and 3.5e-4).
+
+    Serial: ``u.e = sqrt(disc) / l2`` with ``disc = (d.u)^2 - |d|^2 + l2^2`` (eq. 5), a difference
+    of squares of size ``S^2`` (``S = max(|d|, l2)``, ``S / l2`` about 2), so rounding (of the pose
+    too) leaves ``disc`` uncertain by ``k eps S^2`` (``k`` a few units): ``u.e`` is uncertain by
+    about ``sqrt(k eps) S / l2`` at the singularity, and the loads, which grow like ``(u.e)^-3``
+    through the accelerations (eqs. 6 and 9), by ``1.5 k eps (S / l2)^2 / (u.e)^2`` relative.
+    ``u.e <= 64 sqrt(eps)`` bounds that at about 1 %; a margin within a few ``sqrt(eps)`` of zero
+    is noise whose sign and size change between ``jit`` and eager calls.
+
+    Parallel: the loads are the adjugate of ``J_p`` over ``det J_p`` (eq. 7 by Cramer's rule);
+    rounding leaves the normalised determinant (the parallel margin) uncertain by ``k eps``, so
+    the loads by ``k eps / margin`` relative: ``margin <= sqrt(eps)`` keeps at least about half
+    of their digits.
+    """
+    root = math.sqrt(float(jnp.finfo(dtype).eps))
+    return SERIAL_TOL_FACTOR * root, PARALLEL_TOL_FACTOR * root
+
+
+def resolve_tolerances(dtype, serial_tol=None, parallel_tol=None):
+    """``serial_tol``, ``parallel_tol`` with each None replaced by :func:`default_tolerances`."""
+    serial, parallel = default_tolerances(dtype)
+    return (serial if serial_tol is None else serial_tol), (
+        parallel if parallel_tol is None else parallel_tol
+    )
 
 
 def describe_flags(flag: int) -> str:
@@ -79,6 +119,8 @@ def describe_flags(flag: int) -> str:
         words.append("parallel singularity (platform Jacobian singular)")
     if flag & FLAG_NONFINITE:
         words.append("non-finite input (NaN or inf in the pose, velocity, acceleration or wrench)")
+    if flag & FLAG_OVERFLOW:
+        words.append("non-finite result (overflow: velocity, acceleration or wrench too large)")
     return "; ".join(words) if words else "ok"
 
 
@@ -364,7 +406,10 @@ def geometry_diagnostics(params: RobotParams, geo: Geometry, det, serial_tol, pa
 
     The parallel margin is ``|det J_p D|`` over the product of the row norms of ``J_p D``, with
     ``D = diag(1, 1, 1/r)`` making the moment column dimensionless (Hadamard: within [0, 1]).
+    A leg is flagged serial where ``u.e <= serial_tol``, every leg parallel where the margin is
+    ``<= parallel_tol``; None is the rule of :func:`default_tolerances` for the dtype of ``geo``.
     """
+    serial_tol, parallel_tol = resolve_tolerances(geo[0].ue.dtype, serial_tol, parallel_tol)
     r = params.platform_radius
     norms = 1.0
     for g in geo:
@@ -386,7 +431,8 @@ def geometry_diagnostics(params: RobotParams, geo: Geometry, det, serial_tol, pa
 
 
 def diagnostics(params: RobotParams, pose, *, serial_tol=SERIAL_TOL, parallel_tol=PARALLEL_TOL):
-    """Each leg's reach, the serial margin ``u . e`` and the parallel margin of a pose."""
+    """Each leg's reach, the serial margin ``u . e`` and the parallel margin of a pose; flags
+    where they are at or below the tolerances (None: :func:`default_tolerances` of the dtype)."""
     params = check_params(params)
     geo = leg_geometry(params, pose)
     return geometry_diagnostics(params, geo, platform_adjugate(geo)[1], serial_tol, parallel_tol)

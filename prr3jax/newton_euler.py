@@ -71,11 +71,14 @@ def body_states(params: RobotParams, motion: PlatformMotion) -> BodyStates:
     return BodyStates(pos, vel, acc)
 
 
-def newton_euler_loads(params: RobotParams, motion: PlatformMotion, wrench):
+def newton_euler_loads(params: RobotParams, motion: PlatformMotion, wrench, valid=None):
     """All 21 joint loads by the Newton-Euler equations of each body, one linear solve per pose.
 
     Unknowns per leg i (columns ``7 i + k``): f10, f10y, m10, f21 (x0, y0), f32 (x0, y0); the
-    conventions of DESIGN.md section 1. Returns a ``JointLoads`` with zero flags.
+    conventions of docs/conventions.md. Returns a ``JointLoads`` with zero flags. Where ``valid``
+    (``(...)`` bool) is False the matrix is replaced by the identity and the right-hand side by
+    zero before the solve (zero loads), so that a singular matrix at a flagged pose puts no inf or
+    NaN into the loads' derivatives (the double-``where`` pattern).
     """
     st = body_states(params, motion)
     pose, acc = motion.pose, motion.acc
@@ -130,6 +133,10 @@ def newton_euler_loads(params: RobotParams, motion: PlatformMotion, wrench):
     b = b.at[..., 18].set(m3 * (acc[..., 0] - gx[..., 0]) - wrench[..., 0])
     b = b.at[..., 19].set(m3 * (acc[..., 1] - gy[..., 0]) - wrench[..., 1])
     b = b.at[..., 20].set(j3 * acc[..., 2] - wrench[..., 2])
+    if valid is not None:
+        ok = jnp.broadcast_to(valid, batch)
+        A = jnp.where(ok[..., None, None], A, jnp.eye(21, dtype=dtype))
+        b = jnp.where(ok[..., None], b, 0)
     x = jnp.linalg.solve(A, b[..., None])[..., 0].reshape(batch + (3, 7))
     return JointLoads(
         actuator=x[..., 0],

@@ -43,7 +43,15 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .checks import check_devices, positive_count
 from .dynamics import inverse_dynamics, inverse_dynamics_with_diagnostics
-from .kinematics import PARALLEL_TOL, SERIAL_TOL, Diagnostics, check_params, diagnostics
+from .kinematics import (
+    FLAG_OVERFLOW,
+    PARALLEL_TOL,
+    SERIAL_TOL,
+    Diagnostics,
+    check_params,
+    diagnostics,
+    resolve_tolerances,
+)
 from .model import RobotParams
 from .motion import PlatformMotion
 from .progress import progress as progress_bar
@@ -212,15 +220,20 @@ def _envelope(params, pose, vel, accs, wrench, tols):
 
     def actuator(a):
         motion = _motion(pose, vel, a)
-        return inverse_dynamics(
+        loads = inverse_dynamics(
             params, motion, wrench=wrench, serial_tol=serial_tol, parallel_tol=parallel_tol
-        ).actuator
+        )
+        return loads.actuator, loads.flags & FLAG_OVERFLOW
 
-    peak, worst = _max_abs(jax.vmap(actuator)(accs), 0)
+    forces, overflow = jax.vmap(actuator)(accs)
+    peak, worst = _max_abs(forces, 0)
+    # a pose whose loads overflow for one of the accelerations has no finite worst case
+    overflow = jnp.max(overflow, axis=0)
+    diag = diagnostics(params, pose, serial_tol=serial_tol, parallel_tol=parallel_tol)
     return (
-        peak,
+        jnp.where(overflow > 0, jnp.nan, peak),
         worst.astype(jnp.int32),
-        diagnostics(params, pose, serial_tol=serial_tol, parallel_tol=parallel_tol),
+        diag._replace(flags=diag.flags | overflow),
     )
 
 
@@ -317,6 +330,7 @@ def _grid(params, x, y, phi, vel, acc, wrench, devices, serial_tol, parallel_tol
     vectors = [_check_vector(n, v, dtype) for n, v in (("vel", vel), ("acc", acc), ("wrench", wrench))]
     mesh = Mesh(np.array(_check_devices(devices)), (AXIS,))
     tols = []
+    serial_tol, parallel_tol = resolve_tolerances(dtype, serial_tol, parallel_tol)
     for name, tol in (("serial_tol", serial_tol), ("parallel_tol", parallel_tol)):
         if not (np.ndim(tol) == 0 and np.isfinite(tol) and 0 <= tol < 1):
             raise ValueError(f"{name}: expected a margin in [0, 1), got {tol!r}")
@@ -419,8 +433,8 @@ def load_map(
     devices: Sequence[jax.Device] | None = None,
     progress: bool | None = None,
     max_output_bytes: int = MAX_OUTPUT_BYTES,
-    serial_tol: float = SERIAL_TOL,
-    parallel_tol: float = PARALLEL_TOL,
+    serial_tol: float | None = SERIAL_TOL,
+    parallel_tol: float | None = PARALLEL_TOL,
 ) -> LoadMap:
     """All joint loads (eqs. 10-17) on the grid ``meshgrid(x, y, phi, indexing="ij")``.
 
@@ -432,8 +446,10 @@ def load_map(
     shows a bar over chunks (``None``: when there are several). Outputs above
     ``max_output_bytes`` raise ``ValueError``: use :func:`peak_map` for such grids.
     ``serial_tol`` / ``parallel_tol``: poses whose serial margin ``u.e`` or parallel margin is at
-    or below them are flagged and NaN (raise them, e.g. to 0.05, so that the huge loads next to
-    the singular curves do not dominate a map).
+    or below them are flagged and NaN (None: :func:`~prr3jax.default_tolerances` of the dtype, as
+    in :func:`~prr3jax.inverse_dynamics`; raise them, e.g. to 0.05, so that the huge loads next to
+    the singular curves do not dominate a map). Poses whose loads overflow are flagged
+    ``FLAG_OVERFLOW`` and NaN.
     """
     g = _grid(params, x, y, phi, vel, acc, wrench, devices, serial_tol, parallel_tol)
     per_pose = 25 * g.x.dtype.itemsize + 2 * 3 * 4 + 3  # 25 floats, two int32 flag triples, reach
@@ -460,8 +476,8 @@ def peak_map(
     chunk_size: int | None = None,
     devices: Sequence[jax.Device] | None = None,
     progress: bool | None = None,
-    serial_tol: float = SERIAL_TOL,
-    parallel_tol: float = PARALLEL_TOL,
+    serial_tol: float | None = SERIAL_TOL,
+    parallel_tol: float | None = PARALLEL_TOL,
 ) -> PeakMap:
     """``load_map(...).peaks()`` without holding the full map: the peaks over ``phi`` of each
     ``(x, y)`` point are taken chunk by chunk, so the output is per ``(x, y)`` point only."""
@@ -483,8 +499,8 @@ def dynamic_envelope(
     chunk_size: int | None = None,
     devices: Sequence[jax.Device] | None = None,
     progress: bool | None = None,
-    serial_tol: float = SERIAL_TOL,
-    parallel_tol: float = PARALLEL_TOL,
+    serial_tol: float | None = SERIAL_TOL,
+    parallel_tol: float | None = PARALLEL_TOL,
 ) -> Envelope:
     """Worst actuator force per leg over platform accelerations of magnitude ``acc_magnitude``.
 

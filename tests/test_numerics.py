@@ -1,0 +1,256 @@
+"""Silent wrong answers (issue 13, items 1-3): overflow, the Newton-Euler gradient at a parallel
+singularity, and tolerances that follow the dtype's precision."""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import prr3jax as pj
+from tests.helpers import load_vector, load_vector_jnp
+
+PARAMS = pj.paper_params()
+ZERO = jnp.zeros((1, 3))
+#: a parallel-singular pose of the paper's robot (issue 13, item 2)
+PARALLEL_POSE = jnp.array([[-0.225, -0.1, -1.2607523938353382]])
+
+
+def _as32(tree):
+    return jax.tree.map(lambda a: jnp.asarray(a).astype(jnp.float32), tree)
+
+
+def _with_rod_length(value):
+    fields = PARAMS.as_dict()
+    fields["rod_length"] = np.full(3, value)
+    return pj.RobotParams(**fields)
+
+
+def _finite_grads(tree) -> bool:
+    return all(bool(jnp.all(jnp.isfinite(g))) for g in jax.tree.leaves(tree))
+
+
+@jax.jit
+def _loads(params, motion):
+    return pj.inverse_dynamics(params, motion)
+
+
+@jax.jit
+def _loads_ne(params, motion):
+    return pj.inverse_dynamics(params, motion, method="newton_euler")
+
+
+def _assert_non_finite_loads_are_flagged(values, flags):
+    """Per pose (legs last, loads on the axes after the grid): any non-finite load => a flag."""
+    values, flags = np.asarray(values), np.asarray(flags)
+    bad = ~np.all(np.isfinite(values.reshape(flags.shape[:-1] + (-1,))), axis=-1)
+    unflagged = bad & np.all(flags == 0, axis=-1)
+    assert not np.any(unflagged), f"{int(unflagged.sum())} poses with non-finite loads and flags 0"
+
+
+# -- item 1: overflow ---------------------------------------------------------------------------
+
+
+def test_overflow_is_flagged_eagerly_under_jit_and_by_check_motion():
+    """vel = 1e200 gave NaN loads with flags 0, valid True, and check_motion passed."""
+    motion = pj.PlatformMotion(ZERO, jnp.array([[1e200, 0.0, 0.0]]), ZERO)
+    for loads in (pj.inverse_dynamics(PARAMS, motion), _loads(PARAMS, motion), _loads_ne(PARAMS, motion)):
+        np.testing.assert_array_equal(np.asarray(loads.flags), [[pj.FLAG_OVERFLOW] * 3])
+        assert not bool(loads.valid[0]) and np.all(np.isnan(load_vector(loads)))
+    assert "overflow" in pj.describe_flags(pj.FLAG_OVERFLOW)
+    with pytest.raises(pj.WorkspaceError, match="overflow") as err:
+        pj.check_motion(PARAMS, motion)
+    assert err.value.sample == (0,)
+    # large but representable rates stay valid and finite
+    fine = pj.PlatformMotion(ZERO, jnp.array([[1e100, 0.0, 0.0]]), ZERO)
+    assert bool(_loads(PARAMS, fine).valid[0]) and np.all(np.isfinite(load_vector(_loads(PARAMS, fine))))
+    pj.check_motion(PARAMS, fine)
+
+
+def test_every_non_finite_load_carries_a_flag_for_huge_rates_and_accelerations():
+    scale = jnp.logspace(100, 308, 53)
+    pose = jnp.zeros((53, 3))
+    huge = scale[:, None] * jnp.array([1.0, -0.5, 0.9])
+    for vel, acc in ((huge, pose), (pose, huge)):
+        motion = pj.PlatformMotion(pose, vel, acc)
+        for fn in (_loads, _loads_ne):
+            loads = fn(PARAMS, motion)
+            _assert_non_finite_loads_are_flagged(load_vector(loads), loads.flags)
+            flagged = np.any(np.asarray(loads.flags) & pj.FLAG_OVERFLOW, axis=-1)
+            assert flagged.any() and not flagged[0]  # the overflow is reached, the smallest fits
+
+
+def test_maps_flag_overflow():
+    x = np.linspace(-0.1, 0.1, 9)
+    phi = np.linspace(-0.5, 0.5, 5)
+    m = pj.load_map(PARAMS, x, x, phi, vel=(1e200, 0, 0), progress=False)
+    _assert_non_finite_loads_are_flagged(m.loads.actuator, m.diagnostics.flags)
+    np.testing.assert_array_equal(np.asarray(m.loads.flags), np.asarray(m.diagnostics.flags))
+    assert np.any(np.asarray(m.diagnostics.flags) & pj.FLAG_OVERFLOW)
+    assert not np.any(np.isfinite(np.asarray(pj.peak_map(PARAMS, x, x, phi, vel=(1e200, 0, 0)).actuator)))
+    env = pj.dynamic_envelope(PARAMS, x, x, phi, acc_magnitude=1e300, progress=False)
+    _assert_non_finite_loads_are_flagged(env.actuator, env.diagnostics.flags)
+    env = pj.dynamic_envelope(PARAMS, [0.0], [0.0], [0.0], acc_magnitude=1e308, directions=4, progress=False)
+    np.testing.assert_array_equal(np.asarray(env.diagnostics.flags), [[[[pj.FLAG_OVERFLOW] * 3]]])
+    assert np.all(np.isnan(np.asarray(env.actuator)))
+
+
+# -- items 1 and 2: gradients at flagged poses ----------------------------------------------------
+
+
+def _masked(method):
+    def objective(params, motion):
+        loads = pj.inverse_dynamics(params, motion, method=method)
+        return jnp.sum(jnp.where(loads.valid[:, None], load_vector_jnp(loads), 0.0) ** 2)
+
+    return objective
+
+
+_MASKED = {m: _masked(m) for m in pj.METHODS}
+_GRAD = {m: jax.jit(jax.grad(_MASKED[m], argnums=(0, 1))) for m in pj.METHODS}
+
+
+def test_masked_gradients_are_finite_at_parallel_singular_and_overflowing_poses():
+    """A parallel-singular pose (the Newton-Euler gradient was NaN for base_radius: the solve of a
+    singular 21x21 matrix) and an overflowing one (vel = 1e200) beside a valid pose: the gradient
+    of the objective masked by ``loads.valid`` is finite under jit for both methods, the same for
+    both, and equal to that of the valid pose alone; also through summed_value_and_grad."""
+    pose = jnp.concatenate([PARALLEL_POSE, jnp.array([[0.0, 0.0, 0.0], [0.01, -0.02, 0.1]])])
+    vel = jnp.array([[0.1, 0.1, 0.1], [1e200, 0.0, 0.0], [0.1, -0.2, 0.5]])
+    acc = jnp.array([[1.0, 1.0, 1.0], [0.0, 0.0, 0.0], [1.0, 2.0, -3.0]])
+    motion = pj.PlatformMotion(pose, vel, acc)
+    flags = np.asarray(_loads_ne(PARAMS, motion).flags)
+    np.testing.assert_array_equal(flags, [[pj.FLAG_PARALLEL] * 3, [pj.FLAG_OVERFLOW] * 3, [0] * 3])
+    vw, ne = (_GRAD[m](PARAMS, motion) for m in pj.METHODS)
+    assert _finite_grads(vw) and _finite_grads(ne) and float(jnp.abs(ne[0].base_radius)) > 0
+    np.testing.assert_array_equal(np.asarray(ne[1].vel[:2]), 0.0)
+    for a, b in zip(jax.tree.leaves(ne), jax.tree.leaves(vw), strict=True):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-8, atol=1e-8)
+    alone = _GRAD["virtual_work"](PARAMS, pj.PlatformMotion(*(a[2:] for a in motion)))
+    for a, b in zip(jax.tree.leaves(vw[0]), jax.tree.leaves(alone[0]), strict=True):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-10, atol=1e-9)
+    value, grads = pj.summed_value_and_grad(_MASKED["newton_euler"], PARAMS, motion, chunk_size=3)
+    assert _finite_grads(grads)
+    np.testing.assert_allclose(float(grads.base_radius), float(ne[0].base_radius), rtol=1e-10)
+
+
+# -- item 3: tolerances from the dtype ------------------------------------------------------------
+
+
+def test_default_tolerances_follow_the_dtype():
+    for dtype in (jnp.float32, jnp.float64):
+        root = math.sqrt(float(jnp.finfo(dtype).eps))
+        assert pj.default_tolerances(dtype) == pytest.approx((64 * root, root))
+    serial32, parallel32 = pj.default_tolerances(jnp.float32)
+    assert 0.01 < serial32 < 0.05 and 1e-4 < parallel32 < 1e-3
+    # None and the explicit rule flag the same poses, in float32 too
+    pose = jnp.array([[0.0, 0.0, 0.0], [-0.15, -0.145, -0.7]])
+    for p, q in ((PARAMS, pose), (_as32(PARAMS), pose.astype(jnp.float32))):
+        serial, parallel = pj.default_tolerances(q.dtype)
+        a = pj.diagnostics(p, q)
+        b = pj.diagnostics(p, q, serial_tol=serial, parallel_tol=parallel)
+        np.testing.assert_array_equal(np.asarray(a.flags), np.asarray(b.flags))
+
+
+def test_near_serial_pose_of_the_issue_is_flagged_eagerly_and_under_jit():
+    """rod_length = 0.15 + 1 ulp: the rotation example ends at u.e = 2.5e-8 (rounding noise; jit
+    gave -2.2e6 N, eager -1.6e6 N, both with flags 0)."""
+    params = _with_rod_length(0.15000000000000002)
+    motion = pj.paper_motion(jnp.array([0.0, 3.0]), "rotation")
+    assert float(jnp.min(pj.diagnostics(params, motion.pose[1]).serial_margin)) < 1e-7
+    eager = pj.inverse_dynamics(params, motion)
+    jitted = _loads(params, motion)
+    np.testing.assert_array_equal(np.asarray(eager.flags), np.asarray(jitted.flags))
+    assert bool(eager.valid[0]) and np.all(np.asarray(eager.flags[1]) & pj.FLAG_SERIAL)
+    assert np.all(np.isnan(load_vector(jitted)[1]))
+    with pytest.raises(pj.WorkspaceError, match="serial"):
+        pj.check_motion(params, motion)
+
+
+def _serial_path(n=400):
+    """Poses (0, 0, phi) approaching the reach boundary phi* of rod_length 0.15 from inside, with
+    u.e from about 0.5 down to 1e-8, and the paper's rotation rates (vel at t = 1.5 s, acc at 3 s)."""
+    params = _with_rod_length(0.15)
+    lo, hi = 0.4, 0.6
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        ok = bool(jnp.all(pj.inverse_kinematics(params, jnp.array([0.0, 0.0, mid])).reachable))
+        lo, hi = (mid, hi) if ok else (lo, mid)
+    pose = np.zeros((n, 3))
+    pose[:, 2] = lo - np.logspace(-15, -1, n)
+    rates = pj.paper_motion(jnp.array([1.5, 3.0]), "rotation")
+    vel = np.broadcast_to(np.asarray(rates.vel[0]), pose.shape)
+    acc = np.broadcast_to(np.asarray(rates.acc[1]), pose.shape)
+    return params, pj.PlatformMotion(pose, vel, acc)
+
+
+def _relative(a, b):
+    """Per pose: max |a - b| over the 21 loads, relative to the largest load of ``b``."""
+    return np.max(np.abs(a - b), axis=-1) / np.max(np.abs(b), axis=-1)
+
+
+def test_rounding_noise_next_to_a_serial_singularity_is_flagged_in_float64_and_float32():
+    """Unflagged poses keep their loads to 1 % (eager against jit; float32 against float64 at the
+    same poses), eager and jit flag the same poses, and the flags are where u.e is at or below
+    the dtype rule. The old default 1e-9 left poses with 40 % noise valid in float64."""
+    params, motion = _serial_path()
+    params32, motion32 = _as32(params), _as32(motion)
+    ref32 = _loads(params, pj.PlatformMotion(*(np.asarray(a, np.float64) for a in motion32)))
+    for p, m in ((params, motion), (params32, motion32)):
+        eager, jitted = pj.inverse_dynamics(p, m), _loads(p, m)
+        np.testing.assert_array_equal(np.asarray(eager.flags), np.asarray(jitted.flags))
+        ok = np.asarray(jitted.valid)
+        ue = np.asarray(pj.diagnostics(p, m.pose).serial_margin)
+        serial = np.asarray(jitted.flags) & pj.FLAG_SERIAL > 0
+        np.testing.assert_array_equal(serial, ue <= pj.default_tolerances(ue.dtype)[0])
+        assert 0 < serial.any(-1).sum() < len(ok) // 2
+        a, b = load_vector(eager)[ok], load_vector(jitted)[ok]
+        assert np.max(_relative(a, b)) < 1e-2
+        if p is params32:
+            assert np.max(_relative(b.astype(np.float64), load_vector(ref32)[ok])) < 1e-2
+
+
+def _parallel_curve():
+    """2001 float32 poses across the parallel-singular curve through PARALLEL_POSE."""
+    pose = np.zeros((2001, 3), np.float32)
+    pose[:, :2] = np.asarray(PARALLEL_POSE[0, :2])
+    pose[:, 2] = float(PARALLEL_POSE[0, 2]) + np.linspace(-0.02, 0.02, 2001)
+    vel = np.broadcast_to(np.float32([0.05, -0.05, 0.5]), pose.shape)
+    acc = np.broadcast_to(np.float32([0.3, 0.2, 2.0]), pose.shape)
+    return pj.PlatformMotion(pose, vel, acc)
+
+
+def test_float32_parallel_singular_curve_is_flagged_and_both_methods_agree():
+    """In float32 none of these poses was flagged; forces reached 1e8 N and the methods differed
+    by 10 %. Now the poses within sqrt(eps) of the curve are flagged, eager and jit agree on
+    which, and the loads of the others agree with float64 and between the methods to 1 %."""
+    motion32 = _parallel_curve()
+    params32 = _as32(PARAMS)
+    motion64 = pj.PlatformMotion(*(np.asarray(a, np.float64) for a in motion32))
+    vw, ne = _loads(params32, motion32), _loads_ne(params32, motion32)
+    eager = pj.inverse_dynamics(params32, motion32)
+    np.testing.assert_array_equal(np.asarray(eager.flags), np.asarray(vw.flags))
+    np.testing.assert_array_equal(np.asarray(ne.flags), np.asarray(vw.flags))
+    ok = np.asarray(vw.valid)
+    assert 0 < (~ok).sum() < 100
+    assert np.all(np.asarray(vw.flags)[~ok] == pj.FLAG_PARALLEL)
+    ref = load_vector(_loads(PARAMS, motion64))[ok]
+    a, b = load_vector(vw)[ok].astype(np.float64), load_vector(ne)[ok].astype(np.float64)
+    assert np.max(_relative(a, ref)) < 1e-2 and np.max(_relative(b, ref)) < 1e-2
+    # float64 flags the singular pose too, eagerly and under jit
+    still = pj.PlatformMotion(PARALLEL_POSE, ZERO, ZERO)
+    for loads in (pj.inverse_dynamics(PARAMS, still), _loads(PARAMS, still)):
+        np.testing.assert_array_equal(np.asarray(loads.flags), [[pj.FLAG_PARALLEL] * 3])
+
+
+def test_maps_and_checks_use_the_dtype_rule():
+    """load_map, peak_map and check_motion flag what inverse_dynamics flags by default."""
+    params = _with_rod_length(0.15000000000000002)
+    pose = pj.paper_motion(jnp.array([3.0]), "rotation").pose
+    x, y, phi = (np.asarray(pose[0, k : k + 1]) for k in range(3))
+    m = pj.load_map(params, x, y, phi, progress=False)
+    assert np.all(np.asarray(m.diagnostics.flags) & pj.FLAG_SERIAL)
+    assert not bool(np.asarray(pj.peak_map(params, x, y, phi).reachable).any())
+    with pytest.raises(pj.WorkspaceError, match="serial"):
+        pj.check_motion(params, pose)
