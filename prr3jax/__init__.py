@@ -39,6 +39,7 @@ from .identification import Identification as Identification
 from .identification import excitation_trajectory as excitation_trajectory
 from .identification import identify as identify
 from .kinematics import FLAG_NONFINITE as FLAG_NONFINITE
+from .kinematics import FLAG_OVERFLOW as FLAG_OVERFLOW
 from .kinematics import FLAG_PARALLEL as FLAG_PARALLEL
 from .kinematics import FLAG_SERIAL as FLAG_SERIAL
 from .kinematics import FLAG_UNREACHABLE as FLAG_UNREACHABLE
@@ -46,6 +47,7 @@ from .kinematics import Diagnostics as Diagnostics
 from .kinematics import LegCoordinates as LegCoordinates
 from .kinematics import RelativeAccelerations as RelativeAccelerations
 from .kinematics import RelativeRates as RelativeRates
+from .kinematics import default_tolerances as default_tolerances
 from .kinematics import describe_flags as describe_flags
 from .kinematics import diagnostics as diagnostics
 from .kinematics import forward_kinematics as forward_kinematics
