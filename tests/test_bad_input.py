@@ -256,7 +256,8 @@ def test_stacked_designs_that_broadcast_still_work():
     )
     one = pj.inverse_dynamics(p, pj.PlatformMotion(Q5, Q5, Q5))
     assert loads.actuator.shape == (2, 5, 3)
-    np.testing.assert_array_equal(np.asarray(loads.actuator[1]), np.asarray(one.actuator))
+    # two compiled programs (stacked and single design) may round differently by an ulp
+    np.testing.assert_allclose(np.asarray(loads.actuator[1]), np.asarray(one.actuator), rtol=1e-14, atol=0)
 
 
 @pytest.fixture(scope="module")
@@ -530,7 +531,7 @@ def test_ctrl_c_at_any_moment_exits_130_with_one_line(tmp_path):
         if delay is None:  # the command waits in reading the file
             time.sleep(0.2)
         else:
-            os.write(writer_fd, b"platform_mass = 3.0\n")
+            os.write(writer_fd, b"platform_mass = 3.0\nplatform_inertia = 0.0075\n")
             os.close(writer_fd)
             time.sleep(delay)
         done_before = proc.poll() is not None
