@@ -65,19 +65,25 @@ class BodyStates(NamedTuple):
     acc: _Positions
 
 
-def body_states(params: RobotParams, motion: PlatformMotion) -> BodyStates:
-    """Body states by nested ``jax.jvp`` along ``pose(t) = p + v t + a t^2 / 2`` at ``t = 0``."""
+def _states_along(position, motion: PlatformMotion):
+    """Value, rate and acceleration of ``position(pose)`` along the motion: nested ``jax.jvp``
+    along ``pose(t) = p + v t + a t^2 / 2`` at ``t = 0``."""
     p, v, a = motion
 
     def along(t):
-        return _positions(params, p + v * t + 0.5 * a * t * t)
+        return position(p + v * t + 0.5 * a * t * t)
 
     def with_rate(t):
         return jax.jvp(along, (t,), (jnp.ones_like(t),))
 
     t0 = jnp.zeros((), p.dtype)
     (pos, vel), (_, acc) = jax.jvp(with_rate, (t0,), (jnp.ones_like(t0),))
-    return BodyStates(pos, vel, acc)
+    return pos, vel, acc
+
+
+def body_states(params: RobotParams, motion: PlatformMotion) -> BodyStates:
+    """Body states by forward-mode differentiation of the positions along the motion."""
+    return BodyStates(*_states_along(lambda pose: _positions(params, pose), motion))
 
 
 def _platform_com(params: RobotParams, pose):
@@ -89,18 +95,8 @@ def _platform_com(params: RobotParams, pose):
 
 def platform_com_states(params: RobotParams, motion: PlatformMotion):
     """Position, velocity and acceleration of the platform's centre of mass, each ``(Cx, Cy)``,
-    by nested ``jax.jvp`` of its position along the motion (as :func:`body_states`)."""
-    p, v, a = motion
-
-    def along(t):
-        return _platform_com(params, p + v * t + 0.5 * a * t * t)
-
-    def with_rate(t):
-        return jax.jvp(along, (t,), (jnp.ones_like(t),))
-
-    t0 = jnp.zeros((), p.dtype)
-    (pos, vel), (_, acc) = jax.jvp(with_rate, (t0,), (jnp.ones_like(t0),))
-    return pos, vel, acc
+    by forward-mode differentiation of its position along the motion (as :func:`body_states`)."""
+    return _states_along(lambda pose: _platform_com(params, pose), motion)
 
 
 def newton_euler_loads(params: RobotParams, motion: PlatformMotion, wrench, valid=None):
