@@ -12,6 +12,7 @@ import shutil
 import tempfile
 
 import jax
+import pytest
 
 # The commands (cli.main, in-process or in subprocesses, which inherit the environment) would
 # otherwise fill the user's ~/.cache/prr3jax; a JAX_COMPILATION_CACHE_DIR set for the session
@@ -52,3 +53,11 @@ _LAST = ("test_benchmarks.py", "test_notebooks.py")
 
 def pytest_collection_modifyitems(session, config, items):
     items.sort(key=lambda item: item.path.name in _LAST)  # stable: the order within each group stays
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _release_compiled_programs():
+    """Release the compiled programs of each test file when it ends (they stay in the persistent
+    cache): a process holding every program of the suite segfaulted in a late XLA compile."""
+    yield
+    jax.clear_caches()
