@@ -111,3 +111,7 @@ def kernel_route(params, x, y, phi, devices):
     fn = workspace._kernel("full", False)
     rest = (g.vel, g.acc, g.wrench, g.tols)
     return in_turn(lambda p, c: fn(p[0], c, *p[1]), (g.params, rest), chunks, devices)
+
+
+if __name__ == "__main__":
+    main()
