@@ -91,6 +91,8 @@ def test_nothing_cites_a_file_outside_the_repository():
         check=True,
     ).stdout.split()
     me = pathlib.Path(__file__).resolve()
+    # files outside the repository that its users do not have (split, so this test names none)
+    OUTSIDE = ("DESIGN" + ".md", "../" + "shared", "/work/" + "shared")  # noqa: N806
     hits = []
     for name in files:
         path = ROOT / name
@@ -99,7 +101,7 @@ def test_nothing_cites_a_file_outside_the_repository():
         if not path.is_file():
             continue
         for k, line in enumerate(path.read_text(errors="replace").splitlines(), 1):
-            if "DESIGN.md" in line or "../shared" in line or "/work/shared" in line:
+            if any(name in line for name in OUTSIDE):
                 hits.append(f"{name}:{k}: {line.strip()[:100]}")
     assert hits == [], "cite docs/conventions.md instead:\n" + "\n".join(hits)
 
