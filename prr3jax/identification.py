@@ -12,8 +12,8 @@ scaled to unit norm, and gives the standard deviations ``sigma sqrt(diag((Y_b^T 
 stacked, column-scaled base regressor, keeping every sample away from the serial and parallel
 singularities by given margins and within velocity and acceleration limits.
 
-:func:`spline_rates` gives velocities and accelerations of sampled poses (a cubic spline through
-the samples, not-a-knot ends), for measured data given without rates.
+:func:`read_measurements` takes the rates of measured data given without them from
+:func:`prr3jax.motion.motion_from_samples` (a not-a-knot cubic spline through the poses).
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ import optax
 
 from . import kinematics as kin
 from .model import RobotParams
-from .motion import PlatformMotion
+from .motion import PlatformMotion, motion_from_samples
 from .progress import progress
 from .regressor import (
     LOAD_NAMES,
@@ -48,7 +48,6 @@ __all__ = [
     "identify",
     "excitation_trajectory",
     "fourier_motion",
-    "spline_rates",
     "scaled_condition",
 ]
 
@@ -183,48 +182,6 @@ def identify(
         dropped=dropped,
         reference=params,
     )
-
-
-def spline_rates(t, pose) -> tuple[np.ndarray, np.ndarray]:
-    """Velocities and accelerations ``(T, 3)`` at the sample times of the cubic spline through
-    ``pose`` ``(T, 3)`` with not-a-knot end conditions (exact for cubic polynomials; ``T >= 4``,
-    ``t`` strictly increasing). Errors are largest at the two ends."""
-    t = np.asarray(t, float)
-    q = np.asarray(pose, float)
-    if t.ndim != 1 or t.size < 4 or q.shape != (t.size, 3):
-        raise ValueError(
-            f"spline_rates: expected t (T,) with T >= 4 and pose (T, 3), got {t.shape}, {q.shape}"
-        )
-    h = np.diff(t)
-    if not np.all(h > 0):
-        raise ValueError(f"spline_rates: times must increase strictly (sample {int(np.argmin(h)) + 1})")
-    slope = np.diff(q, axis=0) / h[:, None]
-    rhs = 6.0 * (slope[1:] - slope[:-1])  # rows for the interior knots 1..T-2
-    k = t.size - 2
-    lower, diag, upper = h[:-1].copy(), 2.0 * (h[:-1] + h[1:]), h[1:].copy()
-    # not-a-knot: M0 = ((h0 + h1) M1 - h0 M2) / h1, and the same at the far end
-    diag[0] += h[0] * (h[0] + h[1]) / h[1]
-    upper[0] -= h[0] ** 2 / h[1]
-    diag[-1] += h[-1] * (h[-1] + h[-2]) / h[-2]
-    lower[-1] -= h[-1] ** 2 / h[-2]
-    # Thomas algorithm on the k x k tridiagonal system
-    c, dd = np.zeros(k), np.zeros((k, 3))
-    c[0], dd[0] = upper[0] / diag[0], rhs[0] / diag[0]
-    for i in range(1, k):
-        den = diag[i] - lower[i] * c[i - 1]
-        c[i] = upper[i] / den if i < k - 1 else 0.0
-        dd[i] = (rhs[i] - lower[i] * dd[i - 1]) / den
-    m_in = np.zeros((k, 3))
-    m_in[-1] = dd[-1]
-    for i in range(k - 2, -1, -1):
-        m_in[i] = dd[i] - c[i] * m_in[i + 1]
-    m0 = ((h[0] + h[1]) * m_in[0] - h[0] * m_in[1]) / h[1]
-    mn = ((h[-1] + h[-2]) * m_in[-1] - h[-1] * m_in[-2]) / h[-2]
-    m = np.vstack([m0, m_in, mn])
-    vel = np.empty_like(q)
-    vel[:-1] = slope - h[:, None] * (2.0 * m[:-1] + m[1:]) / 6.0
-    vel[-1] = slope[-1] + h[-1] * (m[-2] + 2.0 * m[-1]) / 6.0
-    return vel, m
 
 
 # --- excitation trajectories ---------------------------------------------------------------------
@@ -397,7 +354,8 @@ def excitation_trajectory(
 
 # --- measured data from files (prr3jax identify) -------------------------------------------------
 
-#: Rate columns a data file may carry (all six or none); without them :func:`spline_rates` is used.
+#: Rate columns a data file may carry (all six or none); without them the rates come from
+#: :func:`prr3jax.motion.motion_from_samples`.
 RATE_COLUMNS = ("vx", "vy", "vphi", "ax", "ay", "aphi")
 _LEGS = ("A", "B", "C")
 #: The paper-frame load columns of ``loads.csv`` read with ``rows="all"`` (beyond ``f10_L``).
@@ -451,7 +409,7 @@ def _read_table(path) -> dict[str, np.ndarray]:
 
 def read_measurements(path, params: RobotParams, rows="actuator") -> Measurements:
     """Read a CSV data file for :func:`identify`: columns ``t, x, y, phi`` (s, m, rad), optional
-    :data:`RATE_COLUMNS` (else :func:`spline_rates`), measured ``f10_A, f10_B, f10_C`` and, with
+    :data:`RATE_COLUMNS` (else from :func:`~prr3jax.motion.motion_from_samples`), measured ``f10_A, f10_B, f10_C`` and, with
     ``rows="all"``, ``f10y_L, m10_L, f21x_L, f21y_L, f32x_L, f32y_L`` for L = A, B, C in the
     paper's local frames (the columns of ``prr3jax simulate``'s ``loads.csv``), converted to world
     components with the frames of :func:`~prr3jax.paper_components`. Raises
@@ -490,7 +448,8 @@ def read_measurements(path, params: RobotParams, rows="actuator") -> Measurement
         vel = np.column_stack([table[c] for c in RATE_COLUMNS[:3]])
         acc = np.column_stack([table[c] for c in RATE_COLUMNS[3:]])
     else:
-        vel, acc = spline_rates(t, pose)
+        spline = motion_from_samples(t, pose)
+        vel, acc = np.asarray(spline.vel), np.asarray(spline.acc)
     motion = PlatformMotion(pose, vel, acc)
     try:
         with warnings.catch_warnings():

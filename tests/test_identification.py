@@ -110,20 +110,22 @@ def test_excitation_lowers_the_condition_number_and_stays_in_the_workspace():
     assert res.condition == pytest.approx(exc.condition_after, rel=1e-6)
 
 
-def test_spline_rates():
+def test_the_spline_for_data_without_rates_is_exact_for_cubics():
+    """Data without rate columns get the rates of :func:`pj.motion_from_samples` (the package's one
+    spline), which must be exact for cubic polynomials, at uneven sample times."""
     t = np.sort(np.random.default_rng(0).uniform(0, 1, 40))
     poly = np.stack([1 + 2 * t - t**2 + 0.5 * t**3, -(t**3), 3 * t**2], axis=-1)
     dpoly = np.stack([2 - 2 * t + 1.5 * t**2, -3 * t**2, 6 * t], axis=-1)
     ddpoly = np.stack([-2 + 3 * t, -6 * t, 6 + 0 * t], axis=-1)
-    v, a = ident.spline_rates(t, poly)  # exact for cubics
-    np.testing.assert_allclose(v, dpoly, atol=1e-9)
-    np.testing.assert_allclose(a, ddpoly, atol=1e-8)
+    m = pj.motion_from_samples(t, poly)  # exact for cubics
+    np.testing.assert_allclose(m.vel, dpoly, atol=1e-9)
+    np.testing.assert_allclose(m.acc, ddpoly, atol=1e-8)
     ts = np.linspace(0, 3, 3001)
-    v, a = ident.spline_rates(ts, np.stack([np.sin(ts), np.cos(ts), ts], -1))
-    assert np.abs(v[:, 0] - np.cos(ts)).max() < 1e-8
-    assert np.abs(a[10:-10, 1] + np.cos(ts[10:-10])).max() < 1e-5
-    with pytest.raises(ValueError, match="increase strictly"):
-        ident.spline_rates(ts[::-1], np.zeros((3001, 3)))
+    m = pj.motion_from_samples(ts, np.stack([np.sin(ts), np.cos(ts), ts], -1))
+    assert np.abs(m.vel[:, 0] - np.cos(ts)).max() < 1e-8
+    assert np.abs(m.acc[10:-10, 1] + np.cos(ts[10:-10])).max() < 1e-5
+    with pytest.raises(ValueError, match="strictly increasing"):
+        pj.motion_from_samples(ts[::-1], np.zeros((3001, 3)))
 
 
 def _write_csv(path, t, motion, loads, params, rates=True, rows="actuator"):
