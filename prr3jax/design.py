@@ -35,6 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from .distributed import gather_shares, process_share
 from .dynamics import inverse_dynamics
 from .fileio import UserError, read_toml, write_atomically
 from .kinematics import diagnostics, leg_geometry, relative_velocities, stack_legs
@@ -357,9 +358,16 @@ def _evaluate_many(problem: Problem, xs, batch_size: int = 512):
     return jax.lax.map(lambda x: evaluate(problem, x), xs, batch_size=min(batch_size, xs.shape[0]))
 
 
-def sweep(problem: Problem, designs, batch_size: int = 512) -> dict[str, np.ndarray]:
+def sweep(
+    problem: Problem, designs, batch_size: int = 512, *, all_processes: bool | None = None
+) -> dict[str, np.ndarray]:
     """:func:`evaluate` at each row of ``designs`` ((M, n), physical values), vmapped in batches
-    of ``batch_size`` designs; returns NumPy arrays (M,) by metric name."""
+    of ``batch_size`` designs; returns NumPy arrays (M,) by metric name.
+
+    ``all_processes`` (``None``: when ``jax.process_count() > 1``, i.e. under
+    ``jax.distributed``): every process, called with the same arguments, evaluates a contiguous
+    share of the batches and every process returns all M rows, bit-identical to one process
+    (:mod:`prr3jax.distributed`); ``False`` evaluates every design on the calling process."""
     if isinstance(batch_size, bool) or not isinstance(batch_size, int | np.integer) or batch_size < 1:
         raise DesignError(f"sweep: batch_size must be a whole number >= 1, got {batch_size!r}")
     designs = jnp.atleast_2d(jnp.asarray(designs, dtype=jnp.zeros(()).dtype))
@@ -374,10 +382,32 @@ def sweep(problem: Problem, designs, batch_size: int = 512) -> dict[str, np.ndar
             f"sweep: design {row}: {problem.variables[col]} = {float(designs[row, col])!r} is not physical "
             "(every design field must be finite and > 0)"
         )
-    out = {k: np.asarray(v) for k, v in _evaluate_many(problem, designs, batch_size=batch_size).items()}
+    if all_processes is None:
+        all_processes = jax.process_count() > 1
+    if all_processes:
+        out = _sweep_shared(problem, designs, min(batch_size, designs.shape[0]))
+    else:
+        out = {k: np.asarray(v) for k, v in _evaluate_many(problem, designs, batch_size=batch_size).items()}
     for key in ("objective", "smooth_objective", "peak_actuator_force"):  # no number for a design
         out[key] = np.where(out["valid"], out[key], np.nan)  # that cannot follow its whole task
     return out
+
+
+def _sweep_shared(problem: Problem, designs, batch: int) -> dict[str, np.ndarray]:
+    """:func:`sweep` split among the processes in whole batches of the one-process layout (so
+    each design is evaluated by the same program as on one process), gathered on every process."""
+    m = designs.shape[0]
+    rows = [
+        (min(s.start * batch, m), min(s.stop * batch, m))
+        for s in (process_share(-(-m // batch), p) for p in range(jax.process_count()))
+    ]
+    lo, hi = rows[jax.process_index()]
+    if hi > lo:
+        mine = jax.device_get(_evaluate_many(problem, designs[lo:hi], batch_size=batch))
+    else:  # an empty share still takes part in the gather
+        shapes = jax.eval_shape(lambda x: evaluate(problem, x), designs[0])
+        mine = {k: np.empty((0,) + s.shape, s.dtype) for k, s in shapes.items()}
+    return gather_shares(mine, [b - a for a, b in rows])
 
 
 def _is_number(value) -> bool:

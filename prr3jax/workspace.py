@@ -23,9 +23,13 @@ splitting of every kernel between them (``benchmarks/NOTES.md``). The returned a
 Arrays on a :class:`jax.sharding.Mesh` of the devices, sharded along the first grid axis the
 device count divides (else replicated).
 
-**Several hosts.** The host-side assembly gathers whole chunks, so under ``jax.distributed`` use
-it per process, on that process's devices and its own part of the grid (e.g. split ``x``). Not
-tested on several hosts.
+**Several hosts.** Under ``jax.distributed`` (``jax.process_count() > 1``), with ``devices``
+left ``None`` (every process's devices) or ``jax.devices()``, each process evaluates a contiguous
+share of the chunks on its own devices and the chunks are assembled on every process
+(:mod:`prr3jax.distributed`): every process makes the same call and gets the whole map, on its
+own devices, bit-identical to the one-process map. ``devices=jax.local_devices()`` computes the
+whole grid on the calling process alone. Tested with two processes over loopback
+(``tests/test_distributed.py``); launching on a cluster: README, "Several hosts".
 """
 
 from __future__ import annotations
@@ -42,6 +46,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .checks import check_devices, positive_count
+from .distributed import gather_shares, process_share, split_devices
 from .dynamics import inverse_dynamics, inverse_dynamics_with_diagnostics
 from .kinematics import (
     FLAG_OVERFLOW,
@@ -337,8 +342,10 @@ def _refuse_large_output(what: str, nbytes: int, poses: int, max_output_bytes: i
         )
 
 
-def _check_devices(devices) -> list:
-    return check_devices(jax.local_devices() if devices is None else devices)
+def _check_devices(devices) -> tuple[list, bool]:
+    """This process's devices, and whether the work is split among the processes."""
+    local, distributed = split_devices(devices)
+    return check_devices(local), distributed
 
 
 # -- the host-side driver -----------------------------------------------------------------------
@@ -353,8 +360,9 @@ class _Grid(NamedTuple):
     vel: np.ndarray
     acc: np.ndarray
     wrench: np.ndarray
-    mesh: Mesh
+    mesh: Mesh  # this process's devices
     tols: np.ndarray  # (serial_tol, parallel_tol)
+    distributed: bool = False  # the chunks are split among the processes of jax.distributed
 
 
 def _grid(params, x, y, phi, vel, acc, wrench, devices, serial_tol, parallel_tol) -> _Grid:
@@ -362,20 +370,24 @@ def _grid(params, x, y, phi, vel, acc, wrench, devices, serial_tol, parallel_tol
     dtype = jnp.asarray(params.platform_mass).dtype
     axes = [_check_axis(n, v, dtype) for n, v in (("x", x), ("y", y), ("phi", phi))]
     vectors = [_check_vector(n, v, dtype) for n, v in (("vel", vel), ("acc", acc), ("wrench", wrench))]
-    mesh = Mesh(np.array(_check_devices(devices)), (AXIS,))
+    local, distributed = _check_devices(devices)
+    mesh = Mesh(np.array(local), (AXIS,))
     tols = []
     serial_tol, parallel_tol = resolve_tolerances(dtype, serial_tol, parallel_tol)
     for name, tol in (("serial_tol", serial_tol), ("parallel_tol", parallel_tol)):
         if not (_is_real(tol) and np.isfinite(tol) and 0 <= tol < 1):
             raise ValueError(f"{name}: expected a margin in [0, 1), got {tol!r}")
         tols.append(tol)
-    return _Grid(params, designs, *axes, *vectors, mesh, np.asarray(tols, dtype))
+    return _Grid(params, designs, *axes, *vectors, mesh, np.asarray(tols, dtype), distributed)
 
 
 def _chunk_points(g: _Grid, chunk_size, per_pose: int) -> int:
     """(x, y) points per chunk: ``chunk_size`` poses (default from the memory budget shared by one
-    chunk in flight per device), whole phi rows, a multiple of 64."""
+    chunk in flight per device), whole phi rows, a multiple of 64. Split among processes, the
+    default is the same on all of them (set by the process with the most devices)."""
     ndev = g.mesh.devices.size
+    if g.distributed:
+        ndev = max(collections.Counter(d.process_index for d in jax.devices()).values())
     if chunk_size is None:  # one chunk in flight per device
         chunk_size = min(MEMORY_BUDGET // (BYTES_PER_POSE * per_pose * ndev), CACHE_CHUNK)
     elif positive_count(chunk_size) is None:
@@ -411,7 +423,9 @@ def _evaluate(g: _Grid, kind: str, extra, chunk_size, show, per_pose: int = 1, g
 
     Each chunk's poses are built on its device and its results copied into one preallocated host
     array per output; JAX dispatches asynchronously, so the devices compute the next chunks while
-    the host copies an earlier one out (two chunks queued per device).
+    the host copies an earlier one out (two chunks queued per device). Under ``g.distributed``
+    this process computes its share of the chunks (:func:`~prr3jax.distributed.process_share`)
+    and the shares are gathered on every process, so any kernel run here is multi-process.
     """
     nx, ny, nphi = g.x.size, g.y.size, g.phi.size
     ndesigns = jnp.shape(g.params.platform_mass)[0] if g.designs else 1
@@ -421,7 +435,11 @@ def _evaluate(g: _Grid, kind: str, extra, chunk_size, show, per_pose: int = 1, g
     axes = [jax.device_put((g.x, g.y, g.phi), d) for d in devices]
     fn = _kernel(kind, g.designs)
     total = nx * ny
-    starts = range(0, total, points)
+    chunks = range(0, total, points)
+    share = process_share(len(chunks)) if g.distributed else range(len(chunks))
+    starts = chunks[share.start : share.stop]
+    span = lambda s: (min(s.start * points, total), min(s.stop * points, total))  # noqa: E731
+    first, stop = span(share)  # this process's points
     lead = int(g.designs)
 
     def run(k, start):
@@ -436,15 +454,17 @@ def _evaluate(g: _Grid, kind: str, extra, chunk_size, show, per_pose: int = 1, g
     shapes = jax.eval_shape(fn, args[0][0], pose_shape, *args[0][1:])
     if guard is not None:
         guard(sum(math.prod(s.shape) // points * total * s.dtype.itemsize for s in jax.tree.leaves(shapes)))
-    out = jax.tree.map(lambda s: np.empty(s.shape[:lead] + (total,) + s.shape[lead + 1 :], s.dtype), shapes)
+    local = stop - first
+    out = jax.tree.map(lambda s: np.empty(s.shape[:lead] + (local,) + s.shape[lead + 1 :], s.dtype), shapes)
 
     def store(start, result):
         n = min(points, total - start)
         head = (slice(None),) * lead
         for o, r in zip(jax.tree.leaves(out), jax.tree.leaves(result), strict=True):
-            o[head + (slice(start, start + n),)] = np.asarray(r)[head + (slice(0, n),)]
+            o[head + (slice(start - first, start - first + n),)] = np.asarray(r)[head + (slice(0, n),)]
 
     pending = collections.deque()
+    show = show if jax.process_index() == 0 else False  # one bar, on process 0
     done = progress_bar(starts, total=len(starts), desc=f"load map ({kind})", enable=show)
     dispatched = iter(enumerate(starts))
     for _ in done:  # one step per chunk stored, so the bar counts finished chunks
@@ -454,6 +474,10 @@ def _evaluate(g: _Grid, kind: str, extra, chunk_size, show, per_pose: int = 1, g
                 break
             pending.append(run(*nxt))
         store(*pending.popleft())
+    if g.distributed:
+        shares = [span(process_share(len(chunks), p)) for p in range(jax.process_count())]
+        counts = [b - a for a, b in shares]
+        out = gather_shares(out, counts, axis=lead)
     return jax.tree.map(lambda o: o.reshape(o.shape[:lead] + (nx, ny) + o.shape[lead + 1 :]), out)
 
 
