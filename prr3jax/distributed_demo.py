@@ -99,10 +99,13 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def launch(processes: int, out: str | os.PathLike, grid=(21, 20, 4, 10), timeout: float = 120.0) -> Path:
+def launch(
+    processes: int, out: str | os.PathLike, grid=(21, 20, 4, 10), timeout: float = 120.0, echo: bool = False
+) -> Path:
     """Run the demo in ``processes`` local processes over loopback; returns the ``result.npz``
     process 0 wrote. Raises ``RuntimeError`` (with the processes' output) if one fails or they
-    are not done within ``timeout`` seconds (then they are killed)."""
+    are not done within ``timeout`` seconds (then they are killed). ``echo`` prints the timing
+    line of each process."""
     address = f"127.0.0.1:{free_port()}"
     env = {**os.environ, "JAX_PLATFORMS": "cpu"}
     procs = []
@@ -133,6 +136,10 @@ def launch(processes: int, out: str | os.PathLike, grid=(21, 20, 4, 10), timeout
             tails.append(f"process {i} ({code}):\n" + log.read().decode(errors="replace")[-3000:])
         raise RuntimeError("distributed demo failed:\n" + "\n".join(tails))
     for _, log in procs:
+        log.seek(0)
+        lines = log.read().decode(errors="replace").splitlines()
+        if echo:
+            print("\n".join(line for line in lines if line.startswith("process ")))
         log.close()
     return Path(out) / RESULT
 
@@ -156,7 +163,11 @@ def worker(args) -> None:
             process_id=args.process_id,
             initialization_timeout=60,
         )
+    from .distributed import split_devices
+
     result, seconds = compute(*args.grid)
+    # how the run went: the processes, and whether the maps split their work among them
+    result.update({"run.processes": jax.process_count(), "run.split": split_devices(None)[1]})
     me = jax.process_index()
     print(f"process {me} of {jax.process_count()}: {_times(seconds)}")
     if me == 0 and args.out is not None:
@@ -194,7 +205,8 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(args.out or tmp)
         start = time.perf_counter()
-        shared = dict(np.load(launch(args.processes, out, args.grid)))
+        shared = dict(np.load(launch(args.processes, out, args.grid, echo=True)))
+        shared = {k: v for k, v in shared.items() if not k.startswith("run.")}
         wall = time.perf_counter() - start
         import jax
 
