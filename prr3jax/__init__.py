@@ -20,6 +20,8 @@ from .design import make_problem as make_problem
 from .design import optimize as optimize
 from .design import paper_design as paper_design
 from .design import sweep as sweep
+from .distributed import gather_shares as gather_shares
+from .distributed import process_share as process_share
 from .dynamics import METHODS as METHODS
 from .dynamics import BodyWrenches as BodyWrenches
 from .dynamics import body_wrenches as body_wrenches
