@@ -15,9 +15,10 @@ function per chunk shape, so memory stays bounded whatever the grid. The full ou
 :func:`load_map` costs about 230 bytes per pose in float64 (2 GB for 10^7 poses); above
 ``max_output_bytes`` it refuses and points to :func:`peak_map`, whose output is per ``(x, y)``.
 
-**Devices.** The chunks go to ``devices`` (default ``jax.local_devices()``) in turn, one chunk
-in flight on each: every device computes whole chunks with the same compiled program, so results
-do not depend on the number of devices. On a CPU, ``jax.config.update("jax_num_cpu_devices", 2)``
+**Devices.** The chunks go to ``devices`` (default: this process's, ``jax.local_devices()``;
+under ``jax.distributed`` see *Several hosts*) in turn, one chunk in flight on each: every
+device computes whole chunks with the same compiled program, so results do not depend on the
+number of devices. On a CPU, ``jax.config.update("jax_num_cpu_devices", 2)``
 at the start of the program lets each core run its own chunks, which keeps both busier than XLA's
 splitting of every kernel between them (``benchmarks/NOTES.md``). The returned arrays are jax
 Arrays on a :class:`jax.sharding.Mesh` of the devices, sharded along the first grid axis the
