@@ -168,6 +168,11 @@ def worker(args) -> None:
     result, seconds = compute(*args.grid)
     # how the run went: the processes, and whether the maps split their work among them
     result.update({"run.processes": jax.process_count(), "run.split": split_devices(None)[1]})
+    try:  # another process's devices without this one's: refused (the gather needs every process)
+        split_devices([d for d in jax.devices() if d.process_index != jax.process_index()])
+        result["run.refuses_partial_devices"] = False
+    except ValueError as e:
+        result["run.refuses_partial_devices"] = f"none of process(es) [{jax.process_index()}]" in str(e)
     me = jax.process_index()
     print(f"process {me} of {jax.process_count()}: {_times(seconds)}")
     if me == 0 and args.out is not None:

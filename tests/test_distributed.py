@@ -45,7 +45,8 @@ def two_processes(one_process, tmp_path_factory):
 @needs_gloo
 def test_two_processes_over_loopback_give_the_one_process_result_bit_for_bit(one_process, two_processes):
     run = {k: v for k, v in two_processes.items() if k.startswith("run.")}
-    assert run == {"run.processes": 2, "run.split": True}  # the workers really split the work
+    # the workers really split the work, and refused a device list that leaves a process out
+    assert run == {"run.processes": 2, "run.split": True, "run.refuses_partial_devices": True}
     shared = {k: v for k, v in two_processes.items() if not k.startswith("run.")}
     assert sorted(shared) == sorted(one_process)
     assert distributed_demo.identical(shared, one_process) == []
