@@ -36,8 +36,9 @@ def one_process():
 
 
 @pytest.fixture(scope="module")
-def two_processes(one_process, tmp_path_factory):
-    # after one_process, so that the workers can load its programs from the test session's cache
+def two_processes(tmp_path_factory):
+    # the workers compile their own programs (a multi-process program is not the one-process
+    # program of the session's cache); the timeout makes a hang fail instead of block
     path = distributed_demo.launch(2, tmp_path_factory.mktemp("distributed"), timeout=300)
     return dict(np.load(path))
 
