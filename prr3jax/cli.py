@@ -18,8 +18,10 @@ import jax
 
 from . import simulate as sim
 from .fileio import UserError, discard_staging, installed_outputs, write_atomically
+from .kinematics import MARGIN
 from .model import PARAM_FIELDS, STATIC_FIELDS, paper_params, with_payload
 from .motion import PAPER_EXAMPLES
+from .region import HOME
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 FIGURE_FORMATS = ("png", "pdf", "svg", "none")
@@ -215,9 +217,24 @@ def add_loadmap_parser(subparsers) -> None:
     parser.add_argument(
         "--margin",
         type=float,
-        default=0.05,
-        help="mask poses whose serial margin u.e or normalised parallel margin is at or below this, "
-        "so the loads next to singular curves do not dominate the map (0 <= M < 1; default %(default)s)",
+        default=MARGIN,
+        help="mask poses whose serial margin |u.e| or normalised parallel margin is at or below this, "
+        "so the loads next to singular curves do not dominate the map (0 <= M < 1; default "
+        "%(default)s, as the API's margin; docs/conventions.md, Usable poses)",
+    )
+    parser.add_argument(
+        "--home",
+        nargs=2,
+        type=float,
+        default=HOME,
+        metavar=("X", "Y"),
+        help="home position in m: the peaks are over the connected usable region that holds the grid "
+        "point nearest it, per orientation (default %(default)s, the centre)",
+    )
+    parser.add_argument(
+        "--whole-grid",
+        action="store_true",
+        help="report the peaks over every usable pose of the grid instead of the home pose's region",
     )
     parser.add_argument(
         "--params", metavar="FILE.toml", help="TOML file overriding fields of the paper's robot (as simulate)"
@@ -250,6 +267,8 @@ def _check_loadmap_args(args) -> None:
         raise UserError(f"--acc: expected finite AX AY ALPHA, got {args.acc}")
     if not (math.isfinite(args.margin) and 0 <= args.margin < 1):
         raise UserError(f"--margin: expected a number in [0, 1), got {args.margin}")
+    if not all(math.isfinite(v) for v in args.home):
+        raise UserError(f"--home: expected finite X Y in m, got {args.home}")
 
 
 def add_optimize_parser(subparsers) -> None:
@@ -609,20 +628,27 @@ def run_loadmap(args) -> int:
     x, y = np.linspace(xmin, xmax, args.grid[0]), np.linspace(ymin, ymax, args.grid[1])
     phi = np.radians(args.phi)
     try:
-        result = workspace.load_map(
-            params, x, y, phi, acc=args.acc, serial_tol=args.margin, parallel_tol=args.margin
-        )
+        result = workspace.load_map(params, x, y, phi, acc=args.acc, margin=args.margin)
     except ValueError as exc:  # a grid too large for a full map
         raise UserError(f"--grid/--phi: {exc}") from exc
-    peaks = result.peaks()
+    over = "all" if args.whole_grid else "usable"
+    peaks = result.peaks(region=over, home=args.home)
     if not np.any(np.asarray(peaks.reachable)):
         raise UserError("--extent/--phi: no pose of the grid is reachable and away from singularities")
+    if not np.any(np.isfinite(np.asarray(peaks.actuator))):
+        raise UserError(
+            f"--home: the grid point nearest {tuple(args.home)} is not usable at any orientation "
+            "(use --whole-grid, or another --home)"
+        )
     arrays = {"x": x, "y": y, "phi": phi, "reachable": result.reachable}
     arrays.update(result.loads._asdict())
     arrays.update(
         serial_margin=result.diagnostics.serial_margin, parallel_margin=result.diagnostics.parallel_margin
     )
-    arrays.update({f"peak_{k}": v for k, v in peaks._asdict().items() if k not in ("x", "y", "phi")})
+    arrays["usable_region"] = result.usable_region(args.home)
+    arrays.update(
+        {f"peak_{k}": v for k, v in peaks._asdict().items() if k not in ("x", "y", "phi") and v is not None}
+    )
 
     motion_record = {
         "kind": "static" if args.acc is None else "constant platform acceleration",
@@ -632,6 +658,8 @@ def run_loadmap(args) -> int:
         "grid": list(args.grid),
         "phi_deg": list(args.phi),
         "margin": args.margin,
+        "home_m": list(args.home),
+        "peaks_over": "whole grid" if args.whole_grid else "usable region of the home pose",
     }
     record = sim.run_record(
         _argv(args), params, motion_record, {k: _loadmap_unit(k) for k in arrays}, file="loadmap.npz"
@@ -648,8 +676,17 @@ def run_loadmap(args) -> int:
     motion = "static" if args.acc is None else f"acc = {tuple(args.acc)}"
     print(
         f"prr3jax loadmap: {args.params or 'paper_params()'}, {args.grid[0]} x {args.grid[1]} x {phi.size} "
-        f"poses, {motion}, float64; reachable and regular: {float(np.mean(result.loads.valid)):.1%}"
+        f"poses, {motion}, float64, margin {args.margin:g}; usable: {float(np.mean(result.loads.valid)):.1%}"
     )
+    if args.whole_grid:
+        print("  peaks over every usable pose of the grid (--whole-grid)")
+    else:
+        share = float(np.mean(result.usable_region(args.home)))
+        print(
+            f"  peaks over the usable region of the home pose ({args.home[0]:g}, {args.home[1]:g}) m: the "
+            f"connected singularity-free poses around it, per orientation, {share:.1%} of the grid "
+            "(--whole-grid: every usable pose)"
+        )
     rows = [
         (f"|f10| leg {leg}", peaks.actuator[..., i], peaks.actuator_phi[..., i])
         for i, leg in enumerate("ABC")

@@ -52,6 +52,8 @@ __all__ = [
     "PARALLEL_TOL_FACTOR",
     "default_tolerances",
     "resolve_tolerances",
+    "MARGIN",
+    "margin_tolerances",
     "describe_flags",
     "leg_geometry",
     "leg_rates",
@@ -112,6 +114,32 @@ def resolve_tolerances(dtype, serial_tol=None, parallel_tol=None):
     return (serial if serial_tol is None else serial_tol), (
         parallel if parallel_tol is None else parallel_tol
     )
+
+
+#: Default ``margin`` of the workspace maps (``load_map``, ``peak_map``, ``dynamic_envelope``,
+#: ``orientation_range``, ``dexterity_map``) and of ``prr3jax loadmap --margin``: a pose is usable
+#: where every ``|u_i.e_i| > MARGIN`` and the parallel margin ``> MARGIN`` (docs/conventions.md,
+#: Usable poses). Next to a singularity the loads grow like ``1 / margin``; at 0.05 a rod is within
+#: 3 degrees of perpendicular to its guide.
+MARGIN = 0.05
+
+
+def margin_tolerances(dtype, margin=MARGIN, serial_tol=None, parallel_tol=None) -> tuple[float, float]:
+    """The ``(serial_tol, parallel_tol)`` a workspace map flags with: ``max(margin, rounding floor)``
+    for each (the floor is :func:`default_tolerances` of ``dtype``, so ``margin = 0`` is the
+    rounding-noise rule of :func:`~prr3jax.inverse_dynamics`); a ``serial_tol`` or
+    ``parallel_tol`` that is not None overrides its measure (the low-level arguments, kept for
+    backwards compatibility). Raises ``ValueError`` naming a value outside ``[0, 1)``."""
+    for name, value in (("margin", margin), ("serial_tol", serial_tol), ("parallel_tol", parallel_tol)):
+        if value is None and name != "margin":
+            continue
+        ok = not isinstance(value, bool | str | bytes) and np.ndim(value) == 0
+        if not (ok and np.issubdtype(np.asarray(value).dtype, np.number) and 0 <= float(value) < 1):
+            raise ValueError(f"{name}: expected a margin in [0, 1), got {value!r}")
+    floor_s, floor_p = default_tolerances(dtype)
+    serial = max(float(margin), floor_s) if serial_tol is None else float(serial_tol)
+    parallel = max(float(margin), floor_p) if parallel_tol is None else float(parallel_tol)
+    return serial, parallel
 
 
 def describe_flags(flag) -> str:

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 from matplotlib.figure import Figure
 
-from .kinematics import inverse_kinematics
+from .kinematics import MARGIN, inverse_kinematics
 from .model import LEG_NAMES, RobotParams
 from .results import Simulation
 
@@ -275,8 +275,19 @@ def convergence_figure(history, *, objective: str = "objective", unit: str = "",
 
 # -- workspace load maps (prr3jax.workspace) ----------------------------------------------------
 
-#: Margins below which a pose is drawn as near a serial (u.e) or parallel singularity.
-SINGULAR_LEVEL = 0.05
+#: Level of the singular curves of a map that does not record its tolerances (an old PeakMap).
+SINGULAR_LEVEL = MARGIN
+REGION_STYLE = {"colors": "tab:orange", "linewidths": 2.0}
+
+
+def map_levels(peaks) -> tuple[float, float]:
+    """``(serial, parallel)`` levels of the singular curves: the tolerances the map was flagged
+    with (``peaks.tolerances``, the margin rule), else :data:`SINGULAR_LEVEL`."""
+    tols = getattr(peaks, "tolerances", None)
+    if tols is None:
+        return SINGULAR_LEVEL, SINGULAR_LEVEL
+    serial, parallel = np.asarray(tols, dtype=float).reshape(-1, 2)[0]
+    return float(serial), float(parallel)
 
 
 def _colour_max(values) -> float:
@@ -285,25 +296,33 @@ def _colour_max(values) -> float:
     return float(np.percentile(finite, 95)) if finite.size else 1.0
 
 
-def plot_load_map(ax, peaks: PeakMap, values, *, label: str, vmax=None, unit: str = "N"):
-    """Heatmap of ``values`` (nx, ny) on the (x, y) grid of ``peaks``: unreachable points grey,
-    the workspace boundary (black), and the curves where the serial margin ``u.e`` (white,
-    dotted) or the parallel margin (red, dashed) fall to :data:`SINGULAR_LEVEL`. Returns the mesh."""
+def plot_load_map(ax, peaks: PeakMap, values, *, label: str, vmax=None, unit: str = "N", norm=None, cmap=None):
+    """Heatmap of ``values`` (nx, ny) on the (x, y) grid of ``peaks``: points with no usable
+    orientation grey, the boundary of the usable poses (black), the outline of the usable region
+    that holds the home pose (orange, where ``peaks.region`` is given), and the curves where the
+    best orientation's serial margin ``|u.e|`` (white, dotted) or parallel margin (red, dashed)
+    falls to the map's tolerances (:func:`map_levels`). ``norm`` / ``cmap``: a matplotlib norm and
+    colour map instead of a linear ``[0, vmax]`` viridis. Returns the mesh."""
     import matplotlib
 
     x, y = np.asarray(peaks.x), np.asarray(peaks.y)
     values = np.asarray(values)
-    vmax = _colour_max(values) if vmax is None else vmax
-    cmap = matplotlib.colormaps["viridis"].with_extremes(bad="0.75")
-    mesh = ax.pcolormesh(
-        x, y, np.ma.masked_invalid(values.T), cmap=cmap, vmin=0, vmax=vmax, shading="nearest"
-    )
+    cmap = matplotlib.colormaps[cmap or "viridis"].with_extremes(bad="0.75")
+    if norm is None:
+        vmax = _colour_max(values) if vmax is None else vmax
+        scale = {"vmin": 0, "vmax": vmax}
+    else:
+        scale = {"norm": norm}
+    mesh = ax.pcolormesh(x, y, np.ma.masked_invalid(values.T), cmap=cmap, shading="nearest", **scale)
+    serial, parallel = map_levels(peaks)
     if x.size > 1 and y.size > 1:
-        curves = (
+        curves = [
             (np.asarray(peaks.reachable, float), 0.5, {"colors": "k", "linewidths": 1.2}),
-            (np.asarray(peaks.serial_margin), SINGULAR_LEVEL, {"colors": "w", "linestyles": ":"}),
-            (np.asarray(peaks.parallel_margin), SINGULAR_LEVEL, {"colors": "tab:red", "linestyles": "--"}),
-        )
+            (np.asarray(peaks.serial_margin), serial, {"colors": "w", "linestyles": ":"}),
+            (np.asarray(peaks.parallel_margin), parallel, {"colors": "tab:red", "linestyles": "--"}),
+        ]
+        if getattr(peaks, "region", None) is not None:
+            curves.append((np.asarray(peaks.region, float), 0.5, REGION_STYLE))
         for field, level, style in curves:
             field = np.ma.masked_invalid(field.T)
             if field.count() and field.min() < level < field.max():
@@ -315,19 +334,24 @@ def plot_load_map(ax, peaks: PeakMap, values, *, label: str, vmax=None, unit: st
     return mesh
 
 
-def _map_legend(fig, peaks: PeakMap, ncols: int = 4) -> None:
+def _map_legend(fig, peaks: PeakMap, ncols: int = 5) -> None:
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
     phi = np.degrees(np.asarray(peaks.phi))
     span = f"in [{phi[0]:g}°, {phi[-1]:g}°]" if phi.size > 1 else f"= {phi[0]:g}°"
     where = f"peak over $\\varphi$ {span}" if phi.size > 1 else f"$\\varphi$ {span}"
+    region = getattr(peaks, "region", None) is not None
+    where += ", over the usable region of the home pose" if region else ", over the whole grid"
+    serial, parallel = map_levels(peaks)
     handles = [
-        Patch(facecolor="0.75", label="out of reach / singular"),
-        Line2D([], [], color="k", label="workspace boundary"),
-        Line2D([], [], color="0.5", linestyle=":", label=f"serial margin u·e = {SINGULAR_LEVEL}"),
-        Line2D([], [], color="tab:red", linestyle="--", label=f"parallel margin = {SINGULAR_LEVEL}"),
+        Patch(facecolor="0.75", label="out of reach / within the margin"),
+        Line2D([], [], color="k", label="usable poses' boundary"),
+        Line2D([], [], color="0.5", linestyle=":", label=f"serial margin |u·e| = {serial:g}"),
+        Line2D([], [], color="tab:red", linestyle="--", label=f"parallel margin = {parallel:g}"),
     ]
+    if region:
+        handles.append(Line2D([], [], color="tab:orange", linewidth=2, label="usable region (home pose)"))
     fig.legend(handles=handles, loc="outside lower center", ncols=ncols, fontsize="small", title=where)
 
 
@@ -352,7 +376,7 @@ def joint_force_map_figure(peaks: PeakMap, *, title: str = "Largest joint force"
     mesh = plot_load_map(ax, peaks, peaks.joint_force, label=r"$\max_i\,(|f_{21}^i|, |f_{32}^i|)$")
     fig.colorbar(mesh, ax=ax, label="joint force [N]", extend="max", shrink=0.8)
     fig.suptitle(title)
-    _map_legend(fig, peaks, ncols=2)
+    _map_legend(fig, peaks, ncols=3)
     return fig
 
 

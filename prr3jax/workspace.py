@@ -45,19 +45,23 @@ from .checks import check_devices, positive_count
 from .dynamics import inverse_dynamics, inverse_dynamics_with_diagnostics
 from .kinematics import (
     FLAG_OVERFLOW,
-    PARALLEL_TOL,
-    SERIAL_TOL,
+    MARGIN,
     Diagnostics,
     check_params,
     diagnostics,
-    resolve_tolerances,
+    margin_tolerances,
 )
 from .model import RobotParams
 from .motion import PlatformMotion
 from .progress import progress as progress_bar
+from .region import HOME, usable_region
 from .results import JointLoads
 
-__all__ = ["LoadMap", "PeakMap", "Envelope", "load_map", "peak_map", "dynamic_envelope"]
+__all__ = ["LoadMap", "PeakMap", "Envelope", "REGIONS", "load_map", "peak_map", "dynamic_envelope"]
+
+#: What the peaks are taken over: ``"usable"`` (the default), the usable region that holds the
+#: home pose (:func:`~prr3jax.usable_region`); ``"all"``, every usable pose of the grid.
+REGIONS = ("usable", "all")
 
 #: Working memory per pose of a compiled chunk (float64, XLA temporaries included): about 560 B
 #: measured with ``compiled.memory_analysis()`` (900 B for a 16-direction envelope), doubled.
@@ -77,12 +81,19 @@ AXIS = "poses"
 class PeakMap(NamedTuple):
     """Peaks over the orientations ``phi`` of each ``(x, y)`` point (grid ``(..., nx, ny)``).
 
-    A point counts as reachable if any orientation is valid; peaks are over its valid
-    orientations (NaN where none is). ``actuator`` (..., nx, ny, 3): max ``|f10|`` per leg, at
-    orientations ``actuator_phi``; ``joint_force`` (..., nx, ny): the largest joint force
-    magnitude ``max_i max(|f21_i|, |f32_i|)``, at ``joint_force_phi`` (``None`` for an
-    envelope); ``serial_margin``, ``parallel_margin``: their minima over the orientations where
-    every leg is reachable (and over legs).
+    A point counts as reachable if any orientation is usable (every flag clear at the map's
+    margin). Peaks are over the usable orientations of each point that lie in the usable region
+    (``region``, the default of ``peaks()`` and :func:`peak_map`; ``region`` is then the points
+    with at least one orientation in it) or, with ``region="all"``, over all its usable
+    orientations (``region`` is None); NaN where there is none. ``actuator`` (..., nx, ny, 3):
+    max ``|f10|`` per leg, at orientations ``actuator_phi``; ``joint_force`` (..., nx, ny): the
+    largest joint force magnitude ``max_i max(|f21_i|, |f32_i|)``, at ``joint_force_phi``
+    (``None`` for an envelope). ``serial_margin``: the best orientation's serial margin,
+    ``max_phi min_i |u_i.e_i|`` with a leg out of reach counting 0 (``|u.e|`` falls to 0 at the
+    reach boundary, so the field is continuous); ``parallel_margin``: the largest parallel margin
+    over the orientations where every leg reaches (NaN where none does). ``tolerances`` (2,):
+    the ``(serial_tol, parallel_tol)`` the map was flagged with (the margin rule,
+    :func:`~prr3jax.margin_tolerances`); the heatmaps draw their curves at these levels.
     """
 
     x: jax.Array
@@ -95,11 +106,14 @@ class PeakMap(NamedTuple):
     joint_force_phi: jax.Array | None
     serial_margin: jax.Array
     parallel_margin: jax.Array
+    tolerances: jax.Array | None = None
+    region: jax.Array | None = None
 
 
 class LoadMap(NamedTuple):
     """Joint loads on the grid ``meshgrid(x, y, phi, indexing="ij")``, shape ``(..., nx, ny, nphi)``
-    in front (``...``: designs). NaN loads where ``reachable`` is False or the pose is singular."""
+    in front (``...``: designs). NaN loads where ``reachable`` is False or the pose is singular
+    (a margin at or below ``tolerances`` = (serial_tol, parallel_tol), the margin rule)."""
 
     x: jax.Array
     y: jax.Array
@@ -107,6 +121,19 @@ class LoadMap(NamedTuple):
     reachable: jax.Array  # (..., nx, ny, nphi) bool: every leg has an inverse-kinematics root
     loads: JointLoads
     diagnostics: Diagnostics
+    tolerances: jax.Array | None = None
+
+    def usable(self) -> np.ndarray:
+        """Boolean (..., nx, ny, nphi): the pose is usable by its geometry, every leg reachable
+        and every margin above the map's tolerances (an overflow of the loads, which depends on
+        the motion, does not cut the region)."""
+        return _geometric_usable(self.diagnostics)
+
+    def usable_region(self, home=HOME) -> np.ndarray:
+        """Boolean (..., nx, ny, nphi): the usable region of each orientation, the 4-connected
+        component of :meth:`usable` that holds the grid point nearest ``home`` = (x, y)
+        (:func:`~prr3jax.usable_region`)."""
+        return usable_region(self.usable(), self.x, self.y, home)
 
     def over_orientations(self, values) -> jax.Array:
         """NaN-aware ``max |values|`` over the ``phi`` axis (NaN where no orientation is valid)."""
@@ -120,10 +147,15 @@ class LoadMap(NamedTuple):
         """Largest joint force magnitude of each pose, ``max_i max(|f21_i|, |f32_i|)`` [N]."""
         return _joint_force(self.loads)
 
-    def peaks(self, phi_index: int | None = None) -> PeakMap:
-        """Peaks over all orientations, or the map at one orientation ``phi[phi_index]``."""
+    def peaks(self, phi_index: int | None = None, *, region: str = "usable", home=HOME) -> PeakMap:
+        """Peaks over all orientations, or the map at one orientation ``phi[phi_index]``; over
+        the usable region that holds ``home`` (``region="usable"``, the default) or over every
+        usable pose of the grid (``region="all"``)."""
         m = self if phi_index is None else _select_phi(self, phi_index)
-        return _peaks(m.x, m.y, m.phi, m.loads.actuator, m.joint_force(), m.diagnostics)
+        mask = _region_mask(m, region, home)
+        return _peaks(
+            m.x, m.y, m.phi, m.loads.actuator, m.joint_force(), m.diagnostics, mask, m.tolerances
+        )
 
 
 class Envelope(NamedTuple):
@@ -138,11 +170,37 @@ class Envelope(NamedTuple):
     worst: jax.Array
     accelerations: jax.Array
     diagnostics: Diagnostics
+    tolerances: jax.Array | None = None
 
-    def peaks(self, phi_index: int | None = None) -> PeakMap:
-        """Peaks of the envelope over all orientations, or at ``phi[phi_index]``."""
+    def usable(self) -> np.ndarray:
+        """As :meth:`LoadMap.usable`."""
+        return _geometric_usable(self.diagnostics)
+
+    def usable_region(self, home=HOME) -> np.ndarray:
+        """As :meth:`LoadMap.usable_region`."""
+        return usable_region(self.usable(), self.x, self.y, home)
+
+    def peaks(self, phi_index: int | None = None, *, region: str = "usable", home=HOME) -> PeakMap:
+        """Peaks of the envelope over all orientations, or at ``phi[phi_index]``; ``region`` and
+        ``home`` as in :meth:`LoadMap.peaks`."""
         m = self if phi_index is None else _select_phi(self, phi_index)
-        return _peaks(m.x, m.y, m.phi, m.actuator, None, m.diagnostics)
+        mask = _region_mask(m, region, home)
+        return _peaks(m.x, m.y, m.phi, m.actuator, None, m.diagnostics, mask, m.tolerances)
+
+
+def _geometric_usable(diag: Diagnostics) -> np.ndarray:
+    return np.asarray(jnp.all(diag.flags & ~FLAG_OVERFLOW == 0, axis=-1))
+
+
+def _check_region(region) -> str:
+    if region not in REGIONS:
+        raise ValueError(f"region: expected one of {REGIONS}, got {region!r}")
+    return region
+
+
+def _region_mask(m, region, home):
+    """The usable region of map ``m`` (None for ``region="all"``)."""
+    return None if _check_region(region) == "all" else jnp.asarray(m.usable_region(home))
 
 
 def _select_phi(m, k: int):
@@ -157,8 +215,8 @@ def _select_phi(m, k: int):
     k = int(k) % count
     lead = m.reachable.ndim - 1
     take = lambda a: jax.lax.slice_in_dim(a, k, k + 1, axis=lead)  # noqa: E731
-    keep = ("x", "y", "phi", "accelerations")
-    fields = {n: jax.tree.map(take, v) for n, v in m._asdict().items() if n not in keep}
+    keep = ("x", "y", "phi", "accelerations", "tolerances")
+    fields = {n: jax.tree.map(take, v) for n, v in m._asdict().items() if n not in keep and v is not None}
     return m._replace(phi=m.phi[k : k + 1], **fields)
 
 
@@ -183,28 +241,39 @@ def _peak_over_phi(values, phi, axis):
     return peak, jnp.where(jnp.isnan(peak), jnp.nan, phi[k])
 
 
-def _peaks(x, y, phi, actuator, joint_force, diag: Diagnostics) -> PeakMap:
-    """Reduce a full map (``phi`` axis at position ``lead = reachable.ndim - 1``) to :class:`PeakMap`."""
+def _peaks(x, y, phi, actuator, joint_force, diag: Diagnostics, region=None, tolerances=None) -> PeakMap:
+    """Reduce a full map (``phi`` axis at position ``lead = reachable.ndim - 1``) to :class:`PeakMap`,
+    the peaks over the usable poses in ``region`` (boolean like the grid; None: the whole grid).
+
+    The margins are reduced over ``phi`` so that the fields stay continuous in ``(x, y)`` (their
+    contours are the heatmaps' curves): a minimum over the orientations where every leg reaches,
+    as before issue 18, jumps wherever one orientation's reach boundary crosses the grid (next to
+    it that orientation's ``|u.e|`` is near 0), and its contours scattered dots and stripes over
+    multi-``phi`` heatmaps.
+    """
     lead = diag.flags.ndim - 2  # the phi axis
-    valid = jnp.all(diag.flags == 0, axis=-1)
-    reach = jnp.all(diag.reachable, axis=-1)
+    usable = jnp.all(diag.flags == 0, axis=-1)
+    valid = usable if region is None else usable & region
     act, act_phi = _peak_over_phi(jnp.where(valid[..., None], actuator, jnp.nan), phi, lead)
     jf = jf_phi = None
     if joint_force is not None:
         jf, jf_phi = _peak_over_phi(jnp.where(valid, joint_force, jnp.nan), phi, lead)
+    serial = jnp.min(jnp.where(diag.reachable, diag.serial_margin, 0.0), axis=-1)  # 0 out of reach
+    parallel = jnp.where(jnp.isnan(diag.parallel_margin), -jnp.inf, diag.parallel_margin)
+    parallel = jnp.max(parallel, axis=lead)
     return PeakMap(
         x=x,
         y=y,
         phi=phi,
-        reachable=jnp.any(valid, axis=lead),
+        reachable=jnp.any(usable, axis=lead),
         actuator=act,
         actuator_phi=act_phi,
         joint_force=jf,
         joint_force_phi=jf_phi,
-        serial_margin=jnp.nanmin(
-            jnp.where(reach[..., None], diag.serial_margin, jnp.nan), axis=(lead, lead + 1)
-        ),
-        parallel_margin=jnp.nanmin(diag.parallel_margin, axis=lead),
+        serial_margin=jnp.max(serial, axis=lead),
+        parallel_margin=jnp.where(parallel > -jnp.inf, parallel, jnp.nan),
+        tolerances=tolerances,
+        region=None if region is None else jnp.any(region, axis=lead),
     )
 
 
@@ -253,14 +322,34 @@ def _peak(params, pose, vel, acc, wrench, tols):
     )
 
 
-_KERNELS = {"full": _full, "envelope": _envelope, "peak": _peak}
+def _usable(params, pose, vel, acc, wrench, tols):
+    """Whether each pose is usable by its geometry (reach and margins; no dynamics)."""
+    serial_tol, parallel_tol = tols
+    flags = diagnostics(params, pose, serial_tol=serial_tol, parallel_tol=parallel_tol).flags
+    return jnp.all(flags == 0, axis=-1)
+
+
+def _peak_in(params, pose, vel, extra, wrench, tols):
+    """:func:`_peak` over the poses in a region: ``extra = (acc, region, x, y)`` with ``region``
+    the boolean grid (nx, ny, nphi); each chunk finds its rows of it from the poses' exact grid
+    coordinates (the axes are strictly increasing and the poses copy their values)."""
+    acc, region, xs, ys = extra
+    loads, diag = _full(params, pose, vel, acc, wrench, tols)
+    mask = region[jnp.searchsorted(xs, pose[:, 0, 0]), jnp.searchsorted(ys, pose[:, 0, 1])]
+    peaks = _peaks(None, None, pose[0, :, 2], loads.actuator, _joint_force(loads), diag, mask)
+    return peaks._replace(x=None, y=None, phi=None, region=None)
+
+
+_KERNELS = {"full": _full, "envelope": _envelope, "peak": _peak, "usable": _usable, "peak_in": _peak_in}
+#: vmap axes over a design stack, where they are not (0, None, None, None, None, None).
+_DESIGN_AXES = {"peak_in": (0, None, None, (None, 0, None, None), None, None)}
 
 
 @functools.cache
 def _kernel(kind: str, designs: bool):
     fn = _KERNELS[kind]
     if designs:
-        fn = jax.vmap(fn, in_axes=(0, None, None, None, None, None))
+        fn = jax.vmap(fn, in_axes=_DESIGN_AXES.get(kind, (0, None, None, None, None, None)))
     return jax.jit(fn)
 
 
@@ -357,18 +446,13 @@ class _Grid(NamedTuple):
     tols: np.ndarray  # (serial_tol, parallel_tol)
 
 
-def _grid(params, x, y, phi, vel, acc, wrench, devices, serial_tol, parallel_tol) -> _Grid:
+def _grid(params, x, y, phi, vel, acc, wrench, devices, serial_tol, parallel_tol, margin=MARGIN) -> _Grid:
     params, designs = _check_params(params)
     dtype = jnp.asarray(params.platform_mass).dtype
     axes = [_check_axis(n, v, dtype) for n, v in (("x", x), ("y", y), ("phi", phi))]
     vectors = [_check_vector(n, v, dtype) for n, v in (("vel", vel), ("acc", acc), ("wrench", wrench))]
     mesh = Mesh(np.array(_check_devices(devices)), (AXIS,))
-    tols = []
-    serial_tol, parallel_tol = resolve_tolerances(dtype, serial_tol, parallel_tol)
-    for name, tol in (("serial_tol", serial_tol), ("parallel_tol", parallel_tol)):
-        if not (_is_real(tol) and np.isfinite(tol) and 0 <= tol < 1):
-            raise ValueError(f"{name}: expected a margin in [0, 1), got {tol!r}")
-        tols.append(tol)
+    tols = margin_tolerances(dtype, margin, serial_tol, parallel_tol)
     return _Grid(params, designs, *axes, *vectors, mesh, np.asarray(tols, dtype))
 
 
@@ -491,8 +575,9 @@ def load_map(
     devices: Sequence[jax.Device] | None = None,
     progress: bool | None = None,
     max_output_bytes: int = MAX_OUTPUT_BYTES,
-    serial_tol: float | None = SERIAL_TOL,
-    parallel_tol: float | None = PARALLEL_TOL,
+    margin: float = MARGIN,
+    serial_tol: float | None = None,
+    parallel_tol: float | None = None,
 ) -> LoadMap:
     """All joint loads (eqs. 10-17) on the grid ``meshgrid(x, y, phi, indexing="ij")``.
 
@@ -503,14 +588,17 @@ def load_map(
     ``chunk_size`` poses are evaluated at a time (default: 16 384, within a ~1 GiB budget); ``progress``
     shows a bar over chunks (``None``: when there are several). Outputs above
     ``max_output_bytes`` raise ``ValueError``: use :func:`peak_map` for such grids.
-    ``serial_tol`` / ``parallel_tol``: poses whose serial margin ``u.e`` or parallel margin is at
-    or below them are flagged and NaN (None: :func:`~prr3jax.default_tolerances` of the dtype, as
-    in :func:`~prr3jax.inverse_dynamics`; raise them, e.g. to 0.05, so that the huge loads next to
-    the singular curves do not dominate a map). Poses whose loads overflow are flagged
-    ``FLAG_OVERFLOW`` and NaN.
+    ``margin`` (default :data:`~prr3jax.MARGIN` = 0.05, as ``prr3jax loadmap --margin``): poses
+    whose serial margin ``|u.e|`` or parallel margin (docs/conventions.md, Usable poses) is at or
+    below it are flagged and NaN, so that the huge loads next to the singular curves do not
+    dominate the map; 0 keeps every pose above rounding noise (:func:`~prr3jax.default_tolerances`).
+    ``serial_tol`` / ``parallel_tol``, where given, override the margin for that measure (the
+    low-level rule of :func:`~prr3jax.margin_tolerances`). Poses whose loads overflow are flagged
+    ``FLAG_OVERFLOW`` and NaN. ``LoadMap.peaks()`` reports over the usable region that holds the
+    home pose (``region="all"``: the whole grid).
     """
     max_output_bytes = _check_output_bytes(max_output_bytes)
-    g = _grid(params, x, y, phi, vel, acc, wrench, devices, serial_tol, parallel_tol)
+    g = _grid(params, x, y, phi, vel, acc, wrench, devices, serial_tol, parallel_tol, margin)
     per_pose = 25 * g.x.dtype.itemsize + 2 * 3 * 4 + 3  # 25 floats, two int32 flag triples, reach
     size = g.x.size * g.y.size * g.phi.size * (jnp.shape(g.params.platform_mass)[0] if g.designs else 1)
     if size * per_pose > max_output_bytes:
@@ -520,7 +608,7 @@ def load_map(
             "orientations, or a coarser grid"
         )
     loads, diag = _lay_out(_evaluate(g, "full", g.acc, chunk_size, progress), g)
-    return LoadMap(*_axes(g), jnp.all(diag.reachable, axis=-1), loads, diag)
+    return LoadMap(*_axes(g), jnp.all(diag.reachable, axis=-1), loads, diag, jnp.asarray(g.tols))
 
 
 def peak_map(
@@ -535,15 +623,29 @@ def peak_map(
     chunk_size: int | None = None,
     devices: Sequence[jax.Device] | None = None,
     progress: bool | None = None,
-    serial_tol: float | None = SERIAL_TOL,
-    parallel_tol: float | None = PARALLEL_TOL,
+    margin: float = MARGIN,
+    serial_tol: float | None = None,
+    parallel_tol: float | None = None,
     max_output_bytes: int = MAX_OUTPUT_BYTES,
+    region: str = "usable",
+    home=HOME,
 ) -> PeakMap:
-    """``load_map(...).peaks()`` without holding the full map: the peaks over ``phi`` of each
-    ``(x, y)`` point are taken chunk by chunk, so the output is per ``(x, y)`` point only (about
-    80 bytes per point in float64); above ``max_output_bytes`` it raises ``ValueError``."""
+    """``load_map(...).peaks(region=region, home=home)`` without holding the full map: the peaks
+    over ``phi`` of each ``(x, y)`` point are taken chunk by chunk, so the output is per ``(x, y)``
+    point only (about 80 bytes per point in float64); above ``max_output_bytes`` it raises
+    ``ValueError``. ``margin``, ``serial_tol``, ``parallel_tol`` as in :func:`load_map`.
+
+    ``region="usable"`` (default): peaks over the usable region that holds the grid point nearest
+    ``home`` = (x, y), per orientation (:func:`~prr3jax.usable_region`); a first, cheaper pass
+    (geometry only) finds the region, which costs one byte per pose of host and device memory;
+    ``region="all"``: over every usable pose of the grid, in one pass.
+    """
     max_output_bytes = _check_output_bytes(max_output_bytes)
-    g = _grid(params, x, y, phi, vel, acc, wrench, devices, serial_tol, parallel_tol)
+    g = _grid(params, x, y, phi, vel, acc, wrench, devices, serial_tol, parallel_tol, margin)
+    mask = None
+    if _check_region(region) == "usable":
+        usable = _evaluate(g, "usable", g.acc, chunk_size, progress)
+        mask = usable_region(usable, g.x, g.y, home)
 
     def guard(nbytes):
         _refuse_large_output(
@@ -554,8 +656,14 @@ def peak_map(
             "use a coarser x-y grid, or split x into parts (one call each)",
         )
 
-    out = _lay_out(_evaluate(g, "peak", g.acc, chunk_size, progress, guard=guard), g)
-    return out._replace(x=_axes(g)[0], y=_axes(g)[1], phi=_axes(g)[2])
+    if mask is None:
+        out = _evaluate(g, "peak", g.acc, chunk_size, progress, guard=guard)
+    else:
+        extra = (g.acc, mask, g.x, g.y)
+        out = _evaluate(g, "peak_in", extra, chunk_size, progress, guard=guard)
+        out = out._replace(region=mask.any(axis=-1))
+    out = _lay_out(out, g)
+    return out._replace(x=_axes(g)[0], y=_axes(g)[1], phi=_axes(g)[2], tolerances=jnp.asarray(g.tols))
 
 
 def dynamic_envelope(
@@ -571,8 +679,9 @@ def dynamic_envelope(
     chunk_size: int | None = None,
     devices: Sequence[jax.Device] | None = None,
     progress: bool | None = None,
-    serial_tol: float | None = SERIAL_TOL,
-    parallel_tol: float | None = PARALLEL_TOL,
+    margin: float = MARGIN,
+    serial_tol: float | None = None,
+    parallel_tol: float | None = None,
     max_output_bytes: int = MAX_OUTPUT_BYTES,
 ) -> Envelope:
     """Worst actuator force per leg over platform accelerations of magnitude ``acc_magnitude``.
@@ -581,10 +690,11 @@ def dynamic_envelope(
     (x'', y'') plane, or an array (K, 3) of directions (x'', y'', phi'') taken as given (so an
     angular part is in rad/s^2 per m/s^2). The accelerations ``acc_magnitude * directions`` are
     evaluated in one ``vmap`` inside each chunk. Outputs (per pose, about 100 bytes in float64)
-    above ``max_output_bytes`` raise ``ValueError``.
+    above ``max_output_bytes`` raise ``ValueError``. ``margin``, ``serial_tol``, ``parallel_tol``
+    as in :func:`load_map`.
     """
     max_output_bytes = _check_output_bytes(max_output_bytes)
-    g = _grid(params, x, y, phi, vel, None, wrench, devices, serial_tol, parallel_tol)
+    g = _grid(params, x, y, phi, vel, None, wrench, devices, serial_tol, parallel_tol, margin)
     if not (np.ndim(acc_magnitude) == 0 and np.isfinite(acc_magnitude) and acc_magnitude >= 0):
         raise ValueError(f"acc_magnitude: expected a finite number >= 0 [m/s^2], got {acc_magnitude!r}")
     if isinstance(directions, int | np.integer) and not isinstance(directions, bool):
@@ -608,4 +718,6 @@ def dynamic_envelope(
         )
 
     act, worst, diag = _lay_out(_evaluate(g, "envelope", accs, chunk_size, progress, work, guard), g)
-    return Envelope(*_axes(g), jnp.all(diag.reachable, axis=-1), act, worst, jnp.asarray(accs), diag)
+    return Envelope(
+        *_axes(g), jnp.all(diag.reachable, axis=-1), act, worst, jnp.asarray(accs), diag, jnp.asarray(g.tols)
+    )
