@@ -20,6 +20,10 @@ from .design import make_problem as make_problem
 from .design import optimize as optimize
 from .design import paper_design as paper_design
 from .design import sweep as sweep
+from .dexterity import Dexterity as Dexterity
+from .dexterity import OrientationRange as OrientationRange
+from .dexterity import dexterity_map as dexterity_map
+from .dexterity import orientation_range as orientation_range
 from .dynamics import METHODS as METHODS
 from .dynamics import BodyWrenches as BodyWrenches
 from .dynamics import body_wrenches as body_wrenches
@@ -43,6 +47,7 @@ from .kinematics import FLAG_OVERFLOW as FLAG_OVERFLOW
 from .kinematics import FLAG_PARALLEL as FLAG_PARALLEL
 from .kinematics import FLAG_SERIAL as FLAG_SERIAL
 from .kinematics import FLAG_UNREACHABLE as FLAG_UNREACHABLE
+from .kinematics import MARGIN as MARGIN
 from .kinematics import Diagnostics as Diagnostics
 from .kinematics import LegCoordinates as LegCoordinates
 from .kinematics import RelativeAccelerations as RelativeAccelerations
@@ -53,6 +58,7 @@ from .kinematics import diagnostics as diagnostics
 from .kinematics import forward_kinematics as forward_kinematics
 from .kinematics import inverse_jacobian as inverse_jacobian
 from .kinematics import inverse_kinematics as inverse_kinematics
+from .kinematics import margin_tolerances as margin_tolerances
 from .kinematics import platform_jacobian as platform_jacobian
 from .kinematics import relative_accelerations as relative_accelerations
 from .kinematics import relative_velocities as relative_velocities
@@ -71,6 +77,7 @@ from .motion import motion_from_waypoints as motion_from_waypoints
 from .motion import paper_motion as paper_motion
 from .newton_euler import energy_rate as energy_rate
 from .newton_euler import mechanical_energy as mechanical_energy
+from .region import usable_region as usable_region
 from .regressor import INERTIAL_PARAMETER_NAMES as INERTIAL_PARAMETER_NAMES
 from .regressor import LOAD_NAMES as LOAD_NAMES
 from .regressor import BaseParameters as BaseParameters

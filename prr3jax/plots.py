@@ -36,6 +36,9 @@ __all__ = [
     "joint_force_map_figure",
     "save_load_map_figures",
     "convergence_figure",
+    "map_levels",
+    "orientation_range_figure",
+    "dexterity_figure",
 ]
 
 
@@ -296,7 +299,9 @@ def _colour_max(values) -> float:
     return float(np.percentile(finite, 95)) if finite.size else 1.0
 
 
-def plot_load_map(ax, peaks: PeakMap, values, *, label: str, vmax=None, unit: str = "N", norm=None, cmap=None):
+def plot_load_map(
+    ax, peaks: PeakMap, values, *, label: str, vmax=None, unit: str = "N", norm=None, cmap=None
+):
     """Heatmap of ``values`` (nx, ny) on the (x, y) grid of ``peaks``: points with no usable
     orientation grey, the boundary of the usable poses (black), the outline of the usable region
     that holds the home pose (orange, where ``peaks.region`` is given), and the curves where the
@@ -391,3 +396,86 @@ def save_load_map_figures(peaks: PeakMap, directory, fmt: str = "png", dpi: int 
         fig.savefig(path, dpi=dpi, format=fmt)
         paths.append(path)
     return paths
+
+
+def _grid_heatmap(ax, x, y, values, *, label: str, norm=None, vmin=None, vmax=None, cmap="viridis"):
+    """Heatmap of ``values`` (nx, ny) on an (x, y) grid, NaN grey, with the boundary of its finite
+    points (black)."""
+    import matplotlib
+
+    x, y, values = np.asarray(x), np.asarray(y), np.asarray(values)
+    colours = matplotlib.colormaps[cmap].with_extremes(bad="0.75")
+    scale = {"norm": norm} if norm is not None else {"vmin": vmin, "vmax": vmax}
+    mesh = ax.pcolormesh(x, y, np.ma.masked_invalid(values.T), cmap=colours, shading="nearest", **scale)
+    finite = np.isfinite(values).astype(float)
+    if x.size > 1 and y.size > 1 and 0 < finite.mean() < 1:
+        ax.contour(x, y, finite.T, levels=[0.5], colors="k", linewidths=1.2)
+    ax.set_title(label, fontsize="medium")
+    ax.set_aspect("equal")
+    ax.set_xlabel("$x$ [m]")
+    ax.set_ylabel("$y$ [m]")
+    return mesh
+
+
+def orientation_range_figure(x, y, rng, *, margin: float = MARGIN, phi0: float = 0.0) -> Figure:
+    """Heatmaps of :func:`prr3jax.orientation_range` on the grid ``(x, y)``: the width of the
+    usable orientation interval around ``phi0`` and its two ends (degrees); grey where ``phi0``
+    itself is not usable."""
+    fig = Figure(figsize=(14, 4.8), layout="constrained")
+    axes = fig.subplots(1, 3, sharex=True, sharey=True)
+    width = np.where(np.asarray(rng.width) > 0, np.degrees(np.asarray(rng.width)), np.nan)
+    mesh = _grid_heatmap(axes[0], x, y, width, label="width $\\varphi_{hi} - \\varphi_{lo}$", vmin=0)
+    fig.colorbar(mesh, ax=axes[0], label="[deg]", shrink=0.8)
+    lo, hi = np.degrees(np.asarray(rng.lo)), np.degrees(np.asarray(rng.hi))
+    bound = max(
+        float(np.nanmax(np.abs(lo - np.degrees(phi0)), initial=1.0)),
+        float(np.nanmax(np.abs(hi - np.degrees(phi0)), initial=1.0)),
+    )
+    for ax, values, name in (
+        (axes[1], lo, "lower end $\\varphi_{lo}$"),
+        (axes[2], hi, "upper end $\\varphi_{hi}$"),
+    ):
+        mesh = _grid_heatmap(
+            ax,
+            x,
+            y,
+            values,
+            label=name,
+            vmin=np.degrees(phi0) - bound,
+            vmax=np.degrees(phi0) + bound,
+            cmap="coolwarm",
+        )
+    fig.colorbar(mesh, ax=axes[1:], label="[deg]", shrink=0.8)
+    fig.suptitle(f"Orientation workspace: usable $\\varphi$ around {np.degrees(phi0):g}° (margin {margin:g})")
+    return fig
+
+
+def dexterity_figure(dex, phi_index: int = 0, *, cond_max: float = 100.0) -> Figure:
+    """Heatmaps of :func:`prr3jax.dexterity_map` at orientation ``phi[phi_index]``: the condition
+    number of ``J_L`` (log colour scale from 1, isotropic, to ``cond_max``) and its smallest
+    singular value; grey where the pose is not usable at the map's margin."""
+    from matplotlib.colors import LogNorm
+
+    fig = Figure(figsize=(11.5, 4.8), layout="constrained")
+    axes = fig.subplots(1, 2, sharex=True, sharey=True)
+    cond = np.asarray(dex.condition)[:, :, phi_index]
+    smin = np.asarray(dex.min_singular)[:, :, phi_index]
+    mesh = _grid_heatmap(
+        axes[0],
+        dex.x,
+        dex.y,
+        cond,
+        label="condition number $\\kappa(J_L)$",
+        norm=LogNorm(1.0, cond_max),
+        cmap="viridis_r",
+    )
+    fig.colorbar(mesh, ax=axes[0], label="$\\kappa$ (1: isotropic)", extend="max", shrink=0.8)
+    mesh = _grid_heatmap(
+        axes[1], dex.x, dex.y, smin, label="smallest singular value $\\sigma_{min}(J_L)$", vmin=0
+    )
+    fig.colorbar(mesh, ax=axes[1], label="$\\sigma_{min}$ (0: parallel singularity)", shrink=0.8)
+    phi = np.degrees(np.asarray(dex.phi)[phi_index])
+    fig.suptitle(
+        f"Dexterity at $\\varphi$ = {phi:g}°: $J_L = d\\lambda/d(x, y, L\\varphi)$, L = {dex.length:g} m"
+    )
+    return fig

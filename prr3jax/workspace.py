@@ -153,9 +153,7 @@ class LoadMap(NamedTuple):
         usable pose of the grid (``region="all"``)."""
         m = self if phi_index is None else _select_phi(self, phi_index)
         mask = _region_mask(m, region, home)
-        return _peaks(
-            m.x, m.y, m.phi, m.loads.actuator, m.joint_force(), m.diagnostics, mask, m.tolerances
-        )
+        return _peaks(m.x, m.y, m.phi, m.loads.actuator, m.joint_force(), m.diagnostics, mask, m.tolerances)
 
 
 class Envelope(NamedTuple):
