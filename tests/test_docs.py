@@ -115,6 +115,7 @@ def test_conventions_has_the_sections_the_docs_cite():
         "Joint coordinates",
         "Working mode",
         "Singularities and flags",
+        "Usable poses",
         "Motion",
         "Loads",
         "Load vector",

@@ -38,7 +38,8 @@ def reference(params, pose, vel, acc, wrench):
 
 @pytest.fixture(scope="module")
 def dynamic_map():
-    return pj.load_map(PARAMS, X, Y, PHI, vel=VEL, acc=ACC, wrench=WRENCH, progress=False)
+    # margin 0: every pose above rounding noise, as the per-pose API flags them
+    return pj.load_map(PARAMS, X, Y, PHI, vel=VEL, acc=ACC, wrench=WRENCH, progress=False, margin=0.0)
 
 
 def grid_poses():
@@ -82,7 +83,7 @@ def test_invalid_points_are_nan_and_flagged(dynamic_map):
 def test_reductions(dynamic_map):
     m = dynamic_map
     act = np.abs(np.asarray(m.loads.actuator))
-    peaks = m.peaks()
+    peaks = m.peaks(region="all")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN slices: points out of reach
         want = np.nanmax(act, axis=2)
@@ -97,15 +98,17 @@ def test_reductions(dynamic_map):
     k = int(np.nanargmax(jf[i, j]))
     assert float(peaks.joint_force[i, j]) == pytest.approx(jf[i, j, k], rel=1e-15)
     assert float(peaks.joint_force_phi[i, j]) == PHI[k]
-    one = m.peaks(phi_index=1)  # the map at one orientation
+    one = m.peaks(phi_index=1, region="all")  # the map at one orientation
     np.testing.assert_array_equal(np.asarray(one.actuator), act[:, :, 1])
 
 
 def test_chunked_equals_unchunked_and_peak_map(dynamic_map):
-    chunked = pj.load_map(PARAMS, X, Y, PHI, vel=VEL, acc=ACC, wrench=WRENCH, chunk_size=50, progress=False)
+    kw = dict(vel=VEL, acc=ACC, wrench=WRENCH, progress=False, margin=0.0)
+    chunked = pj.load_map(PARAMS, X, Y, PHI, chunk_size=50, **kw)
     assert_maps_equal(chunked, dynamic_map)
-    peaks = pj.peak_map(PARAMS, X, Y, PHI, vel=VEL, acc=ACC, wrench=WRENCH, chunk_size=100, progress=False)
-    assert_maps_equal(peaks, dynamic_map.peaks(), rtol=1e-12, atol=1e-12)  # another compiled program
+    for region in ("usable", "all"):  # another compiled program
+        peaks = pj.peak_map(PARAMS, X, Y, PHI, chunk_size=100, region=region, **kw)
+        assert_maps_equal(peaks, dynamic_map.peaks(region=region), rtol=1e-12, atol=1e-12)
 
 
 def test_one_and_four_devices_agree(dynamic_map, tmp_path):
@@ -118,7 +121,7 @@ def test_one_and_four_devices_agree(dynamic_map, tmp_path):
         X, Y = np.linspace(-0.18, 0.18, 23), np.linspace(-0.14, 0.2, 19)
         PHI = np.radians([-12.0, 0.0, 9.0])
         m = pj.load_map(pj.paper_params(), X, Y, PHI, vel={VEL.tolist()}, acc={ACC.tolist()},
-                        wrench={WRENCH.tolist()}, chunk_size=100, progress=False)
+                        wrench={WRENCH.tolist()}, chunk_size=100, progress=False, margin=0.0)
         assert len(m.loads.actuator.sharding.device_set) == 4
         np.savez({str(tmp_path / "four.npz")!r}, *[np.asarray(a) for a in jax.tree.leaves(m)])
         """
@@ -138,9 +141,10 @@ def test_one_and_four_devices_agree(dynamic_map, tmp_path):
 def test_stacked_designs_equal_per_design_maps(dynamic_map):
     other = PARAMS.replace(rod_length=np.array([0.21, 0.2, 0.23]), platform_mass=4.0)
     stacked = jax.tree.map(lambda a, b: np.stack([a, b]), PARAMS, other)
-    maps = pj.load_map(stacked, X, Y, PHI, vel=VEL, acc=ACC, wrench=WRENCH, progress=False)
+    kw = dict(vel=VEL, acc=ACC, wrench=WRENCH, progress=False, margin=0.0)
+    maps = pj.load_map(stacked, X, Y, PHI, **kw)
     assert maps.loads.actuator.shape == (2, X.size, Y.size, PHI.size, 3)
-    single = pj.load_map(other, X, Y, PHI, vel=VEL, acc=ACC, wrench=WRENCH, progress=False)
+    single = pj.load_map(other, X, Y, PHI, **kw)
     for k, want in enumerate((dynamic_map, single)):
         got = jax.tree.map(lambda a, k=k: a[k] if a.ndim > 1 else a, maps)
         np.testing.assert_array_equal(np.asarray(got.reachable), np.asarray(want.reachable))
@@ -249,6 +253,7 @@ def test_cli_writes_npz_and_heatmaps(tmp_path):
     data = np.load(out / "loadmap.npz")
     # the CLI masks poses within --margin (default 0.05) of a singularity
     want = pj.load_map(PARAMS, X, Y, PHI, acc=ACC, progress=False, serial_tol=0.05, parallel_tol=0.05)
+    assert_maps_equal(want, pj.load_map(PARAMS, X, Y, PHI, acc=ACC, progress=False))  # the same rule
     np.testing.assert_allclose(data["actuator"], np.asarray(want.loads.actuator), rtol=1e-15)
     np.testing.assert_array_equal(data["reachable"], np.asarray(want.reachable))
     peaks = np.asarray(want.peaks().actuator)[..., 0]
@@ -278,7 +283,7 @@ def test_cli_bad_input_fails_cleanly(tmp_path, argv, name):
 
 def test_singularity_tolerances_mask_near_singular_poses():
     """Raising serial_tol / parallel_tol only removes poses, the near-singular ones."""
-    loose = pj.load_map(PARAMS, X, Y, PHI, progress=False)
+    loose = pj.load_map(PARAMS, X, Y, PHI, progress=False, margin=0.0)
     strict = pj.load_map(PARAMS, X, Y, PHI, progress=False, serial_tol=0.2, parallel_tol=0.2)
     kept, before = np.asarray(strict.loads.valid), np.asarray(loose.loads.valid)
     assert kept.sum() < before.sum() and not np.any(kept & ~before)
