@@ -177,7 +177,7 @@ def test_loadmap_command_reports_over_the_region_and_says_so(tmp_path):
     for key, region in ((0, "usable"), (1, "all")):
         peak = np.asarray(m.peaks(region=region).actuator)[..., 1]
         i, j = np.unravel_index(np.nanargmax(peak), peak.shape)
-        assert f"leg B {peak[i, j]:12.4f} N at x = {X[i]:.4f} m, y = {Y[j]:.4f} m" in outs[key]
+        assert f"{'|f10| leg B':<16}{peak[i, j]:12.4f} N at x = {X[i]:.4f} m, y = {Y[j]:.4f} m" in outs[key]
     data = np.load(tmp_path / "0" / "loadmap.npz")
     np.testing.assert_array_equal(data["usable_region"], m.usable_region())
     run = json.loads((tmp_path / "0" / "run.json").read_text())
@@ -195,7 +195,7 @@ def _usable_at(pose):
 
 
 def test_orientation_range_against_a_dense_phi_scan():
-    pts = np.array([[0.0, 0.0], [0.1, -0.05], [-0.12, 0.06], [0.03, 0.16], [0.0, -0.19], [0.19, 0.19]])
+    pts = np.array([[0.0, 0.0], [0.1, -0.05], [-0.05, 0.1], [0.12, -0.08], [0.0, 0.12], [0.19, 0.19]])
     rng = pj.orientation_range(PARAMS, pts[:, 0], pts[:, 1])
     dense = np.linspace(-np.pi, np.pi, 40_001)  # step 1.6e-4 rad; phi0 = 0 is a sample
     step = dense[1] - dense[0]
@@ -228,13 +228,13 @@ def test_orientation_range_against_a_dense_phi_scan():
             if abs(edge) < np.pi:
                 assert not bool(_usable_at(np.array([*pts[n], beyond])))
         checked += 1
-    assert checked >= 3 and np.isnan(rng.lo).any()
+    assert checked == 5 and np.isnan(rng.lo[-1])
     # a grid, narrower limits and another phi0; shapes broadcast
     grid = pj.orientation_range(PARAMS, X[::8, None], Y[None, ::8], phi_limits=(-0.3, 0.5), phi0=0.1)
     assert grid.width.shape == (6, 6)
     w = grid.width[np.isfinite(grid.lo)]
     assert np.all((grid.lo[np.isfinite(grid.lo)] >= -0.3) & (grid.hi[np.isfinite(grid.hi)] <= 0.5))
-    assert np.all(w <= 0.8 + 1e-15) and np.any(w == pytest.approx(0.8))
+    assert np.all(w <= 0.8 + 1e-15) and np.isclose(w, 0.8, rtol=0, atol=1e-15).any()
     with pytest.raises(ValueError, match="phi_limits"):
         pj.orientation_range(PARAMS, 0.0, 0.0, phi_limits=(0.1, 0.2))
     fig = plots.orientation_range_figure(X[::8], Y[::8], grid, phi0=0.1)
