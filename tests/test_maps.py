@@ -196,7 +196,7 @@ def _usable_at(pose):
 
 def test_orientation_range_against_a_dense_phi_scan():
     pts = np.array([[0.0, 0.0], [0.1, -0.05], [-0.05, 0.1], [0.12, -0.08], [0.0, 0.12], [0.19, 0.19]])
-    rng = pj.orientation_range(PARAMS, pts[:, 0], pts[:, 1])
+    rng = pj.orientation_range(PARAMS, pts[:, 0], pts[:, 1], chunk_size=6)
     dense = np.linspace(-np.pi, np.pi, 40_001)  # step 1.6e-4 rad; phi0 = 0 is a sample
     step = dense[1] - dense[0]
     poses = np.concatenate(
@@ -230,7 +230,9 @@ def test_orientation_range_against_a_dense_phi_scan():
         checked += 1
     assert checked == 5 and np.isnan(rng.lo[-1])
     # a grid, narrower limits and another phi0; shapes broadcast
-    grid = pj.orientation_range(PARAMS, X[::8, None], Y[None, ::8], phi_limits=(-0.3, 0.5), phi0=0.1)
+    grid = pj.orientation_range(
+        PARAMS, X[::8, None], Y[None, ::8], phi_limits=(-0.3, 0.5), phi0=0.1, chunk_size=6
+    )
     assert grid.width.shape == (6, 6)
     w = grid.width[np.isfinite(grid.lo)]
     assert np.all((grid.lo[np.isfinite(grid.lo)] >= -0.3) & (grid.hi[np.isfinite(grid.hi)] <= 0.5))
