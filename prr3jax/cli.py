@@ -174,8 +174,10 @@ def add_loadmap_parser(subparsers) -> None:
             "one platform acceleration at every pose (default: the static map under gravity). "
             "Writes <out>/loadmap.npz (axes, loads, reach and singularity margins, peaks over phi) "
             "and the heatmaps actuator_peak.png and joint_force_peak.png, then prints each peak "
-            "and the pose (x, y, phi) where it occurs. Files are replaced only when the whole run "
-            "succeeded."
+            "and the pose (x, y, phi) where it occurs. Poses within --margin of a singularity are "
+            "masked, and the peaks are over the usable region that holds --home (the connected "
+            "singularity-free poses around it, per orientation) unless --whole-grid. Files are "
+            "replaced only when the whole run succeeded."
         ),
         epilog=(
             "Exit status: 0 done, 2 bad input (options, parameters file, no reachable pose, "

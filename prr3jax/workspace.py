@@ -5,9 +5,16 @@ the grid ``meshgrid(x, y, phi, indexing="ij")`` with the same velocity, accelera
 wrench at every point (all ``None``: the static map under gravity). :func:`peak_map` keeps only
 the peaks over orientations of each ``(x, y)`` point, so grids of 10^8 poses fit in memory;
 :func:`dynamic_envelope` takes, at each pose, the worst actuator force over a set of platform
-accelerations. Out-of-reach or singular poses are NaN in the loads and flagged in
-``diagnostics`` (docs/conventions.md, flags); ``LoadMap.reachable`` is reach only, ``PeakMap.reachable``
-also excludes singular poses (a point with at least one valid orientation).
+accelerations. Out-of-reach poses and poses within ``margin`` of a singularity (one rule for
+every map and ``prr3jax loadmap --margin``, default :data:`~prr3jax.MARGIN` = 0.05;
+docs/conventions.md, Usable poses) are NaN in the loads and flagged in ``diagnostics``;
+``LoadMap.reachable`` is reach only, ``PeakMap.reachable`` also excludes flagged poses (a point
+with at least one usable orientation).
+
+**Usable region.** Peaks (``LoadMap.peaks()``, ``Envelope.peaks()``, :func:`peak_map`) are over
+the usable region that holds the home pose by default, the 4-connected component of the usable
+poses around the grid point nearest ``home`` (default the centre), per orientation
+(:func:`~prr3jax.usable_region`); ``region="all"`` gives the whole grid's.
 
 **Chunks.** The grid is flattened over ``(x, y)`` and evaluated ``chunk_size`` poses at a time
 (whole ``phi`` rows; by default 16 384 poses, less if a ~1 GiB working-memory budget demands), by one compiled

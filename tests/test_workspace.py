@@ -272,6 +272,9 @@ def test_cli_writes_npz_and_heatmaps(tmp_path):
         (["--acc", "1", "inf", "0"], "--acc"),
         (["--acc", "1", "2"], "--acc"),
         (["--extent", "2", "3", "2", "3"], "--extent"),  # nowhere reachable
+        (["--margin", "1"], "--margin"),
+        (["--home", "nan", "0"], "--home"),
+        (["--home", "0.2", "0.2"], "--home"),  # the home point is not usable
     ],
 )
 def test_cli_bad_input_fails_cleanly(tmp_path, argv, name):
