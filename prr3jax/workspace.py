@@ -647,10 +647,6 @@ def peak_map(
     """
     max_output_bytes = _check_output_bytes(max_output_bytes)
     g = _grid(params, x, y, phi, vel, acc, wrench, devices, serial_tol, parallel_tol, margin)
-    mask = None
-    if _check_region(region) == "usable":
-        usable = _evaluate(g, "usable", g.acc, chunk_size, progress)
-        mask = usable_region(usable, g.x, g.y, home)
 
     def guard(nbytes):
         _refuse_large_output(
@@ -661,6 +657,15 @@ def peak_map(
             "use a coarser x-y grid, or split x into parts (one call each)",
         )
 
+    mask = None
+    if _check_region(region) == "usable":
+        # refused before any work: the usable grid, its region and the peaks' output
+        peak_bytes = _peak_output_bytes(g)
+        usable = _evaluate(
+            g, "usable", g.acc, chunk_size, progress, guard=lambda n: guard(2 * n + peak_bytes)
+        )
+        mask = usable_region(usable, g.x, g.y, home)
+
     if mask is None:
         out = _evaluate(g, "peak", g.acc, chunk_size, progress, guard=guard)
     else:
@@ -669,6 +674,14 @@ def peak_map(
         out = out._replace(region=mask.any(axis=-1))
     out = _lay_out(out, g)
     return out._replace(x=_axes(g)[0], y=_axes(g)[1], phi=_axes(g)[2], tolerances=jnp.asarray(g.tols))
+
+
+def _peak_output_bytes(g: _Grid) -> int:
+    """Bytes of the output of :func:`peak_map` for grid ``g`` (from the kernel's shapes)."""
+    pose = jax.ShapeDtypeStruct((1, g.phi.size, 3), g.x.dtype)
+    shapes = jax.eval_shape(_kernel("peak", g.designs), g.params, pose, g.vel, g.acc, g.wrench, g.tols)
+    per_point = sum(math.prod(s.shape) * s.dtype.itemsize for s in jax.tree.leaves(shapes))
+    return per_point * g.x.size * g.y.size
 
 
 def dynamic_envelope(

@@ -265,3 +265,22 @@ def test_dexterity_map_against_numpy_svd():
     assert float(other.condition[0, 0, 0]) != pytest.approx(float(centre.condition[0, 0, 0]))
     fig = plots.dexterity_figure(dex, phi_index=1)
     assert len(fig.axes) >= 2
+
+
+def test_peak_map_over_the_region_of_each_design_of_a_stack():
+    l2 = 1.2 * np.asarray(PARAMS.rod_length)
+    stacked = jax.tree.map(
+        lambda a, b: np.stack([a, b]), PARAMS, PARAMS.replace(rod_length=l2, rod_com=l2 / 2)
+    )
+    xs, phis = X[::2], PHI[1:4]
+    pk = pj.peak_map(stacked, xs, xs, phis, progress=False)
+    want = pj.load_map(stacked, xs, xs, phis, progress=False).peaks()
+    for name in ("actuator", "joint_force", "region", "serial_margin", "parallel_margin"):
+        np.testing.assert_allclose(
+            np.asarray(getattr(pk, name), float),
+            np.asarray(getattr(want, name), float),
+            rtol=1e-12,
+            err_msg=name,
+        )
+    share = np.asarray(pk.region).mean(axis=(1, 2))
+    assert share[1] > share[0] > 0  # longer rods: a larger region of its own

@@ -257,8 +257,8 @@ def test_maps_and_checks_use_the_dtype_rule():
     params = _with_rod_length(0.15000000000000002)
     pose = pj.paper_motion(jnp.array([3.0]), "rotation").pose
     x, y, phi = (np.asarray(pose[0, k : k + 1]) for k in range(3))
-    m = pj.load_map(params, x, y, phi, progress=False)
+    m = pj.load_map(params, x, y, phi, progress=False, margin=0.0)  # margin 0: the dtype rule
     assert np.all(np.asarray(m.diagnostics.flags) & pj.FLAG_SERIAL)
-    assert not bool(np.asarray(pj.peak_map(params, x, y, phi).reachable).any())
+    assert not bool(np.asarray(pj.peak_map(params, x, y, phi, margin=0.0).reachable).any())
     with pytest.raises(pj.WorkspaceError, match="serial"):
         pj.check_motion(params, pose)
