@@ -10,6 +10,11 @@ from .accumulate import GRADIENT_CHUNK as GRADIENT_CHUNK
 from .accumulate import summed_value_and_grad as summed_value_and_grad
 from .assembly import AssemblyModes as AssemblyModes
 from .assembly import forward_kinematics_all as forward_kinematics_all
+from .capability import CAPACITY_LIMITS as CAPACITY_LIMITS
+from .capability import AccelerationCapability as AccelerationCapability
+from .capability import PayloadCapacity as PayloadCapacity
+from .capability import acceleration_capability as acceleration_capability
+from .capability import payload_capacity as payload_capacity
 from .checks import NearSingularityWarning as NearSingularityWarning
 from .checks import WorkspaceError as WorkspaceError
 from .checks import check_motion as check_motion
@@ -80,8 +85,12 @@ from .regressor import load_regressor as load_regressor
 from .regressor import with_inertial_parameters as with_inertial_parameters
 from .results import JointLoads as JointLoads
 from .results import PaperLoads as PaperLoads
+from .workspace import AccelerationMap as AccelerationMap
+from .workspace import CapacityMap as CapacityMap
 from .workspace import Envelope as Envelope
 from .workspace import LoadMap as LoadMap
+from .workspace import acceleration_map as acceleration_map
+from .workspace import capacity_map as capacity_map
 from .workspace import PeakMap as PeakMap
 from .workspace import dynamic_envelope as dynamic_envelope
 from .workspace import load_map as load_map

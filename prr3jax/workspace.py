@@ -41,6 +41,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from .capability import acceleration_capability_with_diagnostics, check_limit, payload_capacity_with_diagnostics
 from .checks import check_devices, positive_count
 from .dynamics import inverse_dynamics, inverse_dynamics_with_diagnostics
 from .kinematics import (
@@ -58,6 +59,7 @@ from .progress import progress as progress_bar
 from .results import JointLoads
 
 __all__ = ["LoadMap", "PeakMap", "Envelope", "load_map", "peak_map", "dynamic_envelope"]
+__all__ += ["CapacityMap", "AccelerationMap", "capacity_map", "acceleration_map"]
 
 #: Working memory per pose of a compiled chunk (float64, XLA temporaries included): about 560 B
 #: measured with ``compiled.memory_analysis()`` (900 B for a 16-direction envelope), doubled.
@@ -609,3 +611,211 @@ def dynamic_envelope(
 
     act, worst, diag = _lay_out(_evaluate(g, "envelope", accs, chunk_size, progress, work, guard), g)
     return Envelope(*_axes(g), jnp.all(diag.reachable, axis=-1), act, worst, jnp.asarray(accs), diag)
+
+
+# -- capability maps: prr3jax.capability on the grid --------------------------------------------
+
+
+class CapacityMap(NamedTuple):
+    """:func:`capacity_map`: per pose of ``meshgrid(x, y, phi, indexing="ij")`` (``(..., nx, ny,
+    nphi)``), the largest ``payload`` [kg] within the limits (NaN at flagged poses, 0 where the robot
+    without payload already exceeds a limit, ``feasible`` False), the limit that ``binding`` sets
+    (index in :data:`~prr3jax.capability.CAPACITY_LIMITS`, -1 at flagged poses)."""
+
+    x: jax.Array
+    y: jax.Array
+    phi: jax.Array
+    reachable: jax.Array
+    payload: jax.Array
+    binding: jax.Array
+    feasible: jax.Array
+    diagnostics: Diagnostics
+
+    def over_orientations(self) -> jax.Array:
+        """The payload carried at every valid orientation of each ``(x, y)`` point: the NaN-aware
+        minimum over the ``phi`` axis (NaN where no orientation is valid) [kg]."""
+        return _nan_min(self.payload, self.reachable.ndim - 1)
+
+
+class AccelerationMap(NamedTuple):
+    """:func:`acceleration_map`: :class:`~prr3jax.AccelerationCapability` per pose of the grid
+    (``(..., nx, ny, nphi)``; directions ``(..., nx, ny, nphi, 3)``), NaN at flagged poses."""
+
+    x: jax.Array
+    y: jax.Array
+    phi: jax.Array
+    reachable: jax.Array
+    isotropic: jax.Array
+    worst_direction: jax.Array
+    binding: jax.Array
+    best: jax.Array
+    best_direction: jax.Array
+    translational: jax.Array
+    angular: jax.Array
+    feasible: jax.Array
+    diagnostics: Diagnostics
+
+    def over_orientations(self, values=None) -> jax.Array:
+        """NaN-aware minimum over the ``phi`` axis of ``values`` (default ``isotropic``): what is
+        reachable at every valid orientation."""
+        return _nan_min(self.isotropic if values is None else values, self.reachable.ndim - 1)
+
+
+def _nan_min(values, axis):
+    filled = jnp.where(jnp.isnan(values), jnp.inf, values)
+    low = jnp.min(filled, axis=axis)
+    return jnp.where(jnp.all(jnp.isnan(values), axis=axis), jnp.nan, low)
+
+
+def _capacity(params, pose, vel, extra, wrench, tols):
+    acc, force_limit, joint_force_limit, com, inertia = extra
+    cap, diag = payload_capacity_with_diagnostics(
+        params,
+        pose,
+        force_limit=force_limit,
+        payload_com=com,
+        payload_inertia=inertia,
+        vel=vel,
+        acc=acc,
+        wrench=wrench,
+        joint_force_limit=joint_force_limit,
+        serial_tol=tols[0],
+        parallel_tol=tols[1],
+    )
+    return cap._replace(flags=None), diag
+
+
+def _acceleration(params, pose, vel, extra, wrench, tols):
+    force_limit, mass, com, inertia, length = extra
+    cap, diag = acceleration_capability_with_diagnostics(
+        params,
+        pose,
+        force_limit=force_limit,
+        vel=vel,
+        payload_mass=mass,
+        payload_com=com,
+        payload_inertia=inertia,
+        wrench=wrench,
+        length=length,
+        serial_tol=tols[0],
+        parallel_tol=tols[1],
+    )
+    return cap._replace(flags=None), diag
+
+
+_KERNELS.update(capacity=_capacity, acceleration=_acceleration)
+
+
+def _limit(name: str, value, dtype, shapes) -> np.ndarray:
+    try:
+        return np.asarray(check_limit(name, value, shapes), dtype)
+    except TypeError as exc:
+        raise ValueError(str(exc)) from exc
+
+
+def _nonneg(name: str, value, dtype, unit: str) -> np.ndarray:
+    if not (_is_real(value) and np.isfinite(value) and value >= 0):
+        raise ValueError(f"{name}: expected a finite number >= 0 [{unit}], got {value!r}")
+    return np.asarray(value, dtype)
+
+
+def _output_guard(what: str, g: _Grid, max_output_bytes: int):
+    def guard(nbytes):
+        _refuse_large_output(
+            what,
+            nbytes,
+            g.x.size * g.y.size * g.phi.size,
+            max_output_bytes,
+            "use a coarser grid, or split x into parts (one call each)",
+        )
+
+    return guard
+
+
+def capacity_map(
+    params: RobotParams,
+    x,
+    y,
+    phi,
+    *,
+    force_limit,
+    payload_com=(0.0, 0.0),
+    payload_inertia: float = 0.0,
+    vel=None,
+    acc=None,
+    wrench=None,
+    joint_force_limit=None,
+    chunk_size: int | None = None,
+    devices: Sequence[jax.Device] | None = None,
+    progress: bool | None = None,
+    serial_tol: float | None = SERIAL_TOL,
+    parallel_tol: float | None = PARALLEL_TOL,
+    max_output_bytes: int = MAX_OUTPUT_BYTES,
+) -> CapacityMap:
+    """The largest payload [kg] at every pose of the grid within the force limits.
+
+    :func:`~prr3jax.payload_capacity` (closed form, ``loads = a + b m``) on the grid of
+    :func:`load_map`, chunked, on ``devices``, over a stack of designs in the same way.
+    ``force_limit`` [N]: every ``|f10_i|`` (scalar or ``(3,)`` per leg); ``joint_force_limit``,
+    where given, every ``|f21_i|``, ``|f32_i|`` (scalar, ``(3,)`` or ``(2, 3)``). The payload sits
+    at ``payload_com`` (platform frame) with ``payload_inertia`` [kg m^2]; ``vel``, ``acc`` and
+    ``wrench`` are the same at every pose (None: the static capacity under gravity). The map is
+    computed on the host in chunks, so it is not differentiable; differentiate
+    :func:`~prr3jax.payload_capacity` at the poses a design must serve.
+    """
+    max_output_bytes = _check_output_bytes(max_output_bytes)
+    g = _grid(params, x, y, phi, vel, acc, wrench, devices, serial_tol, parallel_tol)
+    dtype = g.x.dtype
+    extra = (
+        g.acc,
+        _limit("force_limit", force_limit, dtype, ((), (3,))),
+        None
+        if joint_force_limit is None
+        else _limit("joint_force_limit", joint_force_limit, dtype, ((), (3,), (2, 3))),
+        _check_vector("payload_com", payload_com, dtype, (2,)),
+        _nonneg("payload_inertia", payload_inertia, dtype, "kg m^2"),
+    )
+    guard = _output_guard("capacity_map()", g, max_output_bytes)
+    cap, diag = _lay_out(_evaluate(g, "capacity", extra, chunk_size, progress, 2, guard), g)
+    return CapacityMap(*_axes(g), jnp.all(diag.reachable, axis=-1), *cap[:3], diag)
+
+
+def acceleration_map(
+    params: RobotParams,
+    x,
+    y,
+    phi,
+    *,
+    force_limit,
+    vel=None,
+    payload_mass: float = 0.0,
+    payload_com=(0.0, 0.0),
+    payload_inertia: float = 0.0,
+    wrench=None,
+    length: float | None = None,
+    chunk_size: int | None = None,
+    devices: Sequence[jax.Device] | None = None,
+    progress: bool | None = None,
+    serial_tol: float | None = SERIAL_TOL,
+    parallel_tol: float | None = PARALLEL_TOL,
+    max_output_bytes: int = MAX_OUTPUT_BYTES,
+) -> AccelerationMap:
+    """:func:`~prr3jax.acceleration_capability` (closed forms) at every pose of the grid of
+    :func:`load_map`, chunked like it: the platform accelerations reachable within ``force_limit``
+    [N] at velocity ``vel`` (None: rest) carrying ``payload_mass`` [kg] at ``payload_com``, angular
+    accelerations scaled by ``length`` [m] (None: the platform radius)."""
+    max_output_bytes = _check_output_bytes(max_output_bytes)
+    g = _grid(params, x, y, phi, vel, None, wrench, devices, serial_tol, parallel_tol)
+    dtype = g.x.dtype
+    if length is not None and not (_is_real(length) and np.isfinite(length) and length > 0):
+        raise ValueError(f"length: expected a finite length > 0 [m] or None, got {length!r}")
+    extra = (
+        _limit("force_limit", force_limit, dtype, ((), (3,))),
+        _nonneg("payload_mass", payload_mass, dtype, "kg"),
+        _check_vector("payload_com", payload_com, dtype, (2,)),
+        _nonneg("payload_inertia", payload_inertia, dtype, "kg m^2"),
+        None if length is None else np.asarray(length, dtype),
+    )
+    guard = _output_guard("acceleration_map()", g, max_output_bytes)
+    cap, diag = _lay_out(_evaluate(g, "acceleration", extra, chunk_size, progress, 4, guard), g)
+    return AccelerationMap(*_axes(g), jnp.all(diag.reachable, axis=-1), *cap[:8], diag)
