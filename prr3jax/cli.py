@@ -219,6 +219,7 @@ def add_loadmap_parser(subparsers) -> None:
         help="mask poses whose serial margin u.e or normalised parallel margin is at or below this, "
         "so the loads next to singular curves do not dominate the map (0 <= M < 1; default %(default)s)",
     )
+    add_capability_options(parser)
     parser.add_argument(
         "--params", metavar="FILE.toml", help="TOML file overriding fields of the paper's robot (as simulate)"
     )
@@ -250,6 +251,7 @@ def _check_loadmap_args(args) -> None:
         raise UserError(f"--acc: expected finite AX AY ALPHA, got {args.acc}")
     if not (math.isfinite(args.margin) and 0 <= args.margin < 1):
         raise UserError(f"--margin: expected a number in [0, 1), got {args.margin}")
+    check_capability_options(args)
 
 
 def add_optimize_parser(subparsers) -> None:
@@ -412,6 +414,154 @@ def run_identify(args) -> int:
         print(f"  {name:<{width}}  {value:14.6g} +- {std:.3g}")
     print(f"-> {os.path.relpath(paths[0].parent)}/ ({', '.join(p.name for p in paths)})")
     return EXIT_OK
+
+
+# -- loadmap --force-limit: the capability maps -------------------------------------------------
+
+
+def add_capability_options(parser) -> None:
+    """``loadmap``'s options of the payload-capacity and acceleration-capability maps."""
+    parser.add_argument(
+        "--force-limit",
+        metavar="N[,NB,NC]",
+        help="actuator force limit in N (one for every leg, or one per leg A, B, C): adds the maps of "
+        "the largest payload (capacity.png) and of the platform acceleration reachable in every "
+        "direction (acceleration_capability.png) within it, at the --acc of the map",
+    )
+    parser.add_argument(
+        "--joint-force-limit",
+        metavar="N",
+        help="also bound every joint-force magnitude |f21|, |f32| (N) in the payload capacity",
+    )
+    parser.add_argument(
+        "--payload-com",
+        metavar="CX,CY",
+        help="the payload's centre of mass from G in the platform frame, m (default 0,0)",
+    )
+    parser.add_argument(
+        "--payload-mass",
+        metavar="KG",
+        help="the payload carried in the acceleration-capability map, kg (default 0)",
+    )
+
+
+def check_capability_options(args) -> None:
+    """The capability options as numbers on ``args`` (``UserError`` in one line when bad)."""
+    given = [o for o in ("joint_force_limit", "payload_com", "payload_mass") if getattr(args, o) is not None]
+    if args.force_limit is None:
+        if given:
+            option = "--" + given[0].replace("_", "-")
+            raise UserError(f"{option}: needs --force-limit N (the capability maps are computed only with it)")
+        return
+    limit = _numbers_option("--force-limit", args.force_limit, (1, 3), "N or NA,NB,NC")
+    if min(limit) <= 0:
+        raise UserError(f"--force-limit: expected limits > 0 N, got {args.force_limit!r}")
+    args.force_limit = limit[0] if len(limit) == 1 else limit
+    if args.joint_force_limit is not None:
+        (joint,) = _numbers_option("--joint-force-limit", args.joint_force_limit, (1,), "N")
+        if joint <= 0:
+            raise UserError(f"--joint-force-limit: expected a limit > 0 N, got {args.joint_force_limit!r}")
+        args.joint_force_limit = joint
+    com = args.payload_com
+    args.payload_com = [0.0, 0.0] if com is None else _numbers_option("--payload-com", com, (2,), "CX,CY")
+    mass = args.payload_mass
+    args.payload_mass = 0.0 if mass is None else _numbers_option("--payload-mass", mass, (1,), "KG")[0]
+    if args.payload_mass < 0:
+        raise UserError(f"--payload-mass: expected a mass >= 0 kg, got {mass!r}")
+
+
+class CapabilityOutputs:
+    """What ``loadmap --force-limit`` adds: arrays, their units, the run record, figures, lines."""
+
+    UNITS = {
+        "capacity": "kg",
+        "capacity_over_phi": "kg",
+        "capacity_binding": "1 (index in capacity_limits)",
+        "capacity_feasible": "1",
+        "acc_capability": "m/s^2",
+        "acc_capability_over_phi": "m/s^2",
+        "acc_capability_translational": "m/s^2",
+        "acc_capability_translational_over_phi": "m/s^2",
+        "acc_capability_angular": "rad/s^2",
+        "acc_capability_best": "m/s^2",
+    }
+
+    def __init__(self, arrays=None, record=None, figures=None, summary=()):
+        self.arrays = arrays or {}
+        self.record = record
+        self.units = self.UNITS if arrays else {}
+        self.figures = figures or dict
+        self.summary = list(summary)
+
+
+def capability_maps(args, params, x, y, phi, peaks) -> CapabilityOutputs:
+    """:func:`~prr3jax.capacity_map` and :func:`~prr3jax.acceleration_map` on the load map's grid."""
+    import numpy as np
+
+    from . import plots, workspace
+    from .capability import CAPACITY_LIMITS
+
+    if args.force_limit is None:
+        return CapabilityOutputs()
+    tols = dict(serial_tol=args.margin, parallel_tol=args.margin, progress=False)
+    cap = workspace.capacity_map(
+        params, x, y, phi, force_limit=args.force_limit, payload_com=args.payload_com,
+        acc=args.acc, joint_force_limit=args.joint_force_limit, **tols,
+    )
+    accel = workspace.acceleration_map(
+        params, x, y, phi, force_limit=args.force_limit, payload_mass=args.payload_mass,
+        payload_com=args.payload_com, **tols,
+    )
+    payload = np.asarray(cap.payload)
+    over_phi = np.asarray(cap.over_orientations())
+    # the limit that binds at the orientation where the capacity is smallest
+    k = np.argmin(np.where(np.isnan(payload), np.inf, payload), axis=-1)
+    binding = np.take_along_axis(np.asarray(cap.binding), k[..., None], -1)[..., 0]
+    arrays = {
+        "capacity": payload,
+        "capacity_over_phi": over_phi,
+        "capacity_binding": np.asarray(cap.binding),
+        "capacity_feasible": np.asarray(cap.feasible),
+        "capacity_limits": np.array(CAPACITY_LIMITS),
+        "acc_capability": np.asarray(accel.isotropic),
+        "acc_capability_over_phi": np.asarray(accel.over_orientations()),
+        "acc_capability_translational": np.asarray(accel.translational),
+        "acc_capability_translational_over_phi": np.asarray(accel.over_orientations(accel.translational)),
+        "acc_capability_angular": np.asarray(accel.angular),
+        "acc_capability_best": np.asarray(accel.best),
+    }
+    record = {
+        "force_limit_N": args.force_limit,
+        "joint_force_limit_N": args.joint_force_limit,
+        "payload_com_m": list(args.payload_com),
+        "payload_inertia_kg_m2": 0.0,
+        "capacity_at": "the map's acc" if args.acc is not None else "static (zero velocity and acceleration)",
+        "acc_capability_payload_kg": args.payload_mass,
+        "acc_capability_velocity": "rest",
+        "acc_capability_length_m": float(np.asarray(params.platform_radius)),
+        "acc_capability_space": "(x'', y'', length * phi''), m/s^2",
+    }
+
+    def figures():
+        return {
+            "capacity": plots.capacity_map_figure(peaks, over_phi, binding, limits=CAPACITY_LIMITS),
+            "acceleration_capability": plots.acceleration_map_figure(
+                peaks, arrays["acc_capability_over_phi"], arrays["acc_capability_translational_over_phi"]
+            ),
+        }
+
+    summary = []
+    for name, values, unit in (
+        ("payload capacity", over_phi, "kg"),
+        ("acc. capability", arrays["acc_capability_over_phi"], "m/s^2"),
+    ):
+        if np.any(np.isfinite(values)):
+            i, j = np.unravel_index(np.nanargmin(values), values.shape)
+            summary.append(
+                f"  min {name:<17}{values[i, j]:12.4f} {unit} at x = {x[i]:.4f} m, y = {y[j]:.4f} m "
+                f"(max {np.nanmax(values):.4f} {unit}; over the valid grid, every orientation)"
+            )
+    return CapabilityOutputs(arrays, record, figures, summary)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -624,6 +774,9 @@ def run_loadmap(args) -> int:
     )
     arrays.update({f"peak_{k}": v for k, v in peaks._asdict().items() if k not in ("x", "y", "phi")})
 
+    capability = capability_maps(args, params, x, y, phi, peaks)
+    arrays.update(capability.arrays)
+
     motion_record = {
         "kind": "static" if args.acc is None else "constant platform acceleration",
         "acc": None if args.acc is None else list(args.acc),
@@ -633,16 +786,19 @@ def run_loadmap(args) -> int:
         "phi_deg": list(args.phi),
         "margin": args.margin,
     }
-    record = sim.run_record(
-        _argv(args), params, motion_record, {k: _loadmap_unit(k) for k in arrays}, file="loadmap.npz"
-    )
+    if capability.record:
+        motion_record["capability"] = capability.record
+    units = {k: capability.units.get(k) or _loadmap_unit(k) for k in arrays}
+    record = sim.run_record(_argv(args), params, motion_record, units, file="loadmap.npz")
 
     def write(staging):
         np.savez(staging / "loadmap.npz", **{k: np.asarray(v) for k, v in arrays.items()})
         sim.write_run_json(record, staging)
-        return ["loadmap.npz", "run.json"] + [
-            p.name for p in plots.save_load_map_figures(peaks, staging, "png", args.dpi)
-        ]
+        figures = plots.save_load_map_figures(peaks, staging, "png", args.dpi)
+        for stem, fig in capability.figures().items():
+            fig.savefig(staging / f"{stem}.png", dpi=args.dpi, format="png")
+            figures.append(staging / f"{stem}.png")
+        return ["loadmap.npz", "run.json"] + [p.name for p in figures]
 
     paths = write_atomically(args.out, write)
     motion = "static" if args.acc is None else f"acc = {tuple(args.acc)}"
@@ -662,6 +818,8 @@ def run_loadmap(args) -> int:
             f"  peak {name:<16}{values[i, j]:12.4f} N at x = {x[i]:.4f} m, y = {y[j]:.4f} m, "
             f"phi = {np.degrees(at[i, j]):.2f} deg"
         )
+    for line in capability.summary:
+        print(line)
     print(f"-> {os.path.relpath(paths[0].parent)}/ ({', '.join(p.name for p in paths)})")
     return EXIT_OK
 

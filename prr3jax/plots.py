@@ -367,3 +367,62 @@ def save_load_map_figures(peaks: PeakMap, directory, fmt: str = "png", dpi: int 
         fig.savefig(path, dpi=dpi, format=fmt)
         paths.append(path)
     return paths
+
+
+# -- capability maps (prr3jax.capability) -------------------------------------------------------
+
+
+def _over_phi_title(fig, peaks: PeakMap) -> None:
+    """:func:`_map_legend`, titled for a minimum over the orientations (what holds at every one)."""
+    _map_legend(fig, peaks, ncols=2)
+    phi = np.degrees(np.asarray(peaks.phi))
+    span = f"minimum over $\\varphi$ in [{phi[0]:g}°, {phi[-1]:g}°]" if phi.size > 1 else f"$\\varphi$ = {phi[0]:g}°"
+    fig.legends[-1].set_title(span)
+
+
+def capacity_map_figure(peaks: PeakMap, payload, binding, *, limits, title: str = "Payload capacity") -> Figure:
+    """Two panels over the workspace: the largest payload [kg] (``payload`` (nx, ny), the minimum
+    over the orientations) and the limit that sets it (``binding`` (nx, ny), an index into
+    ``limits``; -1 or NaN payload: none)."""
+    import matplotlib
+
+    fig = Figure(figsize=(13, 6.2), layout="constrained")
+    ax, bx = fig.subplots(1, 2, sharex=True, sharey=True)
+    payload = np.asarray(payload)
+    finite = payload[np.isfinite(payload)]
+    vmax = float(finite.max()) if finite.size and finite.max() > 0 else 1.0
+    mesh = plot_load_map(ax, peaks, payload, label="largest payload", vmax=vmax, unit="kg")
+    fig.colorbar(mesh, ax=ax, label="payload [kg]", shrink=0.8)
+    binding = np.where(np.isfinite(payload), np.asarray(binding, float), np.nan)
+    binding[binding < 0] = np.nan
+    used = sorted({int(b) for b in binding[np.isfinite(binding)]})
+    plot_load_map(bx, peaks, np.full(binding.shape, np.nan), label="binding limit")
+    bx.collections[0].remove()  # the empty heatmap under the curves; the categories go there
+    cmap = matplotlib.colormaps["tab10"].resampled(len(limits)).with_extremes(bad="0.75")
+    x, y = np.asarray(peaks.x), np.asarray(peaks.y)
+    cat = bx.pcolormesh(
+        x, y, np.ma.masked_invalid(binding.T), cmap=cmap, vmin=-0.5, vmax=len(limits) - 0.5,
+        shading="nearest", zorder=0,
+    )
+    if used:
+        bar = fig.colorbar(cat, ax=bx, ticks=used, shrink=0.8, label="binding limit")
+        bar.ax.set_yticklabels([limits[k] for k in used])
+    fig.suptitle(title)
+    _over_phi_title(fig, peaks)
+    return fig
+
+
+def acceleration_map_figure(peaks: PeakMap, isotropic, translational, *, title: str = "Acceleration capability") -> Figure:
+    """Two heatmaps: the platform acceleration reachable in every direction (scaled space
+    ``(x'', y'', r phi'')``) and in every direction of the x-y plane, both in m/s^2."""
+    fig = Figure(figsize=(13, 6.2), layout="constrained")
+    axes = fig.subplots(1, 2, sharex=True, sharey=True)
+    values = [np.asarray(isotropic), np.asarray(translational)]
+    vmax = max(_colour_max(v) for v in values)
+    labels = ("every direction of $(\\ddot x, \\ddot y, r\\ddot\\varphi)$", "every direction with $\\ddot\\varphi = 0$")
+    for ax, v, label in zip(axes, values, labels, strict=True):
+        mesh = plot_load_map(ax, peaks, v, label=label, vmax=vmax, unit="m/s^2")
+    fig.colorbar(mesh, ax=axes, label="acceleration [m/s$^2$]", extend="max", shrink=0.8)
+    fig.suptitle(title)
+    _over_phi_title(fig, peaks)
+    return fig
