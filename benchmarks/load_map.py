@@ -11,6 +11,10 @@ Side by side, in the same process, the chunked kernel alone (the same compiled c
 the same chunks, poses already on the device, results left there): the end-to-end map should run
 at 90 % or more of the kernel's throughput (issue 14).
 Target (issue 4): 5 M poses/s for a 1000 x 1000 x 8 map in float64.
+Then, in the same process on the same grid and devices, :func:`prr3jax.capacity_map` (the largest
+payload within a 100 N actuator limit, closed form from one ``jax.jvp`` in the payload mass) and
+:func:`prr3jax.acceleration_map` (the acceleration capability, four loads per pose), each in
+poses/s and as a fraction of ``load_map``'s throughput (issue 18; ``--no-capability`` skips them).
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ def main() -> None:
     ap.add_argument("--dtype", choices=["float32", "float64"], default="float64")
     ap.add_argument("--peaks", action="store_true", help="time peak_map (per-(x, y) peaks only)")
     ap.add_argument("--devices", type=int, default=1, help="CPU devices the chunks go to in turn")
+    ap.add_argument("--no-capability", action="store_true", help="skip capacity_map and acceleration_map")
     add_record_options(ap)
     args = ap.parse_args()
     results = Results(args, "load_map.py")
@@ -86,7 +91,45 @@ def main() -> None:
             results.add(
                 f"{tag}_kernel_ratio", med_k / med, "1", f"load_map / chunked kernel throughput, {what}"
             )
+            if not args.no_capability:
+                capability(params, x, y, phi, devices, args.repeats, med, name, what, results)
     results.save()
+
+
+def capability(params, x, y, phi, devices, repeats, load_map_time, name, what, results):
+    """``capacity_map`` and ``acceleration_map`` on the grid of the load map just timed."""
+    import prr3jax as pj
+
+    n = x.size * y.size * phi.size
+    maps = {
+        "capacity_map": lambda: pj.capacity_map(
+            params, x, y, phi, force_limit=100.0, devices=devices, progress=False
+        ),
+        "acceleration_map": lambda: pj.acceleration_map(
+            params, x, y, phi, force_limit=100.0, devices=devices, progress=False
+        ),
+    }
+    for fn_name, fn in maps.items():
+
+        def run(fn=fn):
+            return jax.block_until_ready(fn())
+
+        t0 = time.perf_counter()
+        run()
+        first = time.perf_counter() - t0
+        med = median_time(run, repeats)
+        print(
+            f"{name}: {fn_name}: first call {first:.2f} s, median of {repeats}: {med:.2f} s -> "
+            f"{n / med / 1e6:.2f} M poses/s, {load_map_time / med:.0%} of load_map's throughput"
+        )
+        tag = f"{fn_name}_{x.size}x{y.size}x{phi.size}_{params.platform_mass.dtype}_devices{len(devices)}"
+        if len(jax.devices()) > 1:
+            tag += f"of{len(jax.devices())}"
+        label = what.replace("load_map", fn_name)
+        results.add(f"{tag}_throughput", n / med / 1e6, "M poses/s", f"{label}, 100 N actuator limit")
+        results.add(
+            f"{tag}_over_load_map", load_map_time / med, "1", f"{fn_name} / load_map throughput, {label}"
+        )
 
 
 def kernel_route(params, x, y, phi, devices):

@@ -141,7 +141,7 @@ def _check_vector(name: str, value, shape):
     a = np.asarray(value)
     if not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
         raise TypeError(f"{name}: expected real numbers, got dtype {a.dtype}")
-    if a.shape[-len(shape) :] != shape if shape else a.ndim != 0:
+    if a.shape[-len(shape) :] != shape:
         raise ValueError(f"{name}: expected shape (..., {', '.join(map(str, shape))}), got {a.shape}")
     if not np.all(np.isfinite(a)):
         raise ValueError(f"{name}: expected finite values, got {a.tolist()}")
@@ -240,8 +240,12 @@ def _joint_limits(joint_force_limit, dtype):
     return jnp.broadcast_to(jl, (2, 3)).reshape(6)
 
 
-@entry(static_argnames=_TOLS, **_CHECKS, acc=lambda v: None if v is None else kin.check_vector3("acc", v),
-       joint_force_limit=lambda v: check_limit("joint_force_limit", v, ((), (3,), (2, 3))))
+@entry(
+    static_argnames=_TOLS,
+    **_CHECKS,
+    acc=lambda v: None if v is None else kin.check_vector3("acc", v),
+    joint_force_limit=lambda v: check_limit("joint_force_limit", v, ((), (3,), (2, 3))),
+)
 def payload_capacity_with_diagnostics(
     params: RobotParams,
     pose,
@@ -278,9 +282,12 @@ def payload_capacity_with_diagnostics(
     force_limit = jnp.asarray(force_limit, dtype)
     # flagged poses have NaN loads: compute on zeros there, then mask (no NaN in gradients)
     valid = jnp.all(diag.flags == 0, -1)
-    clean = lambda v: None if v is None else jnp.where(  # noqa: E731
-        valid.reshape(valid.shape + (1,) * (v.ndim - valid.ndim)), v, 0.0
-    )
+
+    def clean(v):
+        if v is None:
+            return None
+        return jnp.where(valid.reshape(valid.shape + (1,) * (v.ndim - valid.ndim)), v, 0.0)
+
     capacity, binding, feasible = _capacity_from_affine(
         clean(a_act), clean(b_act), clean(a_joint), clean(b_joint), force_limit, jl
     )
@@ -366,9 +373,10 @@ def _acceleration_from_affine(A, b, force_limit, length):
     reach = jnp.sqrt(jnp.sum(vertices * vertices, -1))  # (..., 8)
     k = jnp.argmax(reach, -1)
     best = jnp.max(reach, -1)
-    best_dir = jnp.take_along_axis(vertices, k[..., None, None], -2)[..., 0, :] / jnp.where(
-        best > 0, best, 1.0
-    )[..., None]
+    best_dir = (
+        jnp.take_along_axis(vertices, k[..., None, None], -2)[..., 0, :]
+        / jnp.where(best > 0, best, 1.0)[..., None]
+    )
     translational = jnp.min(radius(A[..., :2])[0], -1)
     angular = jnp.min(radius(A[..., 2:])[0], -1)
     zero = lambda v: jnp.where(feasible, v, 0.0)  # noqa: E731
@@ -385,8 +393,12 @@ def _acceleration_from_affine(A, b, force_limit, length):
     )
 
 
-@entry(static_argnames=_TOLS, **_CHECKS, payload_mass=lambda v: _check_nonneg("payload_mass", v),
-       length=_check_length)
+@entry(
+    static_argnames=_TOLS,
+    **_CHECKS,
+    payload_mass=lambda v: _check_nonneg("payload_mass", v),
+    length=_check_length,
+)
 def acceleration_capability_with_diagnostics(
     params: RobotParams,
     pose,

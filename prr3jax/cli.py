@@ -451,7 +451,9 @@ def check_capability_options(args) -> None:
     if args.force_limit is None:
         if given:
             option = "--" + given[0].replace("_", "-")
-            raise UserError(f"{option}: needs --force-limit N (the capability maps are computed only with it)")
+            raise UserError(
+                f"{option}: needs --force-limit N (the capability maps are computed only with it)"
+            )
         return
     limit = _numbers_option("--force-limit", args.force_limit, (1, 3), "N or NA,NB,NC")
     if min(limit) <= 0:
@@ -505,12 +507,25 @@ def capability_maps(args, params, x, y, phi, peaks) -> CapabilityOutputs:
         return CapabilityOutputs()
     tols = dict(serial_tol=args.margin, parallel_tol=args.margin, progress=False)
     cap = workspace.capacity_map(
-        params, x, y, phi, force_limit=args.force_limit, payload_com=args.payload_com,
-        acc=args.acc, joint_force_limit=args.joint_force_limit, **tols,
+        params,
+        x,
+        y,
+        phi,
+        force_limit=args.force_limit,
+        payload_com=args.payload_com,
+        acc=args.acc,
+        joint_force_limit=args.joint_force_limit,
+        **tols,
     )
     accel = workspace.acceleration_map(
-        params, x, y, phi, force_limit=args.force_limit, payload_mass=args.payload_mass,
-        payload_com=args.payload_com, **tols,
+        params,
+        x,
+        y,
+        phi,
+        force_limit=args.force_limit,
+        payload_mass=args.payload_mass,
+        payload_com=args.payload_com,
+        **tols,
     )
     payload = np.asarray(cap.payload)
     over_phi = np.asarray(cap.over_orientations())

@@ -376,11 +376,17 @@ def _over_phi_title(fig, peaks: PeakMap) -> None:
     """:func:`_map_legend`, titled for a minimum over the orientations (what holds at every one)."""
     _map_legend(fig, peaks, ncols=2)
     phi = np.degrees(np.asarray(peaks.phi))
-    span = f"minimum over $\\varphi$ in [{phi[0]:g}°, {phi[-1]:g}°]" if phi.size > 1 else f"$\\varphi$ = {phi[0]:g}°"
+    span = (
+        f"minimum over $\\varphi$ in [{phi[0]:g}°, {phi[-1]:g}°]"
+        if phi.size > 1
+        else f"$\\varphi$ = {phi[0]:g}°"
+    )
     fig.legends[-1].set_title(span)
 
 
-def capacity_map_figure(peaks: PeakMap, payload, binding, *, limits, title: str = "Payload capacity") -> Figure:
+def capacity_map_figure(
+    peaks: PeakMap, payload, binding, *, limits, title: str = "Payload capacity"
+) -> Figure:
     """Two panels over the workspace: the largest payload [kg] (``payload`` (nx, ny), the minimum
     over the orientations) and the limit that sets it (``binding`` (nx, ny), an index into
     ``limits``; -1 or NaN payload: none)."""
@@ -401,8 +407,14 @@ def capacity_map_figure(peaks: PeakMap, payload, binding, *, limits, title: str 
     cmap = matplotlib.colormaps["tab10"].resampled(len(limits)).with_extremes(bad="0.75")
     x, y = np.asarray(peaks.x), np.asarray(peaks.y)
     cat = bx.pcolormesh(
-        x, y, np.ma.masked_invalid(binding.T), cmap=cmap, vmin=-0.5, vmax=len(limits) - 0.5,
-        shading="nearest", zorder=0,
+        x,
+        y,
+        np.ma.masked_invalid(binding.T),
+        cmap=cmap,
+        vmin=-0.5,
+        vmax=len(limits) - 0.5,
+        shading="nearest",
+        zorder=0,
     )
     if used:
         bar = fig.colorbar(cat, ax=bx, ticks=used, shrink=0.8, label="binding limit")
@@ -412,14 +424,19 @@ def capacity_map_figure(peaks: PeakMap, payload, binding, *, limits, title: str 
     return fig
 
 
-def acceleration_map_figure(peaks: PeakMap, isotropic, translational, *, title: str = "Acceleration capability") -> Figure:
+def acceleration_map_figure(
+    peaks: PeakMap, isotropic, translational, *, title: str = "Acceleration capability"
+) -> Figure:
     """Two heatmaps: the platform acceleration reachable in every direction (scaled space
     ``(x'', y'', r phi'')``) and in every direction of the x-y plane, both in m/s^2."""
     fig = Figure(figsize=(13, 6.2), layout="constrained")
     axes = fig.subplots(1, 2, sharex=True, sharey=True)
     values = [np.asarray(isotropic), np.asarray(translational)]
     vmax = max(_colour_max(v) for v in values)
-    labels = ("every direction of $(\\ddot x, \\ddot y, r\\ddot\\varphi)$", "every direction with $\\ddot\\varphi = 0$")
+    labels = (
+        "every direction of $(\\ddot x, \\ddot y, r\\ddot\\varphi)$",
+        "every direction with $\\ddot\\varphi = 0$",
+    )
     for ax, v, label in zip(axes, values, labels, strict=True):
         mesh = plot_load_map(ax, peaks, v, label=label, vmax=vmax, unit="m/s^2")
     fig.colorbar(mesh, ax=axes, label="acceleration [m/s$^2$]", extend="max", shrink=0.8)

@@ -41,7 +41,11 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from .capability import acceleration_capability_with_diagnostics, check_limit, payload_capacity_with_diagnostics
+from .capability import (
+    acceleration_capability_with_diagnostics,
+    check_limit,
+    payload_capacity_with_diagnostics,
+)
 from .checks import check_devices, positive_count
 from .dynamics import inverse_dynamics, inverse_dynamics_with_diagnostics
 from .kinematics import (

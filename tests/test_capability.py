@@ -44,9 +44,18 @@ LIMIT = 100.0
 
 
 def capacity(params, pose, vel, acc, wrench, com, inertia, limit, joint_limit=None):
+    """Every call with the same argument shapes and options, so one compiled program serves."""
     return pj.payload_capacity(
-        params, pose, force_limit=limit, payload_com=com, payload_inertia=inertia, vel=vel, acc=acc,
-        wrench=wrench, joint_force_limit=joint_limit,
+        params,
+        pose,
+        force_limit=np.broadcast_to(limit, 3),
+        payload_com=np.asarray(com, float),
+        payload_inertia=inertia,
+        vel=vel,
+        acc=acc,
+        wrench=wrench,
+        joint_force_limit=joint_limit,
+        **MARGIN,
     )
 
 
@@ -64,17 +73,22 @@ def _within(params, pose, vel, acc, wrench, com, inertia, mass, limit, joint_lim
     return jax.vmap(one)(pose, mass)
 
 
-def bisection(pose, vel, acc, wrench, com, inertia, limit, joint_limit=np.inf, hi=1e3, steps=64):
-    """The largest mass with every limit held, by bisection on [0, hi] (the feasible set is an
-    interval that contains 0 where the robot without payload is within the limits)."""
-    args = (PARAMS, pose, vel, acc, wrench, np.asarray(com, float), float(inertia))
-    lo = np.zeros(len(pose))
-    up = np.full(len(pose), hi)
-    assert np.all(np.asarray(_within(*args, lo, limit, joint_limit)))
-    assert not np.any(np.asarray(_within(*args, up, limit, joint_limit)))
+def within(vel, acc, wrench, com, inertia, mass, limit, joint_limit=np.inf):
+    args = (PARAMS, POSES[VALID], vel, acc, wrench, np.asarray(com, float), float(inertia))
+    return np.asarray(_within(*args, np.asarray(mass, float), np.broadcast_to(limit, 3), joint_limit))
+
+
+def bisection(vel, acc, wrench, com, inertia, limit, joint_limit=np.inf, hi=1e3, steps=64):
+    """The largest mass with every limit held at the valid poses, by bisection on [0, hi] (the
+    feasible set is an interval that contains 0 where the robot without payload is within the
+    limits)."""
+    lo = np.zeros(len(VALID))
+    up = np.full(len(VALID), hi)
+    args = (vel, acc, wrench, com, inertia)
+    assert np.all(within(*args, lo, limit, joint_limit)) and not np.any(within(*args, up, limit, joint_limit))
     for _ in range(steps):
         mid = 0.5 * (lo + up)
-        ok = np.asarray(_within(*args, mid, limit, joint_limit))
+        ok = within(*args, mid, limit, joint_limit)
         lo, up = np.where(ok, mid, lo), np.where(ok, up, mid)
     return 0.5 * (lo + up)
 
@@ -90,69 +104,63 @@ CASES = {
 @pytest.mark.parametrize("case", CASES)
 def test_capacity_in_closed_form_equals_bisection_on_inverse_dynamics(case):
     vel, acc, wrench, com, inertia, limit = CASES[case]
-    got = capacity(PARAMS, POSES[VALID], vel, acc, wrench, np.asarray(com), inertia, limit)
-    assert np.all(np.asarray(got.feasible)) and np.all(np.asarray(got.flags) == 0)
-    want = bisection(POSES[VALID], vel, acc, wrench, com, inertia, limit)
-    np.testing.assert_allclose(np.asarray(got.payload), want, rtol=1e-9)
+    got = capacity(PARAMS, POSES, vel, acc, wrench, com, inertia, limit)
+    payload = np.asarray(got.payload)[VALID]
+    assert np.all(np.asarray(got.feasible)[VALID]) and np.all(np.asarray(got.flags)[VALID] == 0)
+    np.testing.assert_allclose(payload, bisection(vel, acc, wrench, com, inertia, limit), rtol=1e-9)
     # the binding limit is the one at its bound with that payload
-    for k, (q, m) in enumerate(zip(POSES[VALID], np.asarray(got.payload), strict=True)):
-        f = pj.inverse_dynamics(pj.with_payload(PARAMS, m, com, inertia), pj.PlatformMotion(q, vel, acc), wrench=wrench)
+    for k in VALID:
+        p = pj.with_payload(PARAMS, payload[k], com, inertia)
+        f = pj.inverse_dynamics(p, pj.PlatformMotion(POSES[k], vel, acc), wrench=wrench).actuator
         leg = int(got.binding[k])
         assert 0 <= leg < 3
-        np.testing.assert_allclose(abs(float(f.actuator[leg])), np.broadcast_to(limit, 3)[leg], rtol=1e-9)
+        np.testing.assert_allclose(abs(float(f[leg])), np.broadcast_to(limit, 3)[leg], rtol=1e-9)
 
 
 def test_joint_force_limit_equals_bisection_and_binds_on_a_joint():
     joint = 60.0
-    got = capacity(PARAMS, POSES[VALID], ZERO3, ZERO3, ZERO3, np.zeros(2), 0.0, LIMIT, joint)
-    want = bisection(POSES[VALID], ZERO3, ZERO3, ZERO3, (0.0, 0.0), 0.0, LIMIT, joint)
-    np.testing.assert_allclose(np.asarray(got.payload), want, rtol=1e-9)
-    binding = np.asarray(got.binding)
+    got = capacity(PARAMS, POSES, ZERO3, ZERO3, ZERO3, (0.0, 0.0), 0.0, LIMIT, joint)
+    want = bisection(ZERO3, ZERO3, ZERO3, (0.0, 0.0), 0.0, LIMIT, joint)
+    np.testing.assert_allclose(np.asarray(got.payload)[VALID], want, rtol=1e-9)
+    binding = np.asarray(got.binding)[VALID]
     assert np.any(binding >= 3), "the joint limit binds somewhere (else this case tests nothing)"
-    loose = capacity(PARAMS, POSES[VALID], ZERO3, ZERO3, ZERO3, np.zeros(2), 0.0, LIMIT, 1e6)
-    np.testing.assert_allclose(
-        np.asarray(loose.payload),
-        np.asarray(capacity(PARAMS, POSES[VALID], ZERO3, ZERO3, ZERO3, np.zeros(2), 0.0, LIMIT).payload),
-        rtol=1e-12,
-    )
-    assert pj.CAPACITY_LIMITS[int(binding[np.argmax(binding >= 3)])].split()[0] in ("slider_rod", "rod_platform")
+    assert {pj.CAPACITY_LIMITS[b].split()[0] for b in binding[binding >= 3]} <= {"slider_rod", "rod_platform"}
+    loose = capacity(PARAMS, POSES, ZERO3, ZERO3, ZERO3, (0.0, 0.0), 0.0, LIMIT, 1e6)
+    plain = capacity(PARAMS, POSES, ZERO3, ZERO3, ZERO3, (0.0, 0.0), 0.0, LIMIT)
+    np.testing.assert_allclose(np.asarray(loose.payload), np.asarray(plain.payload), rtol=1e-12)
 
 
 def test_zero_where_even_no_payload_is_within_the_limit_and_nan_outside_the_workspace():
     # leg A carries 44.6 N at the centre without payload (docs/conventions.md, reference values)
-    got = capacity(PARAMS, POSES, ZERO3, ZERO3, ZERO3, np.zeros(2), 0.0, 30.0)
+    got = capacity(PARAMS, POSES, ZERO3, ZERO3, ZERO3, (0.0, 0.0), 0.0, 30.0)
     payload, feasible = np.asarray(got.payload), np.asarray(got.feasible)
     assert payload[0] == 0.0 and not feasible[0] and int(got.binding[0]) == 0
-    assert not np.asarray(_within(PARAMS, POSES[:1], ZERO3, ZERO3, ZERO3, np.zeros(2), 0.0, np.zeros(1), 30.0, np.inf))[0]
-    finite_infeasible = ~feasible & np.isfinite(payload)
-    assert finite_infeasible.any() and np.all(payload[finite_infeasible] == 0.0)
+    assert not within(ZERO3, ZERO3, ZERO3, (0.0, 0.0), 0.0, np.zeros(len(VALID)), 30.0)[0]
     # out of reach: NaN, flagged, no binding limit
     assert np.all(np.isnan(payload[6:])) and np.all(np.asarray(got.binding)[6:] == -1)
     assert np.all(np.asarray(got.flags)[6:].any(-1)) and not np.any(feasible[6:])
+    assert np.all(payload[:6][~feasible[:6]] == 0.0)
 
 
 def test_jit_and_vmap_equal_the_eager_call():
-    args = (PARAMS, POSES, VEL, ACC, WRENCH, np.array([0.03, -0.02]), 0.004, LIMIT)
-    eager = capacity(*args)
-    single = lambda params, q, *rest: capacity(params, q, *rest)  # noqa: E731
-    batched = jax.jit(jax.vmap(single, in_axes=(None, 0) + (None,) * 6))(*args)
+    args = (VEL, ACC, WRENCH, (0.03, -0.02), 0.004, LIMIT)
+    eager = capacity(PARAMS, POSES, *args)
+    batched = jax.jit(jax.vmap(lambda q: capacity(PARAMS, q, *args)))(POSES)
     for name, u, v in zip(eager._fields, eager, batched, strict=True):
         np.testing.assert_allclose(np.asarray(u), np.asarray(v), rtol=1e-13, err_msg=name)
 
 
 def test_gradient_equals_finite_differences():
-    """Where the binding limit does not switch, the capacity is smooth in every field."""
-    pose = POSES[1]
-    base = capacity(PARAMS, pose, VEL, ACC, WRENCH, np.array([0.03, -0.02]), 0.004, LIMIT)
+    """Where the binding limit does not switch, the capacity is smooth in every field and in the
+    limits (a larger limit carries more)."""
 
     def payload(params, limit):
-        return capacity(params, pose, VEL, ACC, WRENCH, jnp.array([0.03, -0.02]), 0.004, limit).payload
+        return capacity(params, POSES, VEL, ACC, WRENCH, (0.03, -0.02), 0.004, limit).payload[1]
 
-    check_grads(payload, (PARAMS, LIMIT), order=1, modes=("rev",), eps=1e-6, atol=1e-7, rtol=1e-6)
-    grad = jax.grad(payload, argnums=1)(PARAMS, LIMIT)
-    fd = (payload(PARAMS, LIMIT + 1e-3) - payload(PARAMS, LIMIT - 1e-3)) / 2e-3
-    np.testing.assert_allclose(float(grad), float(fd), rtol=1e-7)
-    assert 0 < float(base.payload) and float(grad) > 0  # a larger limit carries more
+    check_grads(
+        payload, (PARAMS, jnp.full(3, LIMIT)), order=1, modes=("rev",), eps=1e-6, atol=1e-7, rtol=1e-6
+    )
+    assert float(payload(PARAMS, LIMIT + 1.0)) > float(payload(PARAMS, LIMIT)) > 0
 
 
 @pytest.fixture(scope="module")
@@ -160,20 +168,27 @@ def cap_map():
     return pj.capacity_map(PARAMS, X, Y, PHI, force_limit=LIMIT, progress=False, **MARGIN)
 
 
+GRID_POINTS = [(4, 3, 0), (4, 3, 1), (2, 1, 0), (6, 5, 1), (3, 0, 0), (0, 0, 0), (8, 6, 1), (5, 6, 0)]
+
+
+def grid_poses():
+    return np.array([[X[i], Y[j], PHI[k]] for i, j, k in GRID_POINTS])
+
+
 def test_capacity_map_equals_the_per_pose_function(cap_map):
     m = cap_map
-    poses = np.stack(np.meshgrid(X, Y, PHI, indexing="ij"), -1)
-    want = pj.payload_capacity(PARAMS, poses, force_limit=LIMIT, **MARGIN)
     assert m.payload.shape == (X.size, Y.size, PHI.size)
+    want = capacity(PARAMS, grid_poses(), ZERO3, ZERO3, ZERO3, (0.0, 0.0), 0.0, LIMIT)
+    at = tuple(np.array(GRID_POINTS).T)
     for name in ("payload", "binding", "feasible"):
-        np.testing.assert_allclose(np.asarray(getattr(m, name)), np.asarray(getattr(want, name)), rtol=1e-13, err_msg=name)
+        got = np.asarray(getattr(m, name))[at]
+        np.testing.assert_allclose(got, np.asarray(getattr(want, name)), rtol=1e-13, err_msg=name)
     valid = np.all(np.asarray(m.diagnostics.flags) == 0, -1)
-    assert valid.any() and (~valid).any()
+    assert valid.any() and (~valid).any() and np.isfinite(np.asarray(want.payload)).sum() >= 4
     np.testing.assert_array_equal(np.isnan(np.asarray(m.payload)), ~valid)
     assert np.any(np.asarray(m.payload)[valid] > 0)
-    low = np.asarray(m.over_orientations())
     ref = np.where(valid, np.asarray(m.payload), np.inf).min(-1)
-    np.testing.assert_array_equal(low, np.where(np.isinf(ref), np.nan, ref))
+    np.testing.assert_array_equal(np.asarray(m.over_orientations()), np.where(np.isinf(ref), np.nan, ref))
     with pytest.raises(ValueError, match="force_limit"):
         pj.capacity_map(PARAMS, X, Y, PHI, force_limit=-1.0)
     with pytest.raises(ValueError, match="force_limit"):
@@ -207,56 +222,72 @@ def ray_lengths(params, pose, vel, directions, limit, length):
     return jnp.min(ends, -1)
 
 
-ACC_POSES = POSES[[0, 1, 3, 5]]
 PAYLOAD = dict(payload_mass=1.5, payload_com=(0.02, 0.01), payload_inertia=0.002)
 
 
-@pytest.fixture(scope="module")
-def acc_cap():
-    return pj.acceleration_capability(PARAMS, ACC_POSES, force_limit=LIMIT, vel=VEL, **PAYLOAD)
+def acceleration(params, pose, limit, vel=VEL, payload=PAYLOAD):
+    """Every call with the same argument shapes and options, so one compiled program serves."""
+    return pj.acceleration_capability(
+        params,
+        pose,
+        force_limit=limit,
+        vel=vel,
+        **{k: np.asarray(v, float) for k, v in payload.items()},
+        **MARGIN,
+    )
 
 
-def test_acceleration_capability_equals_a_direction_scan(acc_cap):
-    cap = acc_cap
-    params = pj.with_payload(PARAMS, PAYLOAD["payload_mass"], PAYLOAD["payload_com"], PAYLOAD["payload_inertia"])
+def test_acceleration_capability_equals_a_direction_scan():
+    cap = acceleration(PARAMS, POSES, LIMIT)
+    params = pj.with_payload(
+        PARAMS, PAYLOAD["payload_mass"], PAYLOAD["payload_com"], PAYLOAD["payload_inertia"]
+    )
     r = float(PARAMS.platform_radius)
-    dirs = _sphere(20_000)
-    plane = np.stack([np.cos(a := np.linspace(0, 2 * np.pi, 2001)[:-1]), np.sin(a), 0 * a], -1)
-    for k, pose in enumerate(ACC_POSES):
-        t = np.asarray(ray_lengths(params, pose, VEL, dirs, LIMIT, r))
+    sphere = _sphere(20_000)
+    angle = np.linspace(0, 2 * np.pi, 2001)[:-1]
+    plane = np.stack([np.cos(angle), np.sin(angle), 0 * angle], -1)
+    spin = np.array([[0, 0, 1.0], [0, 0, -1.0]])
+    for k in (0, 1, 3, 5):
+        found = np.stack([cap.worst_direction[k], cap.best_direction[k]])
+        dirs = np.concatenate([sphere, plane, spin, found])  # one scan, one compiled program
+        t = np.asarray(ray_lengths(params, POSES[k], VEL, dirs, LIMIT, r))
+        t_sphere, t_plane, t_spin, t_found = np.split(t, np.cumsum([len(sphere), len(plane), len(spin)]))
         iso, best = float(cap.isotropic[k]), float(cap.best[k])
         assert 0 < iso < best
         # every direction reaches at least the isotropic radius, and the scan comes close to it
-        assert t.min() >= iso * (1 - 1e-9) and t.min() <= iso * (1 + 1e-3)
-        assert t.max() <= best * (1 + 1e-9) and t.max() >= best * (1 - 3e-2)
-        # exactly at the returned directions
-        ends = np.asarray(ray_lengths(params, pose, VEL, np.stack([cap.worst_direction[k], cap.best_direction[k]]), LIMIT, r))
-        np.testing.assert_allclose(ends, [iso, best], rtol=1e-9)
-        t_plane = np.asarray(ray_lengths(params, pose, VEL, plane, LIMIT, r))
+        assert iso * (1 - 1e-9) <= t_sphere.min() <= iso * (1 + 1e-3)
+        assert best * (1 - 3e-2) <= t_sphere.max() <= best * (1 + 1e-9)
+        np.testing.assert_allclose(t_found, [iso, best], rtol=1e-9)  # exactly at the directions returned
         trans = float(cap.translational[k])
-        assert t_plane.min() >= trans * (1 - 1e-9) and t_plane.min() <= trans * (1 + 1e-5)
-        spin = np.asarray(ray_lengths(params, pose, VEL, np.array([[0, 0, 1.0], [0, 0, -1.0]]), LIMIT, r))
-        np.testing.assert_allclose(spin.min() / r, float(cap.angular[k]), rtol=1e-9)
+        assert trans * (1 - 1e-9) <= t_plane.min() <= trans * (1 + 1e-5)
+        np.testing.assert_allclose(t_spin.min() / r, float(cap.angular[k]), rtol=1e-9)
 
 
-def test_acceleration_capability_zero_nan_and_gradient(acc_cap):
-    weak = pj.acceleration_capability(PARAMS, POSES, force_limit=30.0)
+def test_acceleration_capability_zero_nan_and_gradient():
+    weak = acceleration(PARAMS, POSES, 30.0)
     assert float(weak.isotropic[0]) == 0.0 and not bool(weak.feasible[0])
     assert np.all(np.isnan(np.asarray(weak.isotropic)[6:])) and np.all(np.asarray(weak.binding)[6:] == -1)
 
     def isotropic(params):
-        return pj.acceleration_capability(params, ACC_POSES[1], force_limit=LIMIT, vel=VEL, **PAYLOAD).isotropic
+        return acceleration(params, POSES, LIMIT).isotropic[1]
 
     check_grads(isotropic, (PARAMS,), order=1, modes=("rev",), eps=1e-6, atol=1e-7, rtol=1e-6)
 
 
-def test_acceleration_map_equals_the_per_pose_function():
-    m = pj.acceleration_map(PARAMS, X, Y, PHI[:1], force_limit=LIMIT, progress=False, **MARGIN)
-    poses = np.stack(np.meshgrid(X, Y, PHI[:1], indexing="ij"), -1)
-    want = pj.acceleration_capability(PARAMS, poses, force_limit=LIMIT, **MARGIN)
+@pytest.fixture(scope="module")
+def acc_map():
+    return pj.acceleration_map(PARAMS, X, Y, PHI, force_limit=LIMIT, progress=False, **MARGIN)
+
+
+def test_acceleration_map_equals_the_per_pose_function(acc_map):
+    want = acceleration(
+        PARAMS, grid_poses(), LIMIT, vel=ZERO3, payload={k: 0 * np.asarray(v) for k, v in PAYLOAD.items()}
+    )
+    at = tuple(np.array(GRID_POINTS).T)
     for name in ("isotropic", "best", "translational", "angular", "binding", "feasible"):
-        np.testing.assert_allclose(np.asarray(getattr(m, name)), np.asarray(getattr(want, name)), rtol=1e-12, err_msg=name)
-    assert np.any(np.asarray(m.isotropic) > 0)
+        got = np.asarray(getattr(acc_map, name))[at]
+        np.testing.assert_allclose(got, np.asarray(getattr(want, name)), rtol=1e-12, err_msg=name)
+    assert np.any(np.asarray(acc_map.isotropic) > 0)
 
 
 # -- the command --------------------------------------------------------------------------------
@@ -272,7 +303,7 @@ def run_cli(argv):
 GRID = ["--extent", "-0.16", "0.16", "-0.09", "0.17", "--grid", "9", "7", "--phi", "0", "10", "--dpi", "30"]
 
 
-def test_cli_force_limit_adds_the_capability_maps(tmp_path, cap_map):
+def test_cli_force_limit_adds_the_capability_maps(tmp_path, cap_map, acc_map):
     out = tmp_path / "maps"
     code, stdout, stderr = run_cli(["loadmap", *GRID, "--force-limit", "100", "--out", str(out)])
     assert code == 0, stderr
@@ -282,6 +313,7 @@ def test_cli_force_limit_adds_the_capability_maps(tmp_path, cap_map):
     np.testing.assert_allclose(data["capacity"], np.asarray(cap_map.payload), rtol=1e-15)
     np.testing.assert_array_equal(data["capacity_binding"], np.asarray(cap_map.binding))
     np.testing.assert_allclose(data["capacity_over_phi"], np.asarray(cap_map.over_orientations()), rtol=1e-15)
+    np.testing.assert_allclose(data["acc_capability"], np.asarray(acc_map.isotropic), rtol=1e-15)
     run = json.loads((out / "run.json").read_text())
     text = json.dumps(run)
     assert '"capacity": "kg"' in text and '"acc_capability": "m/s^2"' in text
