@@ -557,11 +557,21 @@ def capability_maps(args, params, x, y, phi, peaks) -> CapabilityOutputs:
         "acc_capability_space": "(x'', y'', length * phi''), m/s^2",
     }
 
+    within = f"within $|f_{{10}}| \\leq$ {np.array2string(np.asarray(args.force_limit), separator=', ')} N"
+    if args.joint_force_limit is not None:
+        within += f", joint forces $\\leq$ {args.joint_force_limit:g} N"
+
     def figures():
         return {
-            "capacity": plots.capacity_map_figure(peaks, over_phi, binding, limits=CAPACITY_LIMITS),
+            "capacity": plots.capacity_map_figure(
+                peaks, over_phi, binding, limits=CAPACITY_LIMITS, title=f"Payload capacity {within}"
+            ),
             "acceleration_capability": plots.acceleration_map_figure(
-                peaks, arrays["acc_capability_over_phi"], arrays["acc_capability_translational_over_phi"]
+                peaks,
+                arrays["acc_capability_over_phi"],
+                arrays["acc_capability_translational_over_phi"],
+                title=f"Acceleration capability, payload {args.payload_mass:g} kg, "
+                + within.split(", joint")[0],
             ),
         }
 

@@ -48,7 +48,7 @@ def capacity(params, pose, vel, acc, wrench, com, inertia, limit, joint_limit=No
     return pj.payload_capacity(
         params,
         pose,
-        force_limit=np.broadcast_to(limit, 3),
+        force_limit=jnp.broadcast_to(jnp.asarray(limit, float), (3,)),
         payload_com=np.asarray(com, float),
         payload_inertia=inertia,
         vel=vel,
