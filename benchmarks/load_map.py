@@ -12,7 +12,7 @@ the same chunks, poses already on the device, results left there): the end-to-en
 at 90 % or more of the kernel's throughput (issue 14).
 Target (issue 4): 5 M poses/s for a 1000 x 1000 x 8 map in float64.
 Then, in the same process on the same grid and devices, :func:`prr3jax.capacity_map` (the largest
-payload within a 100 N actuator limit, closed form from one ``jax.jvp`` in the payload mass) and
+payload within a 100 N actuator limit, closed form from the loads at two payload masses) and
 :func:`prr3jax.acceleration_map` (the acceleration capability, four loads per pose), each in
 poses/s and as a fraction of ``load_map``'s throughput (issue 18; ``--no-capability`` skips them).
 """

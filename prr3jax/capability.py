@@ -7,10 +7,11 @@ bisection, no sampling of directions) and differentiable, which makes them desig
 (platform frame) with inertia ``payload_inertia`` about its own centre of mass changes the
 platform's mass ``m3 + m``, first moment ``m3 c3 + m c`` and inertia about G ``J3 + m3 |c3|^2 +
 I + m |c|^2`` (:func:`~prr3jax.with_payload`); each is affine in ``m`` and the loads are linear in
-them, so every load is ``L(m) = a + b m`` exactly. ``a`` and ``b`` come from one forward-mode
-derivative (``jax.jvp`` in ``m`` at ``m = 0``). The payload held fixed is the inertia ``I``
-(kg m^2), not a radius of gyration. With limits ``F_i`` on the actuator forces and ``L_j`` on the
-joint-force magnitudes (the six 2-vectors ``f21_i`` at ``A2_i`` and ``f32_i`` at ``A3_i``):
+them, so every load is ``L(m) = a + b m`` exactly: ``a = L(0)`` and ``b = L(1) - L(0)``, from one
+evaluation of the loads at both masses (the geometry, which does not depend on ``m``, once). The
+payload held fixed is the inertia ``I`` (kg m^2), not a radius of gyration. With limits ``F_i``
+on the actuator forces and ``L_j`` on the joint-force magnitudes (the six 2-vectors ``f21_i`` at
+``A2_i`` and ``f32_i`` at ``A3_i``):
 
 - actuator ``i``: ``|a_i + b_i m| <= F_i`` holds on ``[0, m_i]`` with ``m_i = (F_i - a_i) / b_i``
   for ``b_i > 0``, ``(F_i + a_i) / -b_i`` for ``b_i < 0``, ``inf`` for ``b_i = 0``;
@@ -270,11 +271,15 @@ def payload_capacity_with_diagnostics(
         out, diag = inverse_dynamics_with_diagnostics(
             p, motion, wrench=wrench, serial_tol=serial_tol, parallel_tol=parallel_tol
         )
-        joints = jnp.concatenate([out.slider_rod, out.rod_platform], -2)  # (..., 6, 2)
-        return (out.actuator, joints), diag
+        return (out.actuator, jnp.concatenate([out.slider_rod, out.rod_platform], -2)), diag  # (..., 6, 2)
 
-    zero = jnp.zeros((), dtype)
-    (a_act, a_joint), (b_act, b_joint), diag = jax.jvp(loads, (zero,), (jnp.ones((), dtype),), has_aux=True)
+    # the loads at m = 0 and m = 1 in one vmap: the geometry does not depend on m, so it is
+    # computed once; b = L(1) - L(0) is exact for an affine map (up to rounding), and reverse mode
+    # then runs through the loads' own derivative rule once, not through a derivative of it
+    (acts, joints), diags = jax.vmap(loads)(jnp.arange(2, dtype=dtype))
+    a_act, b_act = acts[0], acts[1] - acts[0]
+    a_joint, b_joint = joints[0], joints[1] - joints[0]
+    diag = jax.tree.map(lambda v: v[0], diags)._replace(flags=diags.flags[0] | diags.flags[1])
     if joint_force_limit is None:
         a_joint = b_joint = jl = None
     else:

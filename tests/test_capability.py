@@ -150,19 +150,6 @@ def test_jit_and_vmap_equal_the_eager_call():
         np.testing.assert_allclose(np.asarray(u), np.asarray(v), rtol=1e-13, err_msg=name)
 
 
-def test_gradient_equals_finite_differences():
-    """Where the binding limit does not switch, the capacity is smooth in every field and in the
-    limits (a larger limit carries more)."""
-
-    def payload(params, limit):
-        return capacity(params, POSES, VEL, ACC, WRENCH, (0.03, -0.02), 0.004, limit).payload[1]
-
-    check_grads(
-        payload, (PARAMS, jnp.full(3, LIMIT)), order=1, modes=("rev",), eps=1e-6, atol=1e-7, rtol=1e-6
-    )
-    assert float(payload(PARAMS, LIMIT + 1.0)) > float(payload(PARAMS, LIMIT)) > 0
-
-
 @pytest.fixture(scope="module")
 def cap_map():
     return pj.capacity_map(PARAMS, X, Y, PHI, force_limit=LIMIT, progress=False, **MARGIN)
@@ -263,15 +250,25 @@ def test_acceleration_capability_equals_a_direction_scan():
         np.testing.assert_allclose(t_spin.min() / r, float(cap.angular[k]), rtol=1e-9)
 
 
-def test_acceleration_capability_zero_nan_and_gradient():
+def test_acceleration_capability_zero_where_the_pose_cannot_be_held_and_nan_outside():
     weak = acceleration(PARAMS, POSES, 30.0)
     assert float(weak.isotropic[0]) == 0.0 and not bool(weak.feasible[0])
     assert np.all(np.isnan(np.asarray(weak.isotropic)[6:])) and np.all(np.asarray(weak.binding)[6:] == -1)
 
-    def isotropic(params):
-        return acceleration(params, POSES, LIMIT).isotropic[1]
 
-    check_grads(isotropic, (PARAMS,), order=1, modes=("rev",), eps=1e-6, atol=1e-7, rtol=1e-6)
+def test_gradients_equal_finite_differences():
+    """Where the binding limit does not switch, the payload capacity and the acceleration
+    capability are smooth in every field of the parameters and in the limits (one program for
+    both, so one reverse-mode compile)."""
+
+    def measures(params, limit):
+        payload = capacity(params, POSES, VEL, ACC, WRENCH, (0.03, -0.02), 0.004, limit).payload[1]
+        return jnp.stack([payload, acceleration(params, POSES, limit).isotropic[1]])
+
+    limit = jnp.full(3, LIMIT)
+    check_grads(jax.jit(measures), (PARAMS, limit), order=1, modes=("rev",), eps=1e-6, atol=1e-7, rtol=1e-6)
+    more, base = np.asarray(measures(PARAMS, limit + 1.0)), np.asarray(measures(PARAMS, limit))
+    assert np.all(more > base) and np.all(base > 0)  # a larger limit carries and accelerates more
 
 
 @pytest.fixture(scope="module")
