@@ -7,11 +7,13 @@ bisection, no sampling of directions) and differentiable, which makes them desig
 (platform frame) with inertia ``payload_inertia`` about its own centre of mass changes the
 platform's mass ``m3 + m``, first moment ``m3 c3 + m c`` and inertia about G ``J3 + m3 |c3|^2 +
 I + m |c|^2`` (:func:`~prr3jax.with_payload`); each is affine in ``m`` and the loads are linear in
-them, so every load is ``L(m) = a + b m`` exactly: ``a = L(0)`` and ``b = L(1) - L(0)``, from one
-evaluation of the loads at both masses (the geometry, which does not depend on ``m``, once). The
-payload held fixed is the inertia ``I`` (kg m^2), not a radius of gyration. With limits ``F_i``
-on the actuator forces and ``L_j`` on the joint-force magnitudes (the six 2-vectors ``f21_i`` at
-``A2_i`` and ``f32_i`` at ``A3_i``):
+them, so every load is ``L(m) = a + b m`` exactly. Equivalently (and so computed, with the robot's
+own parameters) the payload loads the platform like an external wrench at G: ``m`` times that of a
+unit mass at ``c`` (its weight less its inertia force, and their moment about G) plus ``(0, 0, -I
+phi'')``; ``a = L(0)`` and ``b = L(1) - L(0)`` come from one evaluation of the loads at both
+wrenches (the geometry once). The payload held fixed is the inertia ``I`` (kg m^2), not a radius
+of gyration. With limits ``F_i`` on the actuator forces and ``L_j`` on the joint-force magnitudes
+(the six 2-vectors ``f21_i`` at ``A2_i`` and ``f32_i`` at ``A3_i``):
 
 - actuator ``i``: ``|a_i + b_i m| <= F_i`` holds on ``[0, m_i]`` with ``m_i = (F_i - a_i) / b_i``
   for ``b_i > 0``, ``(F_i + a_i) / -b_i`` for ``b_i < 0``, ``inf`` for ``b_i = 0``;
@@ -61,6 +63,7 @@ from .dynamics import inverse_dynamics_with_diagnostics
 from .forward import task_space_dynamics
 from .model import RobotParams, with_payload
 from .motion import PlatformMotion
+from .planar import cross
 
 __all__ = [
     "CAPACITY_LIMITS",
@@ -241,6 +244,21 @@ def _joint_limits(joint_force_limit, dtype):
     return jnp.broadcast_to(jl, (2, 3)).reshape(6)
 
 
+def _unit_payload_wrench(params: RobotParams, motion: PlatformMotion, com):
+    """The wrench at G (Fx, Fy, Mz) of a unit point mass at ``com`` (platform frame) moving with
+    the platform: its weight less its inertia force, ``g - a_P`` with ``a_P = a_G + phi'' k x r -
+    phi'^2 r``, ``r = R(phi) com``, and that force's moment about G. A payload of mass ``m`` and
+    inertia ``I`` loads the platform like the wrench ``m`` times this plus ``(0, 0, -I phi'')``:
+    the same loads as :func:`~prr3jax.with_payload` (checked against it in the tests)."""
+    phi, omega = motion.pose[..., 2], motion.vel[..., 2]
+    alpha = motion.acc[..., 2]
+    c, s = jnp.cos(phi), jnp.sin(phi)
+    rx, ry = c * com[0] - s * com[1], s * com[0] + c * com[1]
+    fx = params.gravity[..., 0] - (motion.acc[..., 0] - alpha * ry - omega * omega * rx)
+    fy = params.gravity[..., 1] - (motion.acc[..., 1] + alpha * rx - omega * omega * ry)
+    return jnp.stack([fx, fy, cross(rx, ry, fx, fy)], -1)
+
+
 @entry(
     static_argnames=_TOLS,
     **_CHECKS,
@@ -265,18 +283,20 @@ def payload_capacity_with_diagnostics(
     params = kin.check_params(params)
     motion = _motion(jnp.asarray(pose), vel, acc)
     dtype = motion.pose.dtype
+    base = jnp.zeros((3,), dtype) if wrench is None else jnp.asarray(wrench, dtype)
+    inertia = jnp.asarray(payload_inertia, dtype)
+    base = base + jnp.stack([0 * inertia, 0 * inertia, -inertia]) * motion.acc[..., 2:]
+    unit = _unit_payload_wrench(params, motion, jnp.asarray(payload_com, dtype))
 
-    def loads(m):
-        p = with_payload(params, m, jnp.asarray(payload_com, dtype), jnp.asarray(payload_inertia, dtype))
+    def loads(w):
         out, diag = inverse_dynamics_with_diagnostics(
-            p, motion, wrench=wrench, serial_tol=serial_tol, parallel_tol=parallel_tol
+            params, motion, wrench=w, serial_tol=serial_tol, parallel_tol=parallel_tol
         )
         return (out.actuator, jnp.concatenate([out.slider_rod, out.rod_platform], -2)), diag  # (..., 6, 2)
 
-    # the loads at m = 0 and m = 1 in one vmap: the geometry does not depend on m, so it is
-    # computed once; b = L(1) - L(0) is exact for an affine map (up to rounding), and reverse mode
-    # then runs through the loads' own derivative rule once, not through a derivative of it
-    (acts, joints), diags = jax.vmap(loads)(jnp.arange(2, dtype=dtype))
+    # the loads at m = 0 and m = 1 in one vmap over the wrench: the geometry does not depend on
+    # it, so it is computed once; b = L(1) - L(0) is exact for an affine map (up to rounding)
+    (acts, joints), diags = jax.vmap(loads)(jnp.stack([base, base + unit]))
     a_act, b_act = acts[0], acts[1] - acts[0]
     a_joint, b_joint = joints[0], joints[1] - joints[0]
     diag = jax.tree.map(lambda v: v[0], diags)._replace(flags=diags.flags[0] | diags.flags[1])
