@@ -51,7 +51,8 @@ def inputs(nx: int = 21, ny: int = 20, nphi: int = 4, ndesigns: int = 10):
 
 
 def compute(nx: int = 21, ny: int = 20, nphi: int = 4, ndesigns: int = 10, chunk_size: int = 256):
-    """Every array of the three calls, by name (``load_map.*``, ``peak_map.*``, ``sweep.*``),
+    """Every array of the four calls, by name (``load_map.*``, ``peak_map.*``, ``sweep.*``,
+    ``capacity_map.*``),
     and the seconds each call took. ``chunk_size`` poses per chunk: small, so that the grid
     spans several chunks (an odd count, split unevenly between two processes)."""
     import jax
@@ -75,6 +76,10 @@ def compute(nx: int = 21, ny: int = 20, nphi: int = 4, ndesigns: int = 10, chunk
     start = time.perf_counter()
     record("sweep", pj.sweep(problem, designs, batch_size=4))
     seconds["sweep"] = time.perf_counter() - start
+    start = time.perf_counter()
+    cap = pj.capacity_map(params, x, y, phi, force_limit=60.0, chunk_size=chunk_size, progress=False)
+    record("capacity_map", cap._asdict())
+    seconds["capacity_map"] = time.perf_counter() - start
     return out, seconds
 
 

@@ -1,5 +1,5 @@
 """Several processes (issue 18): two processes joined by ``jax.distributed`` over loopback (CPU
-collectives: gloo) compute ``load_map``, ``peak_map`` (a stack of two designs) and ``sweep``; the
+collectives: gloo) compute ``load_map``, ``peak_map`` (a stack of two designs), ``sweep`` and ``capacity_map``; the
 result process 0 writes must equal the one-process result bit for bit.
 
 The grid (21 x 20 points, 4 orientations, 256-pose chunks) spans 7 chunks, so the two shares are
@@ -57,6 +57,8 @@ def test_two_processes_over_loopback_give_the_one_process_result_bit_for_bit(one
     assert np.isfinite(one_process["load_map['loads'].actuator"][reach]).any()
     assert one_process["peak_map['actuator']"].shape == (2, 21, 20, 3)
     assert one_process["sweep['objective']"].shape == (10,)
+    payload = one_process["capacity_map['payload']"]
+    assert payload.shape == (21, 20, 4) and np.isfinite(payload).any() and (payload > 0).any()
 
 
 def test_process_share_cuts_contiguous_even_shares_in_process_order():
