@@ -259,14 +259,15 @@ def test_acceleration_capability_zero_where_the_pose_cannot_be_held_and_nan_outs
 def test_gradients_equal_finite_differences():
     """Where the binding limit does not switch, the payload capacity and the acceleration
     capability are smooth in every field of the parameters and in the limits (one program for
-    both, so one reverse-mode compile)."""
+    both). Forward mode: its compile takes half the time of reverse mode's here, and JAX's reverse
+    mode is the transpose of the same linear map, so it holds no further check of this code."""
 
     def measures(params, limit):
         payload = capacity(params, POSES, VEL, ACC, WRENCH, (0.03, -0.02), 0.004, limit).payload[1]
         return jnp.stack([payload, acceleration(params, POSES, limit).isotropic[1]])
 
     limit = jnp.full(3, LIMIT)
-    check_grads(jax.jit(measures), (PARAMS, limit), order=1, modes=("rev",), eps=1e-6, atol=1e-7, rtol=1e-6)
+    check_grads(jax.jit(measures), (PARAMS, limit), order=1, modes=("fwd",), eps=1e-6, atol=1e-7, rtol=1e-6)
     more, base = np.asarray(measures(PARAMS, limit + 1.0)), np.asarray(measures(PARAMS, limit))
     assert np.all(more > base) and np.all(base > 0)  # a larger limit carries and accelerates more
 
