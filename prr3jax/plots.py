@@ -367,3 +367,44 @@ def save_load_map_figures(peaks: PeakMap, directory, fmt: str = "png", dpi: int 
         fig.savefig(path, dpi=dpi, format=fmt)
         paths.append(path)
     return paths
+
+
+# -- tracking (prr3jax track, notebook 06) ---------------------------------------------------------
+
+
+def tracking_error_figure(t, error, *, title: str = "Tracking error") -> Figure:
+    """The tracking error ``reference - simulated`` (``error`` (N, 3) = x, y in m, phi in rad)
+    against time: x and y in mm on the left, phi in mrad on the right."""
+    t, error = np.asarray(t), np.asarray(error)
+    fig = Figure(figsize=(10, 3.6), layout="constrained")
+    left, right = fig.subplots(1, 2)
+    left.plot(t, 1e3 * error[:, 0], label="$e_x$", **LEG_STYLES[0])
+    left.plot(t, 1e3 * error[:, 1], label="$e_y$", **LEG_STYLES[1])
+    left.set(xlabel="t [s]", ylabel="[mm]", title="position error")
+    left.legend()
+    right.plot(t, 1e3 * error[:, 2], label=r"$e_\varphi$", **LEG_STYLES[2])
+    right.set(xlabel="t [s]", ylabel="[mrad]", title="orientation error")
+    right.legend()
+    for ax in (left, right):
+        ax.grid(alpha=0.3)
+        ax.axhline(0.0, color="0.5", linewidth=0.6)
+    fig.suptitle(title)
+    return fig
+
+
+def tracking_forces_figure(t, applied, feedforward, *, title: str = "Actuator forces") -> Figure:
+    """Per leg, the actuator forces applied by the controller (solid) against the model's
+    feedforward along the reference (thin black), ``(N, 3)`` each in N."""
+    t, applied, feedforward = np.asarray(t), np.asarray(applied), np.asarray(feedforward)
+    fig = Figure(figsize=(11, 3.4), layout="constrained")
+    for i, ax in enumerate(fig.subplots(1, 3, sharey=True)):
+        leg = LEG_NAMES[i]
+        ax.plot(t, applied[:, i], label="applied", **LEG_STYLES[i])
+        ax.plot(t, feedforward[:, i], color="k", linewidth=0.8, label="model feedforward")
+        ax.set(xlabel="t [s]", title=f"leg {leg}: $f_{{10}}^{leg}$")
+        ax.grid(alpha=0.3)
+        if i == 0:
+            ax.set_ylabel("[N]")
+            ax.legend()
+    fig.suptitle(title)
+    return fig
