@@ -36,6 +36,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from . import kinematics as kin
 from .dynamics import inverse_dynamics
@@ -391,11 +392,14 @@ def simulate_forward(
         raise ValueError(
             f"simulate_forward: ts must be a 1-D array of at least 2 times, got shape {ts.shape}"
         )
-    if not isinstance(ts, jax.core.Tracer) and not bool(jnp.all(jnp.diff(ts) > 0)):
-        k = int(jnp.argmax(jnp.diff(ts) <= 0)) + 1
+    # checked on the host (NumPy): inside a caller's jit, jnp operations on a closed-over,
+    # concrete ``ts`` would be traced and could not be tested
+    if not isinstance(ts, jax.core.Tracer) and not bool(np.all(np.diff(np.asarray(ts)) > 0)):
+        host = np.asarray(ts)
+        k = int(np.argmax(np.diff(host) <= 0)) + 1
         raise ValueError(
-            f"simulate_forward: ts must increase strictly; ts[{k}] = {float(ts[k])} "
-            f"follows {float(ts[k - 1])}"
+            f"simulate_forward: ts must increase strictly; ts[{k}] = {float(host[k])} "
+            f"follows {float(host[k - 1])}"
         )
     wrench, wrench_fn = _check_wrench_arg(wrench, dtype)
     control_arrays, control_static = _split(control)
