@@ -25,7 +25,9 @@ def test_there_are_notebooks():
         "01_paper_reproduction.ipynb",
         "02_workspace_load_maps.ipynb",
         "03_design_sizing.ipynb",
+        "04_own_robot.ipynb",
         "05_identification.ipynb",
+        "06_forward_dynamics_and_control.ipynb",
     ]
 
 
