@@ -223,3 +223,14 @@ def test_gradients_of_the_forward_dynamics_with_friction_match_finite_difference
         return pj.forward_dynamics(p, pose, vel, f, friction=pj.Friction(mu, b, 1e-2)).acc
 
     check_grads(acc, (params.rod_mass, 0.1, 1.5), order=1, modes=["fwd", "rev"], eps=1e-6)
+
+
+def test_simulate_forward_checks_the_times_and_traces_under_a_callers_jit():
+    """A bad ``ts`` is named; a concrete ``ts`` closed over by a caller's ``jit`` is checked on the
+    host, not traced (tracing only: ``make_jaxpr`` compiles nothing)."""
+    params = pj.paper_params()
+    with pytest.raises(ValueError, match=r"ts must increase strictly; ts\[2\] = 0.1 follows 0.2"):
+        pj.simulate_forward(params, jnp.zeros(3), jnp.zeros(3), jnp.array([0.0, 0.2, 0.1]), zero_force)
+    ts = jnp.linspace(0.0, 0.1, 3)
+    jaxpr = jax.make_jaxpr(lambda p: pj.simulate_forward(params, p, jnp.zeros(3), ts, zero_force).t_stop)
+    assert jaxpr(jnp.zeros(3)) is not None
