@@ -38,7 +38,7 @@ import optax
 from .dynamics import inverse_dynamics
 from .fileio import UserError, read_toml, write_atomically
 from .kinematics import diagnostics, leg_geometry, relative_velocities, stack_legs
-from .model import PARAM_FIELDS, RobotParams, paper_params
+from .model import PARAM_FIELDS, RobotParams, paper_params, with_payload
 from .motion import PAPER_DURATION, PAPER_EXAMPLES, PlatformMotion, paper_motion
 from .progress import progress
 
@@ -74,6 +74,18 @@ class DesignError(UserError, ValueError):
     """A bad design problem (unknown name, empty bounds, infeasible start); the message names it."""
 
 
+def _is_number(value) -> bool:
+    return isinstance(value, int | float | np.number) and not isinstance(value, bool)
+
+
+def _config_numbers(what: str, values, count: int) -> list[float]:
+    """``values`` as ``count`` floats, or a :class:`DesignError` naming ``what``."""
+    values = list(values) if isinstance(values, list | tuple | np.ndarray) else [values]
+    if len(values) != count or not all(_is_number(v) for v in values):
+        raise DesignError(f"{what}: expected {count} number(s), got {values!r}")
+    return [float(v) for v in values]
+
+
 # -- mass model ---------------------------------------------------------------------------------
 
 
@@ -107,13 +119,16 @@ def rod_section(design: Mapping) -> tuple[jax.Array, jax.Array]:
     return math.pi / 4 * (d**2 - di**2), math.pi / 64 * (d**4 - di**4)
 
 
-def design_params(design: Mapping) -> RobotParams:
+def design_params(design: Mapping, base: RobotParams | None = None) -> RobotParams:
     """The mass model: ``RobotParams`` of a design, differentiable in every design field.
 
     Rod: ``m2 = rho A l2``, centre ``c2 = l2/2``, ``J2 = m2 l2^2/12`` (slender bar about its
     centre; the section's own term ``m2 d^2/16`` is neglected). Plate: equilateral of edge
-    ``a = r sqrt(3)``, ``m3 = rho t (sqrt(3)/4) a^2``, ``J3 = m3 a^2/12 = m3 r^2/4`` about G.
-    Slider: given mass, centre ``c1 = l1/2``. Angles and gravity are the paper's.
+    ``a = r sqrt(3)``, ``m3 = rho t (sqrt(3)/4) a^2``, ``J3 = m3 a^2/12 = m3 r^2/4`` about its
+    centre of mass. Slider: given mass, centre ``c1 = l1/2``. The fields a design does not size
+    (angles, gravity, ``platform_com``, ``working_modes``, ``allow_outside_com``) come from
+    ``base`` (default :func:`~prr3jax.paper_params`), e.g. a robot read from a params file; a
+    payload is added on top with :func:`~prr3jax.with_payload`.
     """
     unknown = set(design) - set(DESIGN_FIELDS)
     if unknown:
@@ -124,17 +139,14 @@ def design_params(design: Mapping) -> RobotParams:
             f"design_params: missing design field(s) {', '.join(missing)}; a design names every field "
             "of DESIGN_FIELDS (start from {**paper_design(), ...})"
         )
-    paper = paper_params()
+    base = paper_params() if base is None else base
     r, l1, l2 = design["platform_radius"], design["slider_length"], design["rod_length"]
     m2 = design["rod_density"] * rod_section(design)[0] * l2
     m3 = design["plate_density"] * design["plate_thickness"] * PLATE_AREA * r**2
     ones = jnp.ones(3)
-    return RobotParams(
+    return base.replace(
         base_radius=design["base_radius"],
-        base_angles=paper.base_angles,
-        guide_angles=paper.guide_angles,
         platform_radius=r,
-        platform_angles=paper.platform_angles,
         slider_length=l1 * ones,
         rod_length=l2 * ones,
         slider_mass=design["slider_mass"] * ones,
@@ -144,22 +156,145 @@ def design_params(design: Mapping) -> RobotParams:
         rod_inertia=m2 * l2**2 / 12 * ones,
         platform_mass=m3,
         platform_inertia=m3 * r**2 / 4,
-        gravity=paper.gravity,
     )
 
 
-# -- task, loads and objectives -----------------------------------------------------------------
+def design_from_params(params: RobotParams, *, rod_outer_diameter: float = 0.04) -> dict[str, float]:
+    """The design whose mass model gives the geometry and masses of ``params`` (three equal legs):
+    its lengths and slider mass, a steel tube of ``rod_outer_diameter`` with the wall that gives
+    ``rod_mass``, a steel plate of the thickness that gives ``platform_mass`` (the inertias then
+    follow the mass model). ``design_from_params(paper_params()) == paper_design()``."""
+    values = {}
+    for name in ("slider_length", "rod_length", "slider_mass", "rod_mass"):
+        leg = np.asarray(getattr(params, name), dtype=float)
+        if leg.shape != (3,) or not np.allclose(leg, leg[0], rtol=1e-12, atol=0):
+            raise DesignError(
+                f"design from params: {name} = {leg.tolist()} differs between legs (or is a stack of "
+                "designs); the mass model sizes three identical legs"
+            )
+        values[name] = float(leg[0])
+    r, l2, d = float(params.platform_radius), values["rod_length"], rod_outer_diameter
+    area = values["rod_mass"] / (STEEL_DENSITY * l2)
+    if not 0 < area <= math.pi * d * d / 4:
+        raise DesignError(
+            f"design from params: rod_mass = {values['rod_mass']:g} kg does not fit a steel tube of "
+            f"{d * 1e3:g} mm over {l2:g} m"
+        )
+    return {
+        "base_radius": float(params.base_radius),
+        "platform_radius": r,
+        "slider_length": values["slider_length"],
+        "rod_length": l2,
+        "rod_outer_diameter": d,
+        "rod_wall": (d - math.sqrt(d * d - 4 * area / math.pi)) / 2,
+        "rod_density": STEEL_DENSITY,
+        "rod_modulus": STEEL_MODULUS,
+        "plate_thickness": float(params.platform_mass) / (STEEL_DENSITY * PLATE_AREA * r * r),
+        "plate_density": STEEL_DENSITY,
+        "slider_mass": values["slider_mass"],
+    }
+
+
+def moving_mass(params: RobotParams) -> jax.Array:
+    """``sum_i (m1_i + m2_i) + m3``: the mass the actuators move (kg), the payload not included."""
+    return jnp.sum(params.slider_mass, -1) + jnp.sum(params.rod_mass, -1) + params.platform_mass
+
+
+# -- task, requirement, loads and objectives ----------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class Workspace:
+    """A required workspace: every pose ``(x, y, phi)`` with ``(x, y)`` in the disc of ``center``
+    (m) and ``radius`` (m) and ``phi`` in ``[phi[0], phi[1]]`` (rad) must be reachable with the
+    problem's margins and carry the payload statically within the force limit.
+
+    The optimiser sees it at :meth:`poses` (the centre, ``rings`` concentric circles, ``phis``
+    orientations); :func:`verify` checks it on a dense grid of the same form."""
+
+    center: tuple[float, float] = (0.0, 0.0)
+    radius: float = 0.05
+    phi: tuple[float, float] = (-math.pi / 12, math.pi / 12)
+
+    def __post_init__(self):
+        center = _config_numbers("workspace center", self.center, 2)
+        (radius,) = _config_numbers("workspace radius", self.radius, 1)
+        phi = _config_numbers("workspace phi", self.phi, 2)
+        if not all(np.isfinite(center + phi)) or not (np.isfinite(radius) and radius >= 0):
+            raise DesignError(f"workspace: expected finite numbers and radius >= 0, got {self}")
+        if not phi[0] <= phi[1]:
+            raise DesignError(f"workspace: phi = [{phi[0]:g}, {phi[1]:g}] rad is inverted")
+        object.__setattr__(self, "center", tuple(center))
+        object.__setattr__(self, "radius", radius)
+        object.__setattr__(self, "phi", tuple(phi))
+
+    def poses(self, rings: int = 2, points: int = 24, phis: int = 5) -> np.ndarray:
+        """Sample poses ``(M, 3)``: the centre and ``rings`` circles of radii ``k R / rings`` with
+        ``max(3, round(points k / rings))`` equally spaced points each, at ``phis`` equally spaced
+        orientations over ``phi`` (the ends included)."""
+        xy = [np.zeros((1, 2))]
+        for k in range(1, rings + 1):
+            n = max(3, round(points * k / rings))
+            a = 2 * np.pi * np.arange(n) / n
+            xy.append(self.radius * k / rings * np.stack([np.cos(a), np.sin(a)], -1))
+        xy = np.concatenate(xy) + np.asarray(self.center)
+        phi = np.linspace(*self.phi, phis) if phis > 1 else np.array([np.mean(self.phi)])
+        xy, phi = np.repeat(xy, len(phi), 0), np.tile(phi, len(xy))
+        return np.concatenate([xy, phi[:, None]], -1)
+
+    def record(self) -> dict:
+        return {"center": list(self.center), "radius": self.radius, "phi": list(self.phi)}
+
+
+@dataclasses.dataclass(frozen=True)
+class Payload:
+    """A rigid payload on the platform (:func:`~prr3jax.with_payload`): ``mass`` (kg), ``com``
+    (m, from G in the platform frame) and ``inertia`` (kg m^2, about its own centre of mass)."""
+
+    mass: float = 2.0
+    com: tuple[float, float] = (0.02, 0.0)
+    inertia: float = 0.005
+
+    def __post_init__(self):
+        (mass,) = _config_numbers("payload mass", self.mass, 1)
+        com = _config_numbers("payload com", self.com, 2)
+        (inertia,) = _config_numbers("payload inertia", self.inertia, 1)
+        if not (np.isfinite(mass) and mass >= 0 and np.isfinite(inertia) and inertia >= 0):
+            raise DesignError(f"payload: mass and inertia must be finite and >= 0, got {self}")
+        if not all(np.isfinite(com)):
+            raise DesignError(f"payload: com must be finite, got {self.com}")
+        object.__setattr__(self, "mass", mass)
+        object.__setattr__(self, "com", tuple(com))
+        object.__setattr__(self, "inertia", inertia)
+
+    def record(self) -> dict:
+        return {"mass": self.mass, "com": list(self.com), "inertia": self.inertia}
+
+
+#: The default requirement of ``prr3jax optimize``: a disc of 5 cm radius about the centre over
+#: +-15 degrees, a 2 kg payload 2 cm off G, every actuator force within 100 N.
+DEFAULT_WORKSPACE = Workspace()
+DEFAULT_PAYLOAD = Payload()
+DEFAULT_FORCE_LIMIT = 100.0
 
 
 class Task(NamedTuple):
-    """Platform motions sampled at times ``t`` (N,): ``motion`` fields are (K, N, 3)."""
+    """Platform motions sampled at times ``t`` (N,): ``motion`` fields are (K, N, 3);
+    ``workspace``: static poses (M, 3) (zero rates) the robot must hold, or None."""
 
     t: jax.Array
     motion: PlatformMotion
+    workspace: PlatformMotion | None = None
 
 
-def paper_task(samples: int = 61, examples: Sequence[str] = ("translation", "rotation")) -> Task:
-    """The paper's example motions (eq. 3) at ``samples`` equally spaced times over 0..3 s."""
+def paper_task(
+    samples: int = 61,
+    examples: Sequence[str] = ("translation", "rotation"),
+    workspace: Workspace | None = None,
+    **sampling,
+) -> Task:
+    """The paper's example motions (eq. 3) at ``samples`` equally spaced times over 0..3 s, and
+    the poses of ``workspace`` (``sampling``: :meth:`Workspace.poses`' arguments) held still."""
     if samples < 2:
         raise DesignError(f"task: samples must be >= 2, got {samples}")
     for name in examples:
@@ -169,23 +304,28 @@ def paper_task(samples: int = 61, examples: Sequence[str] = ("translation", "rot
         raise DesignError("task: no examples")
     t = jnp.linspace(0.0, PAPER_DURATION, samples)
     motions = [paper_motion(t, name) for name in examples]
-    return Task(t, PlatformMotion(*(jnp.stack(parts) for parts in zip(*motions, strict=True))))
+    still = None
+    if workspace is not None:
+        pose = jnp.asarray(workspace.poses(**sampling))
+        still = PlatformMotion(pose, jnp.zeros_like(pose), jnp.zeros_like(pose))
+    return Task(t, PlatformMotion(*(jnp.stack(parts) for parts in zip(*motions, strict=True))), still)
 
 
 class _Quantities(NamedTuple):
-    """Per-sample loads of a design over a task, zero where a pose is invalid (NaN-free)."""
+    """Per-sample loads of a design over motions (K, N) or still poses (M,), zero where a pose is
+    invalid (NaN-free)."""
 
-    t: jax.Array  # (N,)
-    valid: jax.Array  # (K, N) the loads exist (reachable, not singular)
-    f10: jax.Array  # (K, N, 3) actuator forces
-    v10: jax.Array  # (K, N, 3) slider speeds
-    f21: jax.Array  # (K, N, 3) |f21|
-    f32: jax.Array  # (K, N, 3) |f32|
-    axial: jax.Array  # (K, N, 3) rod compression f32 . e (N; negative in tension)
-    area: jax.Array
-    p_cr: jax.Array  # Euler buckling load pi^2 E I / l2^2 (pinned-pinned)
-    reach: jax.Array  # (K, N, 3) 1 - (dist(A3, guide line) / l2)^2: (u.e)^2 when reachable, < 0 if not
-    parallel: jax.Array  # (K, N) parallel margin, 1 where not every leg reaches
+    valid: jax.Array  # the loads exist (reachable, not singular)
+    f10: jax.Array  # (..., 3) actuator forces
+    v10: jax.Array  # (..., 3) slider speeds
+    f21: jax.Array  # (..., 3) |f21|, joint A2 (slider - rod)
+    f32: jax.Array  # (..., 3) |f32|, joint A3 (rod - platform)
+    guide: jax.Array  # (..., 3) max(|N1|, |N2|): the guide's bearings at A1 and A2
+    axial: jax.Array  # (..., 3) rod compression f32 . e (N; negative in tension)
+    reach: jax.Array  # (..., 3) 1 - (dist(A3, guide line) / l2)^2: (u.e)^2 when reachable, < 0 if not
+    parallel: jax.Array  # (...) parallel margin, 1 where not every leg reaches
+    condition: jax.Array  # (...) condition number of the scaled inverse Jacobian, 1 where invalid
+    extent: jax.Array  # (..., 3) max(|A1|, |A2|): the slider's distance from O
 
 
 def _norm(v):
@@ -193,10 +333,9 @@ def _norm(v):
     return jnp.where(sq > 0, jnp.sqrt(jnp.where(sq > 0, sq, 1.0)), 0.0)
 
 
-def _quantities(task: Task, design: Mapping) -> _Quantities:
-    params = design_params(design)
-    pose, vel = task.motion.pose, task.motion.vel
-    loads = inverse_dynamics(params, task.motion)
+def _quantities(params: RobotParams, motion: PlatformMotion) -> _Quantities:
+    pose, vel = motion.pose, motion.vel
+    loads = inverse_dynamics(params, motion)
     ok = loads.valid
     geo = leg_geometry(params, pose)
     f32 = jnp.where(ok[..., None, None], loads.rod_platform, 0.0)
@@ -205,21 +344,63 @@ def _quantities(task: Task, design: Mapping) -> _Quantities:
     h = stack_legs(
         [((pose[..., 0] + g.sx - g.a1x) * g.uy - (pose[..., 1] + g.sy - g.a1y) * g.ux) / g.l2 for g in geo]
     )
-    area, inertia = rod_section(design)
     pm = diagnostics(params, pose).parallel_margin
+    n2 = loads.guide_moment / params.slider_length  # guide bearing at A2; at A1: f10y - N2
+    guide = jnp.maximum(jnp.abs(loads.guide_normal - n2), jnp.abs(n2))
+    # K = diag(1/(u.e)) J_p diag(1, 1, 1/r): slider rates per (x', y', r phi')
+    r = params.platform_radius
+    rows = [jnp.stack([g.ex, g.ey, (g.sx * g.ey - g.sy * g.ex) / r], -1) / g.ue[..., None] for g in geo]
+    k = jnp.where(ok[..., None, None], jnp.stack(rows, -2), jnp.eye(3))
+    s = jnp.linalg.svd(k, compute_uv=False)
+    a1 = [jnp.stack([g.a1x, g.a1y], -1) for g in geo]
+    a2 = [a + g.l1[..., None] * jnp.stack([g.ux, g.uy], -1) for a, g in zip(a1, geo, strict=True)]
+    extent = stack_legs([jnp.maximum(_norm(a), _norm(b)) for a, b in zip(a1, a2, strict=True)])
     return _Quantities(
-        t=task.t,
         valid=ok,
         f10=jnp.where(ok[..., None], loads.actuator, 0.0),
         v10=jnp.where(ok[..., None], relative_velocities(params, pose, vel).v10, 0.0),
         f21=_norm(jnp.where(ok[..., None, None], loads.slider_rod, 0.0)),
         f32=_norm(f32),
+        guide=jnp.where(ok[..., None], guide, 0.0),
         axial=jnp.sum(jnp.where(ok[..., None, None], f32 * e, 0.0), -1),
-        area=area,
-        p_cr=math.pi**2 * design["rod_modulus"] * inertia / design["rod_length"] ** 2,
         reach=1 - h * h,
         parallel=jnp.where(jnp.isnan(pm), 1.0, pm),
+        condition=jnp.where(ok, s[..., 0] / s[..., -1], 1.0),
+        extent=jnp.where(ok[..., None], extent, 0.0),
     )
+
+
+def _task_quantities(params: RobotParams, task: Task):
+    """:func:`_quantities` along the motions ``(K, N)`` and at the still poses ``(M,)``, from one
+    batch of ``K N + M`` poses (one program to compile, not two)."""
+    shape = task.motion.pose.shape[:-1]
+    if task.workspace is None:
+        return _quantities(params, task.motion), None
+    flat = PlatformMotion(
+        *(jnp.concatenate([a.reshape(-1, 3), b]) for a, b in zip(task.motion, task.workspace, strict=True))
+    )
+    both = _quantities(params, flat)
+    n = math.prod(shape)
+    q = jax.tree.map(lambda a: a[:n].reshape(shape + a.shape[1:]), both)
+    return q, jax.tree.map(lambda a: a[n:], both)
+
+
+class _Evaluation(NamedTuple):
+    """What objectives and constraints read: the loads along the task's motions (``q``) and at its
+    still workspace poses (``w``, None without a workspace), with the design's own numbers."""
+
+    t: jax.Array
+    q: _Quantities
+    w: _Quantities | None
+    moving_mass: jax.Array
+    base_radius: jax.Array
+    area: jax.Array  # rod section
+    p_cr: jax.Array  # Euler buckling load pi^2 E I / l2^2 (pinned-pinned)
+
+    def both(self, name):
+        """Field ``name`` of ``q`` and (when present) ``w``, flattened into one vector."""
+        parts = [self.q] if self.w is None else [self.q, self.w]
+        return jnp.concatenate([jnp.ravel(getattr(p, name)) for p in parts])
 
 
 def _peak(x, tau):
@@ -228,43 +409,118 @@ def _peak(x, tau):
     return jnp.max(x) if tau is None else tau * jax.nn.logsumexp(x / tau)
 
 
-#: name -> (unit, f(quantities, tau)); ``tau`` is the smooth-maximum temperature, None for exact.
+def _energy(e: _Evaluation):
+    """``sum_k sum_i int |f10_i v10_i| dt`` over the task's motions (trapezoid rule)."""
+    return jnp.sum(jnp.trapezoid(jnp.abs(e.q.f10 * e.q.v10), e.t, axis=-2))
+
+
+def _footprint(e: _Evaluation, tau):
+    """``max(l0, max |A1_i|, |A2_i|)`` over every sample: the circle about O holding the guides'
+    anchors and the sliders' travel."""
+    return _peak(jnp.concatenate([jnp.ravel(e.base_radius), e.both("extent")]), tau)
+
+
+#: name -> (unit, f(evaluation, tau), formula); ``tau`` is the smooth-maximum temperature, None
+#: for exact. Peaks over "the task" are over every motion sample (``q``); ``_workspace`` ones
+#: include the still workspace poses.
 OBJECTIVES: dict[str, tuple[str, Callable]] = {
-    "peak_actuator_force": ("N", lambda q, tau: _peak(jnp.abs(q.f10), tau)),
-    "rms_actuator_force": ("N", lambda q, tau: jnp.sqrt(jnp.mean(q.f10**2))),
-    "actuator_energy": ("J", lambda q, tau: jnp.sum(jnp.trapezoid(jnp.abs(q.f10 * q.v10), q.t, axis=-2))),
-    "peak_rod_stress": ("Pa", lambda q, tau: _peak(jnp.abs(q.axial) / q.area, tau)),
-    "buckling_ratio": ("1", lambda q, tau: _peak(q.axial / q.p_cr, tau)),
-    "peak_bearing_force": ("N", lambda q, tau: _peak(jnp.concatenate([q.f21, q.f32]), tau)),
+    "peak_actuator_force": ("N", lambda e, tau: _peak(jnp.abs(e.q.f10), tau)),
+    "rms_actuator_force": ("N", lambda e, tau: jnp.sqrt(jnp.mean(e.q.f10**2))),
+    "actuator_energy": ("J", lambda e, tau: _energy(e)),
+    "peak_rod_stress": ("Pa", lambda e, tau: _peak(jnp.abs(e.q.axial) / e.area, tau)),
+    "buckling_ratio": ("1", lambda e, tau: _peak(e.q.axial / e.p_cr, tau)),
+    "peak_bearing_force": ("N", lambda e, tau: _peak(jnp.concatenate([e.q.f21, e.q.f32]), tau)),
+    "moving_mass": ("kg", lambda e, tau: e.moving_mass),
+    "footprint": ("m", _footprint),
+    "peak_condition_number": ("1", lambda e, tau: _peak(e.both("condition"), tau)),
+}
+
+#: The formula of each objective (README and ``prr3jax optimize --help`` quote it).
+OBJECTIVE_FORMULAS = {
+    "peak_actuator_force": "max_{k,n,i} |f10_i| along the task's motions (log-sum-exp while optimising)",
+    "rms_actuator_force": "sqrt(mean_{k,n,i} f10_i^2) along the task's motions",
+    "actuator_energy": "sum_{k,i} int_0^T |f10_i v10_i| dt (trapezoid) along the task's motions",
+    "peak_rod_stress": "max |f32 . e| / A, A the rod tube's section",
+    "buckling_ratio": "max (f32 . e) / P_cr, P_cr = pi^2 E I / l2^2 (pinned-pinned Euler)",
+    "peak_bearing_force": "max(|f21|, |f32|) along the task's motions",
+    "moving_mass": "sum_i (m1_i + m2_i) + m3, the payload not included",
+    "footprint": "max(l0, |A1_i|, |A2_i|) over motions and workspace: radius about O of the installation",
+    "peak_condition_number": "max cond_2(diag(1/(u_i.e_i)) J_p diag(1, 1, 1/r)) over motions and workspace",
 }
 
 
 @dataclasses.dataclass(frozen=True)
 class Constraints:
-    """Lower bounds on the margins over every task sample and leg (None: not imposed, except
-    ``serial_margin``, which is always imposed because it also demands reach).
+    """Bounds on the margins and loads over every task sample, leg and (where the problem has one)
+    workspace pose; None: not imposed, except ``serial_margin``, which is always imposed because
+    it also demands reach. A pytree: which fields are None is its structure, the values are data,
+    so problems that differ only in values share compiled code.
 
-    ``serial_margin``: ``u_i . e_i`` (> 0 also demands reach: the smooth measure is
-    ``1 - (dist(A3, guide)/l2)^2``, equal to ``(u.e)^2`` in reach and negative beyond);
-    ``parallel_margin``: :func:`~prr3jax.diagnostics`' parallel margin; ``buckling_factor``:
-    ``P_cr >= factor x`` the rod compression; ``max_rod_stress``: ``|f32 . e| / A <=`` this [Pa].
+    ``serial_margin``: ``|u_i . e_i| >=`` (the smooth measure is ``1 - (dist(A3, guide)/l2)^2``,
+    equal to ``(u.e)^2`` in reach and negative beyond); ``parallel_margin``:
+    :func:`~prr3jax.diagnostics`' normalised parallel margin ``>=``; ``buckling_factor``: ``P_cr
+    >= factor x`` the rod compression; ``max_rod_stress``: ``|f32 . e| / A <=`` [Pa];
+    ``force_limit``: ``|f10_i| <=`` [N] along the motions and at the still workspace poses (the
+    payload included); ``max_actuator_speed``: ``|v10_i| = |lambda_i'| <=`` [m/s] along the
+    motions; ``max_slider_rod_force``, ``max_rod_platform_force``: ``|f21_i|``, ``|f32_i| <=``
+    [N] (joints A2 and A3); ``max_guide_force``: ``max(|N1|, |N2|) <=`` [N], the guide's
+    bearings at A1 and A2 (``N2 = m10 / l1``, ``N1 = f10y - N2``); ``max_condition``: the
+    condition number of ``diag(1/(u.e)) J_p diag(1, 1, 1/r)`` ``<=``; ``max_footprint``: the
+    footprint (see ``OBJECTIVE_FORMULAS``) ``<=`` [m]; ``max_moving_mass``: ``sum (m1 + m2) + m3
+    <=`` [kg]; ``max_energy``: the actuator energy over the task ``<=`` [J].
     """
 
     serial_margin: float = 0.3
     parallel_margin: float | None = 0.2
     buckling_factor: float | None = None
     max_rod_stress: float | None = None
+    force_limit: float | None = DEFAULT_FORCE_LIMIT
+    max_actuator_speed: float | None = None
+    max_slider_rod_force: float | None = None
+    max_rod_platform_force: float | None = None
+    max_guide_force: float | None = None
+    max_condition: float | None = None
+    max_footprint: float | None = None
+    max_moving_mass: float | None = None
+    max_energy: float | None = None
 
-    def violations(self, q: _Quantities) -> jax.Array:
+    def violations(self, e: _Evaluation) -> jax.Array:
         """Normalised violations, >= 0, one per sample and constraint (0 where satisfied)."""
-        v = [jnp.maximum(1 - q.reach / self.serial_margin**2, 0.0)]
+
+        def above(value, limit):  # value <= limit, normalised
+            return jnp.maximum(jnp.ravel(value) / limit - 1, 0.0)
+
+        v = [jnp.maximum(1 - e.both("reach") / self.serial_margin**2, 0.0)]
         if self.parallel_margin is not None:
-            v.append(jnp.maximum(1 - q.parallel / self.parallel_margin, 0.0))
+            v.append(jnp.maximum(1 - e.both("parallel") / self.parallel_margin, 0.0))
         if self.buckling_factor is not None:
-            v.append(jnp.maximum(self.buckling_factor * q.axial / q.p_cr - 1, 0.0))
+            v.append(jnp.maximum(self.buckling_factor * e.both("axial") / e.p_cr - 1, 0.0))
         if self.max_rod_stress is not None:
-            v.append(jnp.maximum(jnp.abs(q.axial) / q.area / self.max_rod_stress - 1, 0.0))
-        return jnp.concatenate([jnp.ravel(x) for x in v])
+            v.append(above(jnp.abs(e.both("axial")) / e.area, self.max_rod_stress))
+        for name, field in (
+            ("force_limit", "f10"),
+            ("max_slider_rod_force", "f21"),
+            ("max_rod_platform_force", "f32"),
+            ("max_guide_force", "guide"),
+            ("max_condition", "condition"),
+        ):
+            limit = getattr(self, name)
+            if limit is not None:
+                v.append(above(jnp.abs(e.both(field)), limit))
+        if self.max_actuator_speed is not None:
+            v.append(above(jnp.abs(e.q.v10), self.max_actuator_speed))
+        if self.max_footprint is not None:
+            v.append(above(jnp.concatenate([jnp.ravel(e.base_radius), e.both("extent")]), self.max_footprint))
+        if self.max_moving_mass is not None:
+            v.append(above(e.moving_mass, self.max_moving_mass))
+        if self.max_energy is not None:
+            v.append(above(_energy(e), self.max_energy))
+        return jnp.concatenate(v)
+
+
+jax.tree_util.register_dataclass(
+    Constraints, data_fields=[f.name for f in dataclasses.fields(Constraints)], meta_fields=[]
+)
 
 
 # -- the problem ----------------------------------------------------------------------------------
@@ -273,12 +529,14 @@ class Constraints:
 @dataclasses.dataclass(frozen=True, eq=False)
 class Problem:
     """Minimise ``objective`` over ``variables`` within ``[lower, upper]``, the other design fields
-    fixed at ``design``, under ``constraints``, over ``task``.
+    fixed at ``design``, under ``constraints``, over ``task``, the robot built on ``base``
+    (:func:`design_params`) and carrying ``payload`` (None: none).
 
     ``temperature`` is the smooth maximum's, relative to ``scale`` (the exact objective of the
-    initial design); ``penalty`` weighs the sum of squared normalised violations against the
-    objective divided by ``scale``. A pytree (names, objective, constraints static), so problems
-    of one structure share compiled code.
+    initial design): ``tau = temperature x scale`` in ``tau logsumexp(f / tau)``, which exceeds
+    the exact peak by at most ``tau log(samples)``; ``penalty`` weighs the sum of squared
+    normalised violations against the objective divided by ``scale``. A pytree (names, objective
+    and task description static), so problems of one structure share compiled code.
     """
 
     variables: tuple[str, ...]
@@ -292,6 +550,9 @@ class Problem:
     temperature: float = 0.005
     penalty: float = 100.0
     scale: float = 1.0
+    base: RobotParams = dataclasses.field(default_factory=paper_params)
+    payload: Payload | None = None
+    workspace: Workspace | None = None
 
     @property
     def initial(self) -> np.ndarray:
@@ -310,32 +571,71 @@ class Problem:
     def full_design(self, x) -> dict:
         return {**self.design, **{n: x[..., i] for i, n in enumerate(self.variables)}}
 
+    def robot(self, x) -> RobotParams:
+        """The robot of variables ``x``, without the payload."""
+        return design_params(self.full_design(x), self.base)
 
-_DYNAMIC = ("lower", "upper", "design", "task", "temperature", "penalty", "scale")
-_STATIC = ("variables", "task_spec", "objective", "constraints")
+    def loaded(self, x) -> RobotParams:
+        """The robot of variables ``x`` carrying the payload."""
+        robot = self.robot(x)
+        if self.payload is None:
+            return robot
+        p = self.payload
+        return with_payload(robot, p.mass, p.com, p.inertia)
+
+
+_DYNAMIC = ("lower", "upper", "design", "task", "constraints", "temperature", "penalty", "scale", "base")
+_STATIC = ("variables", "task_spec", "objective", "payload", "workspace")
 jax.tree_util.register_dataclass(Problem, data_fields=list(_DYNAMIC), meta_fields=list(_STATIC))
 
 
 def evaluate(problem: Problem, x) -> dict[str, jax.Array]:
     """Exact objective, smooth objective, peak actuator force, margins and feasibility at ``x``
-    (physical variable values, ``(n,)``); pure, so ``jax.jit`` / ``jax.vmap`` apply."""
-    q = _quantities(problem.task, problem.full_design(x))
+    (physical variable values, ``(n,)``); pure, so ``jax.jit`` / ``jax.vmap`` apply. Loads are
+    those of the robot carrying the payload; ``moving_mass`` is the robot's own."""
+    design = problem.full_design(x)
+    robot = design_params(design, problem.base)
+    loaded = problem.loaded(x)
+    task = problem.task
+    area, inertia = rod_section(design)
+    q, w = _task_quantities(loaded, task)
+    e = _Evaluation(
+        t=task.t,
+        q=q,
+        w=w,
+        moving_mass=moving_mass(robot),
+        base_radius=robot.base_radius,
+        area=area,
+        p_cr=math.pi**2 * design["rod_modulus"] * inertia / design["rod_length"] ** 2,
+    )
     f = OBJECTIVES[problem.objective][1]
-    v = problem.constraints.violations(q)
-    serial = jnp.sign(q.reach) * jnp.sqrt(jnp.abs(q.reach))
+    v = problem.constraints.violations(e)
+    reach = e.both("reach")
+    serial = jnp.sign(reach) * jnp.sqrt(jnp.abs(reach))
+    valid = jnp.all(e.q.valid) & (True if e.w is None else jnp.all(e.w.valid))
+    still = jnp.zeros(()) if e.w is None else jnp.max(jnp.abs(e.w.f10))
     return {
-        "objective": f(q, None),
-        "smooth_objective": f(q, problem.temperature * problem.scale),
-        "peak_actuator_force": jnp.max(jnp.abs(q.f10)),
+        "objective": f(e, None),
+        "smooth_objective": f(e, problem.temperature * problem.scale),
+        "peak_actuator_force": jnp.max(jnp.abs(e.q.f10)),
+        "peak_workspace_force": still,
         "violation": jnp.max(v),
         "penalty": jnp.sum(v * v),
-        "valid": jnp.all(q.valid),
-        "feasible": jnp.all(q.valid) & (jnp.max(v) <= 0),
+        "valid": valid,
+        "feasible": valid & (jnp.max(v) <= 0),
         "min_serial_margin": jnp.min(serial),
-        "min_parallel_margin": jnp.min(q.parallel),
-        "max_buckling_ratio": jnp.max(q.axial / q.p_cr),
-        "peak_rod_stress": jnp.max(jnp.abs(q.axial) / q.area),
-        "rod_mass": design_params(problem.full_design(x)).rod_mass[0],
+        "min_parallel_margin": jnp.min(e.both("parallel")),
+        "max_buckling_ratio": jnp.max(e.both("axial") / e.p_cr),
+        "peak_rod_stress": jnp.max(jnp.abs(e.both("axial")) / e.area),
+        "rod_mass": robot.rod_mass[0],
+        "moving_mass": e.moving_mass,
+        "actuator_energy": _energy(e),
+        "peak_actuator_speed": jnp.max(jnp.abs(e.q.v10)),
+        "peak_slider_rod_force": jnp.max(e.both("f21")),
+        "peak_rod_platform_force": jnp.max(e.both("f32")),
+        "peak_guide_force": jnp.max(e.both("guide")),
+        "max_condition_number": jnp.max(e.both("condition")),
+        "footprint": _footprint(e, None),
     }
 
 
@@ -380,18 +680,6 @@ def sweep(problem: Problem, designs, batch_size: int = 512) -> dict[str, np.ndar
     return out
 
 
-def _is_number(value) -> bool:
-    return isinstance(value, int | float | np.number) and not isinstance(value, bool)
-
-
-def _config_numbers(what: str, values, count: int) -> list[float]:
-    """``values`` as ``count`` floats, or a :class:`DesignError` naming ``what``."""
-    values = list(values) if isinstance(values, list | tuple | np.ndarray) else [values]
-    if len(values) != count or not all(_is_number(v) for v in values):
-        raise DesignError(f"{what}: expected {count} number(s), got {values!r}")
-    return [float(v) for v in values]
-
-
 def _check_bounds(variables: Mapping) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
     if not variables:
         raise DesignError("no design variables")
@@ -428,12 +716,26 @@ def make_problem(
     examples: Sequence[str] = ("translation", "rotation"),
     temperature: float = 0.005,
     penalty: float = 100.0,
+    workspace: Workspace | Mapping | None = DEFAULT_WORKSPACE,
+    payload: Payload | Mapping | None = DEFAULT_PAYLOAD,
+    params: RobotParams | None = None,
+    workspace_sampling: Mapping | None = None,
 ) -> Problem:
     """A checked :class:`Problem`. ``variables``: names (bounds ``[0.6 x, 1.4 x]`` of the initial
     value) or ``name -> [lower, upper]`` (None for the default). ``design`` overrides fields of
-    :func:`paper_design` (the start). Raises :class:`DesignError` (a ``ValueError``) naming an
-    unknown variable or objective, empty bounds, or the constraint an infeasible start violates."""
-    base = paper_design()
+    the start: :func:`paper_design`, or :func:`design_from_params` of ``params`` (a robot from a
+    params file, whose angles, gravity, ``platform_com`` and working modes the design keeps).
+    ``workspace`` (:class:`Workspace` or its fields; None: none) and ``payload``
+    (:class:`Payload` or its fields; None: none) are the requirement, with ``constraints``
+    (its margins and ``force_limit``); ``workspace_sampling``: :meth:`Workspace.poses`' arguments.
+    Raises :class:`DesignError` (a ``ValueError``) naming an unknown variable or objective, empty
+    bounds, or the constraint an infeasible start violates."""
+    workspace = _as_record(Workspace, workspace, "workspace")
+    payload = _as_record(Payload, payload, "payload")
+    if params is not None and not isinstance(params, RobotParams):
+        raise DesignError(f"params: expected prr3jax.RobotParams, got {type(params).__name__}")
+    robot = paper_params() if params is None else params
+    base = paper_design() if params is None else design_from_params(params)
     if design is not None and not isinstance(design, Mapping):
         raise DesignError(f"design: expected a mapping of design field -> value, got {design!r}")
     for name, value in (design or {}).items():
@@ -481,17 +783,24 @@ def make_problem(
             )
         if value is not None and not (_is_number(value) and np.isfinite(value) and value > 0):
             raise DesignError(f"constraint {field.name} must be a positive number, got {value!r}")
+    sampling = dict(workspace_sampling or {})
+    unknown = set(sampling) - {"rings", "points", "phis"}
+    if unknown:
+        raise DesignError(f"workspace_sampling: unknown key(s) {sorted(unknown)}; expected rings, points, phis")
     problem = Problem(
         names,
         lower,
         upper,
         base,
-        paper_task(samples, tuple(examples)),
-        (("examples", tuple(examples)), ("samples", samples)),
+        paper_task(samples, tuple(examples), workspace, **sampling),
+        (("examples", tuple(examples)), ("samples", samples), ("sampling", tuple(sorted(sampling.items())))),
         objective,
         constraints,
         temperature,
         penalty,
+        base=robot,
+        payload=payload,
+        workspace=workspace,
     )
     x0 = problem.initial
     outside = [n for n, v, lo, hi in zip(names, x0, lower, upper, strict=True) if not lo <= v <= hi]
@@ -501,6 +810,19 @@ def make_problem(
     if not m["feasible"]:
         raise DesignError(f"the initial design is infeasible: {_describe_infeasible(problem, m)}")
     return dataclasses.replace(problem, scale=float(m["objective"]))
+
+
+def _as_record(kind, value, what):
+    """``value`` as a :class:`Workspace` / :class:`Payload` (given one, a mapping of its fields, or None)."""
+    if value is None or isinstance(value, kind):
+        return value
+    names = [f.name for f in dataclasses.fields(kind)]
+    if not isinstance(value, Mapping):
+        raise DesignError(f"{what}: expected prr3jax.design.{kind.__name__} or a mapping of {', '.join(names)}")
+    unknown = [k for k in value if k not in names]
+    if unknown:
+        raise DesignError(f"{what}: unknown key {unknown[0]!r}; expected {', '.join(names)}")
+    return kind(**value)
 
 
 def _as_constraints(constraints) -> Constraints:
@@ -527,7 +849,7 @@ def _describe_infeasible(problem: Problem, m) -> str:
     c = problem.constraints
     why = []
     if m["min_serial_margin"] <= 0:
-        why.append("a task pose is out of reach")
+        why.append("a task or workspace pose is out of reach")
     elif m["min_serial_margin"] < c.serial_margin:
         why.append(f"serial_margin {m['min_serial_margin']:.4g} < {c.serial_margin:g}")
     if c.parallel_margin is not None and m["min_parallel_margin"] < c.parallel_margin:
@@ -538,7 +860,28 @@ def _describe_infeasible(problem: Problem, m) -> str:
         )
     if c.max_rod_stress is not None and m["peak_rod_stress"] > c.max_rod_stress:
         why.append(f"max_rod_stress: {m['peak_rod_stress']:.4g} Pa > {c.max_rod_stress:g} Pa")
+    if c.force_limit is not None:
+        peak = max(float(m["peak_actuator_force"]), float(m["peak_workspace_force"]))
+        if peak > c.force_limit:
+            why.append(f"force_limit: peak |f10| {peak:.4g} N > {c.force_limit:g} N")
+    for name, metric, unit in _LIMITS:
+        limit = getattr(c, name)
+        if limit is not None and m[metric] > limit:
+            why.append(f"{name}: {metric} {m[metric]:.4g} {unit} > {limit:g} {unit}")
     return "; ".join(why) or "a task pose is singular"
+
+
+#: Constraint -> (the metric of :func:`evaluate` it bounds, unit), for messages and summaries.
+_LIMITS = (
+    ("max_actuator_speed", "peak_actuator_speed", "m/s"),
+    ("max_slider_rod_force", "peak_slider_rod_force", "N"),
+    ("max_rod_platform_force", "peak_rod_platform_force", "N"),
+    ("max_guide_force", "peak_guide_force", "N"),
+    ("max_condition", "max_condition_number", ""),
+    ("max_footprint", "footprint", "m"),
+    ("max_moving_mass", "moving_mass", "kg"),
+    ("max_energy", "actuator_energy", "J"),
+)
 
 
 def load_problem(path: str | os.PathLike, **overrides) -> Problem:
@@ -640,6 +983,56 @@ def config_steps(path: str | os.PathLike, default: int = 200) -> int:
         return _check_steps(steps)
     except DesignError as exc:
         raise DesignError(f"{path}: {exc}") from exc
+
+
+# -- verification on a dense grid ---------------------------------------------------------------
+
+#: The dense grid :func:`verify` checks a design on: 20 rings (radius steps of R/20) with 6 k
+#: points on ring k (arc steps <= 2 pi R / 120), 21 orientations, 301 time samples per motion.
+DENSE_GRID = {"rings": 20, "points": 120, "phis": 21, "samples": 301}
+
+
+def verify(problem: Problem, x, **grid) -> dict:
+    """Check every constraint of ``problem`` at variables ``x`` on a dense grid (``grid``: keys of
+    :data:`DENSE_GRID`), not only at the optimiser's samples: the task's motions at ``samples``
+    instants and the workspace at :meth:`Workspace.poses` of ``rings``, ``points``, ``phis``.
+    Returns plain numbers: ``satisfied`` (every pose valid and every constraint met), the largest
+    normalised ``violation``, the margins' minima and the loads' maxima over that grid."""
+    unknown = set(grid) - set(DENSE_GRID)
+    if unknown:
+        raise DesignError(f"verify: unknown grid key(s) {sorted(unknown)}; expected {', '.join(DENSE_GRID)}")
+    grid = {**DENSE_GRID, **grid}
+    spec = dict(problem.task_spec)
+    sampling = {k: grid[k] for k in ("rings", "points", "phis")}
+    task = paper_task(grid["samples"], spec["examples"], problem.workspace, **sampling)
+    dense = dataclasses.replace(problem, task=task)
+    m = jax.device_get(_evaluate_jit(dense, jnp.asarray(x)))
+    keys = (
+        "violation",
+        "min_serial_margin",
+        "min_parallel_margin",
+        "peak_actuator_force",
+        "peak_workspace_force",
+        "max_condition_number",
+        "footprint",
+    )
+    return {
+        "grid": {**grid, "workspace_poses": 0 if task.workspace is None else int(task.workspace.pose.shape[0])},
+        "satisfied": bool(m["feasible"]),
+        **{k: float(m[k]) for k in keys},
+    }
+
+
+def describe_verification(v: dict) -> str:
+    """One line: what :func:`verify` checked and found."""
+    g = v["grid"]
+    where = f"{g['workspace_poses']} workspace poses and {g['samples']} samples per motion"
+    verdict = "requirement met" if v["satisfied"] else f"requirement VIOLATED (by {v['violation']:.3g})"
+    return (
+        f"dense check on {where}: {verdict}; min |u.e| {v['min_serial_margin']:.4g}, min parallel margin "
+        f"{v['min_parallel_margin']:.4g}, peak |f10| {v['peak_actuator_force']:.4g} N along the motions, "
+        f"{v['peak_workspace_force']:.4g} N held still"
+    )
 
 
 # -- optimiser and baseline ---------------------------------------------------------------------
