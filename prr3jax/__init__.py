@@ -14,6 +14,12 @@ from .checks import NearSingularityWarning as NearSingularityWarning
 from .checks import WorkspaceError as WorkspaceError
 from .checks import check_motion as check_motion
 from .design import Constraints as Constraints
+from .design import Payload as Payload
+from .design import Workspace as Workspace
+from .design import design_from_params as design_from_params
+from .design import moving_mass as moving_mass
+from .design import pareto_front as pareto_front
+from .design import verify as verify
 from .design import DesignError as DesignError
 from .design import design_params as design_params
 from .design import make_problem as make_problem

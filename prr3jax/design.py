@@ -63,6 +63,20 @@ __all__ = [
     "differential_evolution",
     "result_json",
     "write_result",
+    "Workspace",
+    "Payload",
+    "DEFAULT_WORKSPACE",
+    "DEFAULT_PAYLOAD",
+    "DEFAULT_FORCE_LIMIT",
+    "WORKSPACE_SAMPLING",
+    "DENSE_GRID",
+    "OBJECTIVE_FORMULAS",
+    "design_from_params",
+    "moving_mass",
+    "verify",
+    "describe_verification",
+    "pareto_front",
+    "params_json",
 ]
 
 STEEL_DENSITY = 7850.0  # kg/m^3
@@ -228,7 +242,7 @@ class Workspace:
         object.__setattr__(self, "radius", radius)
         object.__setattr__(self, "phi", tuple(phi))
 
-    def poses(self, rings: int = 2, points: int = 24, phis: int = 5) -> np.ndarray:
+    def poses(self, rings: int = 2, points: int = 24, phis: int = 5) -> np.ndarray:  # WORKSPACE_SAMPLING
         """Sample poses ``(M, 3)``: the centre and ``rings`` circles of radii ``k R / rings`` with
         ``max(3, round(points k / rings))`` equally spaced points each, at ``phis`` equally spaced
         orientations over ``phi`` (the ends included)."""
@@ -270,6 +284,9 @@ class Payload:
     def record(self) -> dict:
         return {"mass": self.mass, "com": list(self.com), "inertia": self.inertia}
 
+
+#: How the optimiser samples a workspace (:meth:`Workspace.poses`' defaults): 37 points x 5 angles.
+WORKSPACE_SAMPLING = {"rings": 2, "points": 24, "phis": 5}
 
 #: The default requirement of ``prr3jax optimize``: a disc of 5 cm radius about the centre over
 #: +-15 degrees, a 2 kg payload 2 cm off G, every actuator force within 100 N.
@@ -1041,12 +1058,14 @@ def describe_verification(v: dict) -> str:
 class OptimizationResult(NamedTuple):
     """``history``: per step (of the iterate before the step) the exact and smooth objective,
     peak actuator force, constraint violation, feasibility and evaluations spent; ``initial`` and
-    ``optimized`` (the best feasible iterate): variable values ``x`` and :func:`evaluate` metrics."""
+    ``optimized`` (the best feasible iterate): variable values ``x`` and :func:`evaluate` metrics;
+    ``verification``: :func:`verify` of the optimum on the dense grid (None when not asked)."""
 
     problem: Problem
     history: dict[str, np.ndarray]
     initial: dict
     optimized: dict
+    verification: dict | None = None
 
 
 def _optimizer(learning_rate):
@@ -1066,11 +1085,17 @@ def _update(z, g, state, learning_rate):
 
 
 def optimize(
-    problem: Problem, steps: int = 200, learning_rate: float = 0.05, *, show_progress: bool | None = None
+    problem: Problem,
+    steps: int = 200,
+    learning_rate: float = 0.05,
+    *,
+    show_progress: bool | None = None,
+    dense_check: bool = True,
 ) -> OptimizationResult:
     """Adam on the variables scaled to [0, 1], projected onto the bounds after each step; keeps the
-    best feasible iterate. The value-and-gradient and the update are jit-compiled once per problem
-    structure (a second run, or another problem with the same names, does not recompile)."""
+    best feasible iterate and (``dense_check``) verifies it on :data:`DENSE_GRID` (:func:`verify`).
+    The value-and-gradient and the update are jit-compiled once per problem structure (a second
+    run, or another problem with the same names, does not recompile)."""
     if not isinstance(steps, int | np.integer) or isinstance(steps, bool) or steps < 0:
         raise DesignError(f"steps must be a whole number >= 0, got {steps!r}")
     if not (_is_number(learning_rate) and np.isfinite(learning_rate) and learning_rate > 0):
@@ -1096,7 +1121,70 @@ def optimize(
         np.where(history["feasible"], history["objective"], np.nan)
     )
     start = {"x": problem.initial, **records[0]}
-    return OptimizationResult(problem, history, start, {"x": best[0], **best[1]})
+    if best is None:
+        raise DesignError(
+            f"optimize: no feasible iterate in {steps} steps (the start violates: "
+            f"{_describe_infeasible(problem, records[0])})"
+        )
+    check = verify(problem, best[0]) if dense_check else None
+    return OptimizationResult(problem, history, start, {"x": best[0], **best[1]}, check)
+
+
+def pareto_front(
+    problem: Problem,
+    count: int,
+    steps: int = 200,
+    learning_rate: float = 0.05,
+    *,
+    show_progress: bool | None = None,
+) -> dict:
+    """``count`` feasible designs trading the moving mass against ``problem.objective`` (e.g.
+    the peak actuator force), by the epsilon-constraint method: the lightest design (the moving
+    mass minimised), the best one (the objective minimised), and between them the objective
+    minimised under ``max_moving_mass`` bounds equally spaced between their masses, each run
+    started from the previous (lighter) optimum, which satisfies the next, looser bound. Every
+    design is the best feasible iterate of its run and is verified on the dense grid.
+
+    Returns ``mass_bound`` (None at the two ends), ``moving_mass``, ``objective``,
+    ``peak_actuator_force``, ``x`` ((count, n)), ``feasible``, ``verified`` and ``evaluations``
+    (per design), and ``results`` (the :class:`OptimizationResult` of each run)."""
+    if isinstance(count, bool) or not isinstance(count, int | np.integer) or count < 2:
+        raise DesignError(f"pareto: count must be a whole number >= 2, got {count!r}")
+    if problem.objective == "moving_mass":
+        raise DesignError("pareto: the front is moving_mass against another objective; choose one")
+    if problem.constraints.max_moving_mass is not None:
+        raise DesignError("pareto: drop the max_moving_mass constraint (the front sets it)")
+    run = functools.partial(optimize, steps=steps, learning_rate=learning_rate, show_progress=show_progress)
+    mass0 = float(_evaluate_jit(problem, jnp.asarray(problem.initial))["moving_mass"])
+    light = run(dataclasses.replace(problem, objective="moving_mass", scale=mass0))
+    best = run(problem)
+    lo, hi = float(light.optimized["moving_mass"]), float(best.optimized["moving_mass"])
+    results, bounds, start = [light], [None], light.optimized["x"]
+    for bound in np.linspace(lo, hi, count)[1:-1]:
+        bounded = dataclasses.replace(
+            problem,
+            design={k: float(v) for k, v in problem.full_design(np.asarray(start)).items()},
+            constraints=dataclasses.replace(problem.constraints, max_moving_mass=float(bound)),
+        )
+        res = run(bounded)
+        results.append(res)
+        bounds.append(float(bound))
+        start = res.optimized["x"]
+    results.append(best)
+    bounds.append(None)
+    # the objective of each design under the problem's own scoring (the light end minimised mass)
+    scored = [jax.device_get(_evaluate_jit(problem, jnp.asarray(r.optimized["x"]))) for r in results]
+    return {
+        "mass_bound": bounds,
+        "moving_mass": np.array([float(s["moving_mass"]) for s in scored]),
+        "objective": np.array([float(s["objective"]) for s in scored]),
+        "peak_actuator_force": np.array([float(s["peak_actuator_force"]) for s in scored]),
+        "x": np.array([r.optimized["x"] for r in results]),
+        "feasible": np.array([bool(r.optimized["feasible"]) for r in results]),
+        "verified": np.array([bool(r.verification["satisfied"]) for r in results]),
+        "evaluations": np.array([int(r.history["evaluations"][-1]) for r in results]),
+        "results": results,
+    }
 
 
 def differential_evolution(
@@ -1145,63 +1233,120 @@ def _numbers(x):
     return np.asarray(x).tolist()
 
 
+def params_json(params: RobotParams) -> dict:
+    """Every :class:`~prr3jax.RobotParams` field as plain numbers (``RobotParams(**d)`` rebuilds it)."""
+    return {name: _numbers(value) for name, value in params.as_dict().items()} | {
+        "allow_outside_com": bool(params.allow_outside_com)
+    }
+
+
 def _summary(problem: Problem, point: dict) -> dict:
-    params = design_params(problem.full_design(jnp.asarray(point["x"])))
     keys = ("objective", "violation", "min_serial_margin", "min_parallel_margin", "max_buckling_ratio")
+    metrics = ("moving_mass", "peak_workspace_force", "actuator_energy", "peak_actuator_speed",
+               "max_condition_number", "footprint", "peak_slider_rod_force", "peak_rod_platform_force",
+               "peak_guide_force")
     return {
         "variables": dict(zip(problem.variables, _numbers(point["x"]), strict=True)),
-        "params": {name: _numbers(getattr(params, name)) for name in PARAM_FIELDS},
+        "params": params_json(problem.robot(jnp.asarray(point["x"]))),
         "peak_actuator_force": float(point["peak_actuator_force"]),
         "feasible": bool(point["feasible"]),
         "constraints": {k: float(point[k]) for k in keys},
         "rod_mass": float(point["rod_mass"]),
+        **{k: float(point[k]) for k in metrics},
     }
 
 
-def result_json(result: OptimizationResult) -> dict:
-    """The contents of ``result.json`` (plain numbers; NaN-free)."""
+def _task_json(p: Problem) -> dict:
+    task = dict(p.task_spec)
+    return {
+        "examples": list(task["examples"]),
+        "samples": task["samples"],
+        "workspace": None if p.workspace is None else p.workspace.record(),
+        "workspace_sampling": {**WORKSPACE_SAMPLING, **dict(task.get("sampling", ()))},
+        "payload": None if p.payload is None else p.payload.record(),
+    }
+
+
+def _bounds_at(p: Problem, x) -> dict:
+    """Where each variable ended: ``"lower"``, ``"upper"`` (within 1e-6 of the range) or ``"interior"``."""
+    z = np.asarray(p.to_unit(np.asarray(x)))
+    return {n: "lower" if v < 1e-6 else "upper" if v > 1 - 1e-6 else "interior" for n, v in zip(p.variables, z, strict=True)}
+
+
+def result_json(result: OptimizationResult, pareto: dict | None = None) -> dict:
+    """The contents of ``result.json`` (plain numbers; NaN-free); ``pareto``: :func:`pareto_front`."""
     p = result.problem
     h = result.history
     keys = ("objective", "smooth_objective", "peak_actuator_force", "violation", "feasible", "evaluations")
     task = dict(p.task_spec)
-    return {
+    out = {
         "samples": task["samples"],
-        "task": {"examples": list(task["examples"]), "samples": task["samples"]},
+        "task": _task_json(p),
         "objective": p.objective,
         "objective_unit": OBJECTIVES[p.objective][0],
+        "objective_formula": OBJECTIVE_FORMULAS[p.objective],
         "variables": list(p.variables),
         "bounds": {
             n: [float(lo), float(hi)] for n, lo, hi in zip(p.variables, p.lower, p.upper, strict=True)
         },
-        "design": dict(p.design),
-        "constraints": dataclasses.asdict(p.constraints),
+        "design": {k: float(v) for k, v in p.design.items()},
+        "constraints": {k: (None if v is None else float(v)) for k, v in dataclasses.asdict(p.constraints).items()},
         "temperature": p.temperature,
         "penalty": p.penalty,
         "steps": len(h["objective"]) - 1,
         "feasible": bool(result.optimized["feasible"]),
         "history": {k: _numbers(h[k]) for k in keys},
         "initial": _summary(p, result.initial),
-        "optimized": _summary(p, result.optimized),
+        "optimized": _summary(p, result.optimized) | {"at_bounds": _bounds_at(p, result.optimized["x"])},
+        "verification": result.verification,
     }
+    if pareto is not None:
+        out["pareto"] = {
+            "method": "epsilon-constraint: minimise the objective under max_moving_mass bounds",
+            "designs": [
+                {
+                    "mass_bound": bound,
+                    "moving_mass": float(mass),
+                    "objective": float(obj),
+                    "peak_actuator_force": float(force),
+                    "variables": dict(zip(p.variables, _numbers(x), strict=True)),
+                    "feasible": bool(feasible),
+                    "verified": bool(ok),
+                    "evaluations": int(n),
+                }
+                for bound, mass, obj, force, x, feasible, ok, n in zip(
+                    pareto["mass_bound"], pareto["moving_mass"], pareto["objective"],
+                    pareto["peak_actuator_force"], pareto["x"], pareto["feasible"], pareto["verified"],
+                    pareto["evaluations"], strict=True,
+                )
+            ],
+        }
+    return out
 
 
 def write_result(
-    result: OptimizationResult, out: str | os.PathLike, dpi: int = 120, *, extra_files=None
+    result: OptimizationResult, out: str | os.PathLike, dpi: int = 120, *, extra_files=None, pareto=None
 ) -> list[Path]:
     """Write ``<out>/result.json`` and ``<out>/convergence.png`` atomically
-    (:func:`prr3jax.fileio.write_atomically`), and ``extra_files`` (name -> text, e.g. the
-    command line's ``run.json``) with them."""
+    (:func:`prr3jax.fileio.write_atomically`), ``<out>/pareto.png`` with a ``pareto`` front
+    (:func:`pareto_front`), and ``extra_files`` (name -> text, e.g. the command line's
+    ``run.json``) with them."""
     from . import plots
 
-    text = json.dumps(result_json(result), indent=2, allow_nan=False)
+    text = json.dumps(result_json(result, pareto), indent=2, allow_nan=False)
 
     def write(staging: Path) -> list[str]:
         (staging / "result.json").write_text(text + "\n", encoding="utf-8")
         unit = OBJECTIVES[result.problem.objective][0]
         fig = plots.convergence_figure(result.history, objective=result.problem.objective, unit=unit)
         fig.savefig(staging / "convergence.png", dpi=dpi)
+        names = ["result.json", "convergence.png"]
+        if pareto is not None:
+            fig = plots.pareto_figure(pareto, objective=result.problem.objective, unit=unit)
+            fig.savefig(staging / "pareto.png", dpi=dpi)
+            names.append("pareto.png")
         for name, extra in (extra_files or {}).items():
             (staging / name).write_text(extra, encoding="utf-8")
-        return ["result.json", "convergence.png", *(extra_files or {})]
+        return [*names, *(extra_files or {})]
 
     return write_atomically(out, write)

@@ -273,6 +273,29 @@ def convergence_figure(history, *, objective: str = "objective", unit: str = "",
     return fig
 
 
+def pareto_figure(front, *, objective: str = "objective", unit: str = "", baselines=None) -> Figure:
+    """The front of :func:`prr3jax.design.pareto_front`: ``objective`` against the moving mass,
+    each design a marker (filled when verified on the dense grid), with ``baselines`` (label ->
+    dict with ``moving_mass`` and ``objective`` arrays) drawn alongside."""
+    fig = Figure(figsize=(6.5, 4.5), layout="constrained")
+    ax = fig.subplots()
+    mass, obj = np.asarray(front["moving_mass"]), np.asarray(front["objective"])
+    ax.plot(mass, obj, "-", color="tab:blue", alpha=0.5)
+    ok = np.asarray(front.get("verified", np.ones(mass.shape, bool)), bool)
+    ax.plot(mass[ok], obj[ok], "o", color="tab:blue", label="Adam, epsilon-constraint (verified)")
+    if (~ok).any():
+        ax.plot(mass[~ok], obj[~ok], "o", mfc="none", color="tab:red", label="failed the dense check")
+    colors = ("tab:orange", "tab:green", "tab:purple")
+    for (label, base), color in zip((baselines or {}).items(), colors, strict=False):
+        ax.plot(base["moving_mass"], base["objective"], "s--", color=color, mfc="none", label=label)
+    ax.set_xlabel("moving mass [kg] (sliders, rods, platform; payload not included)")
+    ax.set_ylabel(f"{objective} [{unit}]" if unit else objective)
+    ax.grid(True, linewidth=0.5, alpha=0.5)
+    ax.legend(fontsize="small")
+    ax.set_title("Design sizing: moving mass against peak load")
+    return fig
+
+
 # -- workspace load maps (prr3jax.workspace) ----------------------------------------------------
 
 #: Margins below which a pose is drawn as near a serial (u.e) or parallel singularity.
