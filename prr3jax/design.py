@@ -75,6 +75,7 @@ __all__ = [
     "moving_mass",
     "verify",
     "describe_verification",
+    "describe_requirement",
     "pareto_front",
     "params_json",
 ]
@@ -265,9 +266,9 @@ class Payload:
     """A rigid payload on the platform (:func:`~prr3jax.with_payload`): ``mass`` (kg), ``com``
     (m, from G in the platform frame) and ``inertia`` (kg m^2, about its own centre of mass)."""
 
-    mass: float = 2.0
-    com: tuple[float, float] = (0.02, 0.0)
-    inertia: float = 0.005
+    mass: float
+    com: tuple[float, float] = (0.0, 0.0)
+    inertia: float = 0.0
 
     def __post_init__(self):
         (mass,) = _config_numbers("payload mass", self.mass, 1)
@@ -291,7 +292,7 @@ WORKSPACE_SAMPLING = {"rings": 2, "points": 24, "phis": 5}
 #: The default requirement of ``prr3jax optimize``: a disc of 5 cm radius about the centre over
 #: +-15 degrees, a 2 kg payload 2 cm off G, every actuator force within 100 N.
 DEFAULT_WORKSPACE = Workspace()
-DEFAULT_PAYLOAD = Payload()
+DEFAULT_PAYLOAD = Payload(2.0, (0.02, 0.0), 0.005)
 DEFAULT_FORCE_LIMIT = 100.0
 
 
@@ -901,12 +902,14 @@ _LIMITS = (
 )
 
 
-def load_problem(path: str | os.PathLike, **overrides) -> Problem:
+def load_problem(path: str | os.PathLike, *, constraint_overrides: Mapping | None = None, **overrides) -> Problem:
     """A :class:`Problem` from a TOML file with optional keys ``objective``, ``temperature``,
     ``penalty``, ``steps``, tables ``[variables]`` (``name = [lower, upper]``, or ``name =
     "default"``), ``[design]`` (fixed values, e.g. ``rod_density = 2700``), ``[task]``
-    (``examples``, ``samples``) and ``[constraints]`` (:class:`Constraints` fields; ``false`` drops
-    one). ``overrides`` (keyword arguments of :func:`make_problem`, e.g. ``samples`` from the
+    (``examples``, ``samples``), ``[constraints]`` (:class:`Constraints` fields; ``false`` drops
+    one), ``[workspace]`` (``center = [x, y]``, ``radius``, ``phi = [lo, hi]`` in m and rad) and
+    ``[payload]`` (``mass``, ``com = [cx, cy]``, ``inertia``); ``workspace = false`` or ``payload
+    = false`` drops the requirement. ``overrides`` (keyword arguments of :func:`make_problem`, e.g. ``samples`` from the
     command line) replace the file's values. The whole file is checked before anything is
     computed: a :class:`DesignError` names the file, the key and its value."""
     path = Path(path)
@@ -914,6 +917,8 @@ def load_problem(path: str | os.PathLike, **overrides) -> Problem:
     try:
         kwargs = _problem_arguments(table)
         kwargs.update(overrides)
+        if constraint_overrides:
+            kwargs["constraints"] = dataclasses.replace(kwargs["constraints"], **constraint_overrides)
         return make_problem(**kwargs)
     except DesignError as exc:
         raise DesignError(f"{path}: {exc}") from exc
@@ -921,15 +926,28 @@ def load_problem(path: str | os.PathLike, **overrides) -> Problem:
 
 def _problem_arguments(table: Mapping) -> dict:
     """The keyword arguments of :func:`make_problem` in a config table, every key and type checked."""
-    known = {"objective", "temperature", "penalty", "variables", "design", "task", "constraints", "steps"}
+    known = {
+        "objective", "temperature", "penalty", "variables", "design", "task", "constraints", "steps",
+        "workspace", "payload",
+    }
     for key in table:
         if key not in known:
             close = difflib.get_close_matches(key, sorted(known), n=1)
             hint = f"did you mean {close[0]!r}?" if close else f"expected one of {', '.join(sorted(known))}"
             raise DesignError(f"unknown key {key!r}; {hint}")
-    for key in ("variables", "design", "task", "constraints"):
-        if key in table and not isinstance(table[key], dict):
+    for key in ("variables", "design", "task", "constraints", "workspace", "payload"):
+        if key in table and not isinstance(table[key], dict | bool):
             raise DesignError(f"{key}: expected a table [{key}], got {key} = {table[key]!r}")
+        if key in table and isinstance(table[key], bool) and (key not in ("workspace", "payload") or table[key]):
+            raise DesignError(f"{key}: expected a table [{key}] (or {key} = false), got {key} = {table[key]!r}")
+    for key, kind in (("workspace", Workspace), ("payload", Payload)):
+        if key in table:  # a table of the record's fields, or false: none
+            value = table[key]
+            try:
+                kwargs_value = None if value is False else _as_record(kind, value, f"[{key}]")
+            except (TypeError, ValueError) as exc:
+                raise DesignError(f"[{key}]: {exc}") from exc
+            table = {**table, key: kwargs_value}
     kwargs = {}
     if "objective" in table:
         if not isinstance(table["objective"], str):
@@ -979,6 +997,9 @@ def _problem_arguments(table: Mapping) -> dict:
                     f'[variables] {name}: expected [lower, upper] or "default", got {name} = {b!r}'
                 )
         kwargs["variables"] = variables
+    for key in ("workspace", "payload"):
+        if key in table:
+            kwargs[key] = table[key]
     if "design" in table:
         for name, value in table["design"].items():
             if not (_is_number(value) and np.isfinite(value) and value > 0):
@@ -1038,6 +1059,24 @@ def verify(problem: Problem, x, **grid) -> dict:
         "satisfied": bool(m["feasible"]),
         **{k: float(m[k]) for k in keys},
     }
+
+
+def describe_requirement(problem: Problem) -> str:
+    """One line: the problem's workspace, payload and force limit."""
+    c, ws, pl = problem.constraints, problem.workspace, problem.payload
+    parts = []
+    if ws is not None:
+        lo, hi = (math.degrees(v) for v in ws.phi)
+        parts.append(
+            f"workspace: disc r = {ws.radius:g} m about ({ws.center[0]:g}, {ws.center[1]:g}) m, phi "
+            f"{lo:g}..{hi:g} deg, |u.e| >= {c.serial_margin:g}"
+            + ("" if c.parallel_margin is None else f", parallel margin >= {c.parallel_margin:g}")
+        )
+    if pl is not None:
+        parts.append(f"payload {pl.mass:g} kg at ({pl.com[0]:g}, {pl.com[1]:g}) m, {pl.inertia:g} kg m^2")
+    if c.force_limit is not None:
+        parts.append(f"|f10| <= {c.force_limit:g} N")
+    return "requirement: " + ("; ".join(parts) or "none beyond the task's margins")
 
 
 def describe_verification(v: dict) -> str:
