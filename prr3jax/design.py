@@ -218,6 +218,12 @@ def moving_mass(params: RobotParams) -> jax.Array:
 # -- task, requirement, loads and objectives ----------------------------------------------------
 
 
+def _traced(*values) -> bool:
+    """A record rebuilt by JAX from its leaves (arrays, tracers, placeholders): not checked again."""
+    leaves = jax.tree.leaves(values, is_leaf=lambda v: v is None)
+    return any(isinstance(v, jax.Array | jax.core.Tracer) or type(v) is object or v is None for v in leaves)
+
+
 @dataclasses.dataclass(frozen=True)
 class Workspace:
     """A required workspace: every pose ``(x, y, phi)`` with ``(x, y)`` in the disc of ``center``
@@ -232,6 +238,8 @@ class Workspace:
     phi: tuple[float, float] = (-math.pi / 12, math.pi / 12)
 
     def __post_init__(self):
+        if _traced(self.center, self.radius, self.phi):
+            return
         center = _config_numbers("workspace center", self.center, 2)
         (radius,) = _config_numbers("workspace radius", self.radius, 1)
         phi = _config_numbers("workspace phi", self.phi, 2)
@@ -271,6 +279,8 @@ class Payload:
     inertia: float = 0.0
 
     def __post_init__(self):
+        if _traced(self.mass, self.com, self.inertia):
+            return
         (mass,) = _config_numbers("payload mass", self.mass, 1)
         com = _config_numbers("payload com", self.com, 2)
         (inertia,) = _config_numbers("payload inertia", self.inertia, 1)
@@ -284,6 +294,14 @@ class Payload:
 
     def record(self) -> dict:
         return {"mass": self.mass, "com": list(self.com), "inertia": self.inertia}
+
+
+# Records of the requirement are pytrees of their numbers, so problems that differ only in the
+# workspace or payload values share compiled code (the checks above run on concrete values only).
+for _record in (Workspace, Payload):
+    jax.tree_util.register_dataclass(
+        _record, data_fields=[f.name for f in dataclasses.fields(_record)], meta_fields=[]
+    )
 
 
 #: How the optimiser samples a workspace (:meth:`Workspace.poses`' defaults): 37 points x 5 angles.
@@ -602,8 +620,11 @@ class Problem:
         return with_payload(robot, p.mass, p.com, p.inertia)
 
 
-_DYNAMIC = ("lower", "upper", "design", "task", "constraints", "temperature", "penalty", "scale", "base")
-_STATIC = ("variables", "task_spec", "objective", "payload", "workspace")
+_DYNAMIC = (
+    "lower", "upper", "design", "task", "constraints", "temperature", "penalty", "scale", "base", "payload",
+    "workspace",
+)
+_STATIC = ("variables", "task_spec", "objective")
 jax.tree_util.register_dataclass(Problem, data_fields=list(_DYNAMIC), meta_fields=list(_STATIC))
 
 

@@ -6,6 +6,7 @@ Expected loads are recomputed here through the public API (paper_motion, inverse
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import io
 import json
 import math
@@ -31,6 +32,20 @@ def run_cli(argv):
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         code = main(argv)
     return code, out.getvalue(), err.getvalue()
+
+
+def with_default_payload(params):
+    p = design.DEFAULT_PAYLOAD
+    return pj.with_payload(params, p.mass, p.com, p.inertia)
+
+
+def params_from_json(entry):
+    """``RobotParams`` from result.json's ``params`` (every field, working modes included)."""
+    fields = dict(entry)
+    modes = tuple(int(m) for m in fields.pop("working_modes"))
+    outside = bool(fields.pop("allow_outside_com"))
+    arrays = {k: np.asarray(v) for k, v in fields.items()}
+    return pj.RobotParams(**arrays, working_modes=modes, allow_outside_com=outside)
 
 
 def task_peak(params, samples=61, examples=("translation", "rotation")):
@@ -100,7 +115,7 @@ def test_smooth_peak_bounds_the_exact_peak(problem):
     n = 2 * 61 * 3
     tau = problem.temperature * problem.scale
     assert m["objective"] <= m["smooth_objective"] <= m["objective"] + tau * math.log(n) + 1e-12
-    np.testing.assert_allclose(m["objective"], task_peak(pj.paper_params()), rtol=1e-12)
+    np.testing.assert_allclose(m["objective"], task_peak(with_default_payload(pj.paper_params())), rtol=1e-12)
 
 
 # -- optimiser ----------------------------------------------------------------------------------
@@ -112,7 +127,7 @@ def test_converges_to_the_lower_bound_of_plate_thickness():
     prob = design.make_problem({"plate_thickness": (0.5 * t0, 1.5 * t0)}, samples=11)
     res = design.optimize(prob, steps=40, learning_rate=0.1, show_progress=False)
     np.testing.assert_allclose(res.optimized["x"], [0.5 * t0], rtol=1e-12)
-    lower = pj.design_params({**pj.paper_design(), "plate_thickness": 0.5 * t0})
+    lower = with_default_payload(pj.design_params({**pj.paper_design(), "plate_thickness": 0.5 * t0}))
     np.testing.assert_allclose(res.optimized["objective"], task_peak(lower, samples=11), rtol=1e-12)
     assert res.optimized["objective"] < 0.9 * res.initial["objective"]
 
@@ -153,6 +168,9 @@ def test_cli_writes_result_matching_library_loads(tmp_path):
     assert "NaN" not in text and "Infinity" not in text
     result = json.loads(text)
     assert result["samples"] == 61 and result["task"]["examples"] == ["translation", "rotation"]
+    assert result["task"]["workspace"] == {"center": [0.0, 0.0], "radius": 0.05, "phi": [-math.pi / 12, math.pi / 12]}
+    assert result["task"]["payload"] == {"mass": 2.0, "com": [0.02, 0.0], "inertia": 0.005}
+    assert result["verification"]["satisfied"] is True and result["verification"]["grid"]["workspace_poses"] > 10**4
     assert result["objective"] == "peak_actuator_force" and result["feasible"] is True
     assert set(result["bounds"]) == {
         "base_radius",
@@ -164,13 +182,15 @@ def test_cli_writes_result_matching_library_loads(tmp_path):
     assert len(result["history"]["objective"]) == 6
     for key in ("initial", "optimized"):
         entry = result[key]
-        params = pj.RobotParams(**{k: np.asarray(v) for k, v in entry["params"].items()})
+        params = params_from_json(entry["params"])  # the robot without its payload
+        assert set(entry["params"]) == set(pj.PARAM_FIELDS) | set(pj.STATIC_FIELDS)
         assert entry["feasible"]
-        np.testing.assert_allclose(entry["peak_actuator_force"], task_peak(params), rtol=1e-12)
+        np.testing.assert_allclose(entry["peak_actuator_force"], task_peak(with_default_payload(params)), rtol=1e-12)
         for name, (lo, hi) in result["bounds"].items():
             assert lo <= entry["variables"][name] <= hi
-    initial = pj.RobotParams(**{k: np.asarray(v) for k, v in result["initial"]["params"].items()})
+    initial = params_from_json(result["initial"]["params"])
     np.testing.assert_allclose(initial.rod_mass, pj.paper_params().rod_mass, rtol=1e-12)
+    np.testing.assert_allclose(initial.platform_mass, pj.paper_params().platform_mass, rtol=1e-12)
     assert result["optimized"]["peak_actuator_force"] < result["initial"]["peak_actuator_force"]
 
 
@@ -194,7 +214,7 @@ def test_bad_problems_raise_value_error_naming_it(kwargs, words):
 
 
 def test_infeasible_start_names_the_constraint():
-    with pytest.raises(ValueError, match="serial_margin 0.27"):
+    with pytest.raises(ValueError, match=r"serial_margin 0.1003 < 0.3"):  # at a workspace pose
         design.make_problem(design={"rod_length": 0.175})
 
 
@@ -238,3 +258,126 @@ def test_sweep_rejects_non_physical_designs_and_gives_nan_for_unreachable_ones()
     assert bool(out["valid"][0]) and not bool(out["valid"][1])
     assert np.isfinite(out["objective"][0]) and np.isnan(out["objective"][1])
     assert not bool(out["feasible"][1])
+
+
+# -- the sizing requirement (issue 18) and designs on a given robot (issue 15) --------------------
+
+
+def dense_requirement_check(problem, x):
+    """The requirement checked through the public API alone, on grids of its own (not the
+    optimiser's rings): a 41 x 41 square grid clipped to the disc plus 360 points on its rim, at
+    25 orientations, held still with the payload; the task's motions at 301 instants."""
+    ws, c = problem.workspace, problem.constraints
+    g = np.linspace(-ws.radius, ws.radius, 41)
+    gx, gy = np.meshgrid(g, g)
+    inside = gx**2 + gy**2 <= ws.radius**2
+    a = np.linspace(0, 2 * np.pi, 360, endpoint=False)
+    xy = np.concatenate([np.stack([gx[inside], gy[inside]], -1), ws.radius * np.stack([np.cos(a), np.sin(a)], -1)])
+    xy = xy + np.asarray(ws.center)
+    phi = np.linspace(*ws.phi, 25)
+    pose = np.concatenate([np.repeat(xy, len(phi), 0), np.tile(phi, len(xy))[:, None]], -1)
+    robot = problem.robot(jnp.asarray(x))
+    loaded = pj.with_payload(robot, problem.payload.mass, problem.payload.com, problem.payload.inertia)
+    t = np.linspace(0, 3, 301)
+    motions = [pj.paper_motion(t, e) for e in ("translation", "rotation")]
+    still = pj.PlatformMotion(pose, np.zeros_like(pose), np.zeros_like(pose))
+    out = {"poses": len(pose)}
+    for name, m in (("still", still), *zip(("translation", "rotation"), motions, strict=True)):
+        d = pj.diagnostics(robot, m.pose)
+        loads = pj.inverse_dynamics(loaded, m)
+        out[name] = {
+            "reachable": bool(np.all(d.reachable)),
+            "serial": float(np.min(d.serial_margin)),
+            "parallel": float(np.min(d.parallel_margin)),
+            "force": float(np.max(np.abs(loads.actuator))),
+        }
+    ok = all(
+        v["reachable"] and v["serial"] >= c.serial_margin and v["parallel"] >= c.parallel_margin
+        and v["force"] <= c.force_limit
+        for k, v in out.items() if k != "poses"
+    )
+    return ok, out
+
+
+def test_default_optimisation_meets_its_requirement_on_a_dense_grid(problem):
+    res = design.optimize(problem, steps=40, show_progress=False)
+    x = res.optimized["x"]
+    ok, found = dense_requirement_check(problem, x)
+    assert ok, found
+    assert found["poses"] > 30_000
+    assert res.verification["satisfied"] and res.verification["grid"]["workspace_poses"] > 20_000
+    # the optimiser's own dense check agrees with the independent one on the worst still load
+    np.testing.assert_allclose(res.verification["peak_workspace_force"], found["still"]["force"], rtol=0.02)
+    assert res.optimized["objective"] < 0.7 * res.initial["objective"]
+    # not "everything at its lower bound": the requirement holds base radius and rod length inside
+    z = problem.to_unit(x)
+    inside = [n for n, v in zip(problem.variables, z, strict=True) if 0.02 < v < 0.98]
+    assert {"base_radius", "rod_length"} <= set(inside), dict(zip(problem.variables, z, strict=True))
+
+
+def test_designs_keep_the_base_robot_and_carry_the_payload(problem):
+    base = pj.paper_params().replace(platform_com=np.array([0.01, -0.005]), gravity=np.array([0.0, -9.7]))
+    d = design.design_from_params(pj.paper_params())
+    for name, value in pj.paper_design().items():
+        np.testing.assert_allclose(d[name], value, rtol=1e-12, err_msg=name)
+    robot = pj.design_params(pj.paper_design(), base)
+    np.testing.assert_array_equal(robot.platform_com, base.platform_com)
+    np.testing.assert_array_equal(robot.gravity, base.gravity)
+    np.testing.assert_allclose(robot.rod_mass, pj.paper_params().rod_mass, rtol=1e-12)
+    on_base = pj.make_problem(params=base)  # same structure as the default: no recompilation
+    m = design._evaluate_jit(on_base, jnp.asarray(on_base.initial))
+    np.testing.assert_allclose(m["peak_actuator_force"], task_peak(with_default_payload(robot)), rtol=1e-12)
+    np.testing.assert_allclose(m["moving_mass"], 3 * 1.0 + 3 * 1.5 + 3.0, rtol=1e-12)
+    unequal = pj.paper_params().replace(rod_length=np.array([0.2, 0.21, 0.2]))
+    with pytest.raises(pj.DesignError, match="rod_length .* differs between legs"):
+        design.design_from_params(unequal)
+
+
+def test_toolbox_measures_match_their_formulas(problem):
+    """Guide bearings, condition number, footprint, speed and energy against the public API, and
+    each limit's normalised violation (evaluated eagerly: no new program to compile)."""
+    x = jnp.asarray(problem.initial)
+    m = design._evaluate_jit(problem, x)
+    params = with_default_payload(pj.paper_params())
+    t = np.linspace(0, 3, 61)
+    poses, guide, cond, extent, speed, energy = [], [], [], [], [], 0.0
+    still = problem.task.workspace
+    motions = [pj.paper_motion(t, e) for e in ("translation", "rotation")]
+    for mo in (*motions, still):
+        loads = pj.inverse_dynamics(params, mo)
+        n2 = np.asarray(loads.guide_moment) / np.asarray(params.slider_length)
+        guide.append(np.maximum(np.abs(np.asarray(loads.guide_normal) - n2), np.abs(n2)))
+        k = np.asarray(pj.inverse_jacobian(params, mo.pose)) @ np.diag([1, 1, 1 / 0.1])
+        cond.append(np.linalg.cond(k))
+        lam = np.asarray(pj.inverse_kinematics(params, mo.pose).lam)
+        p0 = pj.paper_params()
+        a0 = 0.3 * np.stack([np.cos(p0.base_angles), np.sin(p0.base_angles)], -1)
+        u = np.stack([np.cos(p0.guide_angles), np.sin(p0.guide_angles)], -1)
+        a1 = a0 + lam[..., None] * u
+        a2 = a1 + np.asarray(p0.slider_length)[:, None] * u
+        extent.append(np.maximum(np.linalg.norm(a1, axis=-1), np.linalg.norm(a2, axis=-1)))
+    for mo in motions:
+        loads = pj.inverse_dynamics(params, mo)
+        v10 = np.asarray(pj.relative_velocities(params, mo.pose, mo.vel).v10)
+        speed.append(np.max(np.abs(v10)))
+        energy += np.sum(np.trapezoid(np.abs(np.asarray(loads.actuator) * v10), t, axis=0))
+    np.testing.assert_allclose(m["peak_guide_force"], max(np.max(g) for g in guide), rtol=1e-10)
+    np.testing.assert_allclose(m["max_condition_number"], max(np.max(c) for c in cond), rtol=1e-8)
+    np.testing.assert_allclose(m["footprint"], max(0.3, max(np.max(e) for e in extent)), rtol=1e-10)
+    np.testing.assert_allclose(m["peak_actuator_speed"], max(speed), rtol=1e-10)
+    np.testing.assert_allclose(m["actuator_energy"], energy, rtol=1e-10)
+    limits = {
+        "max_guide_force": "peak_guide_force",
+        "max_condition": "max_condition_number",
+        "max_footprint": "footprint",
+        "max_actuator_speed": "peak_actuator_speed",
+        "max_energy": "actuator_energy",
+        "max_slider_rod_force": "peak_slider_rod_force",
+        "max_rod_platform_force": "peak_rod_platform_force",
+        "max_moving_mass": "moving_mass",
+    }
+    for name, metric in limits.items():  # a limit at half the value is violated by exactly 1
+        tight = dataclasses.replace(problem, constraints=pj.Constraints(**{name: 0.5 * float(m[metric])}))
+        got = design.evaluate(tight, x)
+        np.testing.assert_allclose(got["violation"], 1.0, rtol=1e-9, err_msg=name)
+        assert not bool(got["feasible"])
