@@ -381,3 +381,27 @@ def test_toolbox_measures_match_their_formulas(problem):
         got = design.evaluate(tight, x)
         np.testing.assert_allclose(got["violation"], 1.0, rtol=1e-9, err_msg=name)
         assert not bool(got["feasible"])
+
+
+def test_cli_pareto_on_a_params_file_with_a_payload(tmp_path):
+    robot = tmp_path / "robot.toml"
+    robot.write_text("platform_com = [0.005, 0.0]\nrod_length = 0.21\n")
+    out = tmp_path / "front"
+    argv = ["optimize", "--params", str(robot), "--payload", "1.5,0.01,0", "--pareto", "3", "--steps", "6"]
+    code, stdout, stderr = run_cli(argv + ["--out", str(out)])
+    assert code == 0, stderr
+    assert "pareto front (3 designs)" in stdout and "dense check" in stdout
+    assert (out / "pareto.png").read_bytes()[:8] == PNG_MAGIC
+    result = json.loads((out / "result.json").read_text())
+    assert result["task"]["payload"] == {"mass": 1.5, "com": [0.01, 0.0], "inertia": 0.0}
+    initial = params_from_json(result["initial"]["params"])
+    np.testing.assert_allclose(initial.platform_com, [0.005, 0.0])  # the file's robot, kept
+    np.testing.assert_allclose(initial.rod_length, 0.21)
+    loaded = pj.with_payload(initial, 1.5, (0.01, 0.0), 0.0)
+    np.testing.assert_allclose(result["initial"]["peak_actuator_force"], task_peak(loaded), rtol=1e-12)
+    front = result["pareto"]["designs"]
+    assert len(front) == 3 and all(d["feasible"] and d["verified"] for d in front)
+    masses = [d["moving_mass"] for d in front]
+    assert masses == sorted(masses)
+    for d in front[1:-1]:
+        assert d["moving_mass"] <= d["mass_bound"] * (1 + 1e-12)
