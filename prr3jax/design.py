@@ -1205,9 +1205,11 @@ def pareto_front(
     started from the previous (lighter) optimum, which satisfies the next, looser bound. Every
     design is the best feasible iterate of its run and is verified on the dense grid.
 
-    Returns ``mass_bound`` (None at the two ends), ``moving_mass``, ``objective``,
-    ``peak_actuator_force``, ``x`` ((count, n)), ``feasible``, ``verified`` and ``evaluations``
-    (per design), and ``results`` (the :class:`OptimizationResult` of each run)."""
+    Returns, per design in order of increasing mass, ``mass_bound`` (None at the two ends),
+    ``moving_mass``, ``objective``, ``peak_actuator_force``, ``x`` ((count, n)), ``feasible``,
+    ``verified``, ``dominated`` (another design is no heavier and better; only after runs too
+    short to converge) and ``evaluations``, and ``results`` (the :class:`OptimizationResult` of
+    each run)."""
     if isinstance(count, bool) or not isinstance(count, int | np.integer) or count < 2:
         raise DesignError(f"pareto: count must be a whole number >= 2, got {count!r}")
     if problem.objective == "moving_mass":
@@ -1234,16 +1236,21 @@ def pareto_front(
     bounds.append(None)
     # the objective of each design under the problem's own scoring (the light end minimised mass)
     scored = [jax.device_get(_evaluate_jit(problem, jnp.asarray(r.optimized["x"]))) for r in results]
+    mass = np.array([float(s["moving_mass"]) for s in scored])
+    obj = np.array([float(s["objective"]) for s in scored])
+    order = np.argsort(mass, kind="stable")  # short runs may not order the ends themselves
+    dominated = np.array([np.any((mass <= mass[i]) & (obj < obj[i]) | (mass < mass[i]) & (obj <= obj[i])) for i in order])
     return {
-        "mass_bound": bounds,
-        "moving_mass": np.array([float(s["moving_mass"]) for s in scored]),
-        "objective": np.array([float(s["objective"]) for s in scored]),
-        "peak_actuator_force": np.array([float(s["peak_actuator_force"]) for s in scored]),
-        "x": np.array([r.optimized["x"] for r in results]),
-        "feasible": np.array([bool(r.optimized["feasible"]) for r in results]),
-        "verified": np.array([bool(r.verification["satisfied"]) for r in results]),
-        "evaluations": np.array([int(r.history["evaluations"][-1]) for r in results]),
-        "results": results,
+        "mass_bound": [bounds[i] for i in order],
+        "moving_mass": mass[order],
+        "objective": obj[order],
+        "peak_actuator_force": np.array([float(s["peak_actuator_force"]) for s in scored])[order],
+        "x": np.array([r.optimized["x"] for r in results])[order],
+        "feasible": np.array([bool(r.optimized["feasible"]) for r in results])[order],
+        "verified": np.array([bool(r.verification["satisfied"]) for r in results])[order],
+        "dominated": dominated,
+        "evaluations": np.array([int(r.history["evaluations"][-1]) for r in results])[order],
+        "results": [results[i] for i in order],
     }
 
 
@@ -1372,12 +1379,13 @@ def result_json(result: OptimizationResult, pareto: dict | None = None) -> dict:
                     "variables": dict(zip(p.variables, _numbers(x), strict=True)),
                     "feasible": bool(feasible),
                     "verified": bool(ok),
+                    "dominated": bool(dom),
                     "evaluations": int(n),
                 }
-                for bound, mass, obj, force, x, feasible, ok, n in zip(
+                for bound, mass, obj, force, x, feasible, ok, dom, n in zip(
                     pareto["mass_bound"], pareto["moving_mass"], pareto["objective"],
                     pareto["peak_actuator_force"], pareto["x"], pareto["feasible"], pareto["verified"],
-                    pareto["evaluations"], strict=True,
+                    pareto["dominated"], pareto["evaluations"], strict=True,
                 )
             ],
         }

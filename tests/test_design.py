@@ -401,7 +401,7 @@ def test_cli_pareto_on_a_params_file_with_a_payload(tmp_path):
     np.testing.assert_allclose(result["initial"]["peak_actuator_force"], task_peak(loaded), rtol=1e-12)
     front = result["pareto"]["designs"]
     assert len(front) == 3 and all(d["feasible"] and d["verified"] for d in front)
-    masses = [d["moving_mass"] for d in front]
-    assert masses == sorted(masses)
-    for d in front[1:-1]:
-        assert d["moving_mass"] <= d["mass_bound"] * (1 + 1e-12)
+    assert [d["moving_mass"] for d in front] == sorted(d["moving_mass"] for d in front)
+    assert front[0]["moving_mass"] < result["initial"]["moving_mass"]
+    bounded = [d for d in front if d["mass_bound"] is not None]
+    assert len(bounded) == 1 and bounded[0]["moving_mass"] <= bounded[0]["mass_bound"] * (1 + 1e-12)
