@@ -79,9 +79,14 @@ ROWS = [
     ("temporaries / output, 1e6 poses", "memory_1000000_temp_over_output", None, "{:.2f}"),
     ("virtual work vs Newton-Euler, max relative difference", "accuracy_vw_ne_max_rel", "C", "{:.1e}"),
     ("power-balance residual, max relative", "accuracy_power_residual_rel", "C", "{:.1e}"),
-    ("design: peak actuator force, paper's robot", "design_initial_peak", "C", "{:.2f}"),
-    ("design: peak actuator force after Adam (200 steps)", "design_adam_best", "C", "{:.2f}"),
-    ("design: differential evolution, same budget, best seed", "design_de_best", "C", "{:.2f}"),
+    # the sizing problem has a workspace and payload requirement since issue 18: no carried-over figure
+    ("design: peak actuator force, paper's robot, 2 kg payload", "design_initial_peak", None, "{:.2f}"),
+    ("design: peak actuator force after Adam (200 steps)", "design_adam_best", None, "{:.2f}"),
+    ("design: differential evolution, same budget, best seed", "design_de_best", None, "{:.2f}"),
+    ("design: Pareto front, lightest design (Adam)", "design_pareto_light_mass", None, "{:.3f}"),
+    ("design: Pareto front, lightest design (DE, same evaluations)", "design_pareto_light_mass_de", None, "{:.3f}"),
+    ("design: Pareto front, least peak force (Adam)", "design_pareto_best_force_adam", None, "{:.2f}"),
+    ("design: Pareto front, least peak force (DE, same evaluations)", "design_pareto_best_force_de", None, "{:.2f}"),
 ]
 CARRIED = "_20261213"  # "C" above: the carried-over figure is named NAME + CARRIED
 
