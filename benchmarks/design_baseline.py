@@ -123,9 +123,13 @@ def pareto(problem, args, results) -> None:
                 best = score
         de.append(best)
     print(f"machine: {platform.machine()}, {os.cpu_count()} cpus, jax {jax.__version__}, float64 (loaded)")
-    print(f"pareto front, {args.pareto} designs, Adam {args.steps} steps each ({t_adam:.0f} s incl. compile);")
+    print(
+        f"pareto front, {args.pareto} designs, Adam {args.steps} steps each ({t_adam:.0f} s incl. compile);"
+    )
     print(f"DE (best of {args.seeds} seeds) at the evaluations Adam spent on each design")
-    print(f"{'mass bound':>11} {'Adam mass':>10} {'Adam |f10|':>11} {'DE mass':>9} {'DE |f10|':>9} {'evals':>6}")
+    print(
+        f"{'mass bound':>11} {'Adam mass':>10} {'Adam |f10|':>11} {'DE mass':>9} {'DE |f10|':>9} {'evals':>6}"
+    )
     for i, bound in enumerate(front["mass_bound"]):
         d = de[i] or (float("nan"), float("nan"))
         b = "-" if bound is None else f"{bound:.4f}"
@@ -135,12 +139,20 @@ def pareto(problem, args, results) -> None:
         )
     task = f"pareto front of {args.pareto} designs, {args.steps} Adam steps each"
     results.add("design_pareto_light_mass", float(front["moving_mass"][0]), "kg", f"lightest design, {task}")
-    results.add("design_pareto_light_force_adam", float(front["objective"][0]), "N", f"its peak |f10|, {task}")
-    results.add("design_pareto_best_force_adam", float(front["objective"][-1]), "N", f"least peak |f10|, {task}")
+    results.add(
+        "design_pareto_light_force_adam", float(front["objective"][0]), "N", f"its peak |f10|, {task}"
+    )
+    results.add(
+        "design_pareto_best_force_adam", float(front["objective"][-1]), "N", f"least peak |f10|, {task}"
+    )
     if de[0] is not None:
-        results.add("design_pareto_light_mass_de", de[0][0], "kg", f"DE's lightest design, equal evaluations, {task}")
+        results.add(
+            "design_pareto_light_mass_de", de[0][0], "kg", f"DE's lightest design, equal evaluations, {task}"
+        )
     if de[-1] is not None:
-        results.add("design_pareto_best_force_de", de[-1][1], "N", f"DE's least peak |f10|, equal evaluations, {task}")
+        results.add(
+            "design_pareto_best_force_de", de[-1][1], "N", f"DE's least peak |f10|, equal evaluations, {task}"
+        )
     results.save()
 
 

@@ -84,9 +84,19 @@ ROWS = [
     ("design: peak actuator force after Adam (200 steps)", "design_adam_best", None, "{:.2f}"),
     ("design: differential evolution, same budget, best seed", "design_de_best", None, "{:.2f}"),
     ("design: Pareto front, lightest design (Adam)", "design_pareto_light_mass", None, "{:.3f}"),
-    ("design: Pareto front, lightest design (DE, same evaluations)", "design_pareto_light_mass_de", None, "{:.3f}"),
+    (
+        "design: Pareto front, lightest design (DE, same evaluations)",
+        "design_pareto_light_mass_de",
+        None,
+        "{:.3f}",
+    ),
     ("design: Pareto front, least peak force (Adam)", "design_pareto_best_force_adam", None, "{:.2f}"),
-    ("design: Pareto front, least peak force (DE, same evaluations)", "design_pareto_best_force_de", None, "{:.2f}"),
+    (
+        "design: Pareto front, least peak force (DE, same evaluations)",
+        "design_pareto_best_force_de",
+        None,
+        "{:.2f}",
+    ),
 ]
 CARRIED = "_20261213"  # "C" above: the carried-over figure is named NAME + CARRIED
 

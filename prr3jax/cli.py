@@ -364,7 +364,10 @@ def run_optimize(args) -> int:
     print(f"initial   {init['objective']:.6g} {unit} (peak |f10| {init['peak_actuator_force']:.6g} N)")
     print(f"optimized {best['objective']:.6g} {unit} (peak |f10| {best['peak_actuator_force']:.6g} N)")
     ends = design.result_json(result)["optimized"]["at_bounds"]
-    print("variables: " + ", ".join(f"{n} {v:.4g} ({ends[n]})" for n, v in zip(problem.variables, best["x"], strict=True)))
+    print(
+        "variables: "
+        + ", ".join(f"{n} {v:.4g} ({ends[n]})" for n, v in zip(problem.variables, best["x"], strict=True))
+    )
     print(design.describe_verification(result.verification))
     if front is not None:
         print(f"pareto front ({args.pareto} designs): moving mass [kg] -> {problem.objective} [{unit}]")

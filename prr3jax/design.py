@@ -38,7 +38,7 @@ import optax
 from .dynamics import inverse_dynamics
 from .fileio import UserError, read_toml, write_atomically
 from .kinematics import diagnostics, leg_geometry, relative_velocities, stack_legs
-from .model import PARAM_FIELDS, RobotParams, paper_params, with_payload
+from .model import RobotParams, paper_params, with_payload
 from .motion import PAPER_DURATION, PAPER_EXAMPLES, PlatformMotion, paper_motion
 from .progress import progress
 
@@ -621,7 +621,16 @@ class Problem:
 
 
 _DYNAMIC = (
-    "lower", "upper", "design", "task", "constraints", "temperature", "penalty", "scale", "base", "payload",
+    "lower",
+    "upper",
+    "design",
+    "task",
+    "constraints",
+    "temperature",
+    "penalty",
+    "scale",
+    "base",
+    "payload",
     "workspace",
 )
 _STATIC = ("variables", "task_spec", "objective")
@@ -825,7 +834,9 @@ def make_problem(
     sampling = dict(workspace_sampling or {})
     unknown = set(sampling) - {"rings", "points", "phis"}
     if unknown:
-        raise DesignError(f"workspace_sampling: unknown key(s) {sorted(unknown)}; expected rings, points, phis")
+        raise DesignError(
+            f"workspace_sampling: unknown key(s) {sorted(unknown)}; expected rings, points, phis"
+        )
     problem = Problem(
         names,
         lower,
@@ -857,7 +868,9 @@ def _as_record(kind, value, what):
         return value
     names = [f.name for f in dataclasses.fields(kind)]
     if not isinstance(value, Mapping):
-        raise DesignError(f"{what}: expected prr3jax.design.{kind.__name__} or a mapping of {', '.join(names)}")
+        raise DesignError(
+            f"{what}: expected prr3jax.design.{kind.__name__} or a mapping of {', '.join(names)}"
+        )
     unknown = [k for k in value if k not in names]
     if unknown:
         raise DesignError(f"{what}: unknown key {unknown[0]!r}; expected {', '.join(names)}")
@@ -923,15 +936,18 @@ _LIMITS = (
 )
 
 
-def load_problem(path: str | os.PathLike, *, constraint_overrides: Mapping | None = None, **overrides) -> Problem:
+def load_problem(
+    path: str | os.PathLike, *, constraint_overrides: Mapping | None = None, **overrides
+) -> Problem:
     """A :class:`Problem` from a TOML file with optional keys ``objective``, ``temperature``,
     ``penalty``, ``steps``, tables ``[variables]`` (``name = [lower, upper]``, or ``name =
     "default"``), ``[design]`` (fixed values, e.g. ``rod_density = 2700``), ``[task]``
     (``examples``, ``samples``), ``[constraints]`` (:class:`Constraints` fields; ``false`` drops
     one), ``[workspace]`` (``center = [x, y]``, ``radius``, ``phi = [lo, hi]`` in m and rad) and
     ``[payload]`` (``mass``, ``com = [cx, cy]``, ``inertia``); ``workspace = false`` or ``payload
-    = false`` drops the requirement. ``overrides`` (keyword arguments of :func:`make_problem`, e.g. ``samples`` from the
-    command line) replace the file's values. The whole file is checked before anything is
+    = false`` drops the requirement. ``overrides`` (keyword arguments of :func:`make_problem`,
+    e.g. ``samples`` from the command line) and ``constraint_overrides`` (:class:`Constraints`
+    fields, e.g. ``force_limit``) replace the file's values. The whole file is checked before anything is
     computed: a :class:`DesignError` names the file, the key and its value."""
     path = Path(path)
     table = read_toml(path, DesignError, "config file")
@@ -948,8 +964,16 @@ def load_problem(path: str | os.PathLike, *, constraint_overrides: Mapping | Non
 def _problem_arguments(table: Mapping) -> dict:
     """The keyword arguments of :func:`make_problem` in a config table, every key and type checked."""
     known = {
-        "objective", "temperature", "penalty", "variables", "design", "task", "constraints", "steps",
-        "workspace", "payload",
+        "objective",
+        "temperature",
+        "penalty",
+        "variables",
+        "design",
+        "task",
+        "constraints",
+        "steps",
+        "workspace",
+        "payload",
     }
     for key in table:
         if key not in known:
@@ -959,8 +983,14 @@ def _problem_arguments(table: Mapping) -> dict:
     for key in ("variables", "design", "task", "constraints", "workspace", "payload"):
         if key in table and not isinstance(table[key], dict | bool):
             raise DesignError(f"{key}: expected a table [{key}], got {key} = {table[key]!r}")
-        if key in table and isinstance(table[key], bool) and (key not in ("workspace", "payload") or table[key]):
-            raise DesignError(f"{key}: expected a table [{key}] (or {key} = false), got {key} = {table[key]!r}")
+        if (
+            key in table
+            and isinstance(table[key], bool)
+            and (key not in ("workspace", "payload") or table[key])
+        ):
+            raise DesignError(
+                f"{key}: expected a table [{key}] (or {key} = false), got {key} = {table[key]!r}"
+            )
     for key, kind in (("workspace", Workspace), ("payload", Payload)):
         if key in table:  # a table of the record's fields, or false: none
             value = table[key]
@@ -1076,7 +1106,10 @@ def verify(problem: Problem, x, **grid) -> dict:
         "footprint",
     )
     return {
-        "grid": {**grid, "workspace_poses": 0 if task.workspace is None else int(task.workspace.pose.shape[0])},
+        "grid": {
+            **grid,
+            "workspace_poses": 0 if task.workspace is None else int(task.workspace.pose.shape[0]),
+        },
         "satisfied": bool(m["feasible"]),
         **{k: float(m[k]) for k in keys},
     }
@@ -1239,7 +1272,9 @@ def pareto_front(
     mass = np.array([float(s["moving_mass"]) for s in scored])
     obj = np.array([float(s["objective"]) for s in scored])
     order = np.argsort(mass, kind="stable")  # short runs may not order the ends themselves
-    dominated = np.array([np.any((mass <= mass[i]) & (obj < obj[i]) | (mass < mass[i]) & (obj <= obj[i])) for i in order])
+    dominated = np.array(
+        [np.any((mass <= mass[i]) & (obj < obj[i]) | (mass < mass[i]) & (obj <= obj[i])) for i in order]
+    )
     return {
         "mass_bound": [bounds[i] for i in order],
         "moving_mass": mass[order],
@@ -1309,9 +1344,17 @@ def params_json(params: RobotParams) -> dict:
 
 def _summary(problem: Problem, point: dict) -> dict:
     keys = ("objective", "violation", "min_serial_margin", "min_parallel_margin", "max_buckling_ratio")
-    metrics = ("moving_mass", "peak_workspace_force", "actuator_energy", "peak_actuator_speed",
-               "max_condition_number", "footprint", "peak_slider_rod_force", "peak_rod_platform_force",
-               "peak_guide_force")
+    metrics = (
+        "moving_mass",
+        "peak_workspace_force",
+        "actuator_energy",
+        "peak_actuator_speed",
+        "max_condition_number",
+        "footprint",
+        "peak_slider_rod_force",
+        "peak_rod_platform_force",
+        "peak_guide_force",
+    )
     return {
         "variables": dict(zip(problem.variables, _numbers(point["x"]), strict=True)),
         "params": params_json(problem.robot(jnp.asarray(point["x"]))),
@@ -1337,7 +1380,10 @@ def _task_json(p: Problem) -> dict:
 def _bounds_at(p: Problem, x) -> dict:
     """Where each variable ended: ``"lower"``, ``"upper"`` (within 1e-6 of the range) or ``"interior"``."""
     z = np.asarray(p.to_unit(np.asarray(x)))
-    return {n: "lower" if v < 1e-6 else "upper" if v > 1 - 1e-6 else "interior" for n, v in zip(p.variables, z, strict=True)}
+    return {
+        n: "lower" if v < 1e-6 else "upper" if v > 1 - 1e-6 else "interior"
+        for n, v in zip(p.variables, z, strict=True)
+    }
 
 
 def result_json(result: OptimizationResult, pareto: dict | None = None) -> dict:
@@ -1357,7 +1403,9 @@ def result_json(result: OptimizationResult, pareto: dict | None = None) -> dict:
             n: [float(lo), float(hi)] for n, lo, hi in zip(p.variables, p.lower, p.upper, strict=True)
         },
         "design": {k: float(v) for k, v in p.design.items()},
-        "constraints": {k: (None if v is None else float(v)) for k, v in dataclasses.asdict(p.constraints).items()},
+        "constraints": {
+            k: (None if v is None else float(v)) for k, v in dataclasses.asdict(p.constraints).items()
+        },
         "temperature": p.temperature,
         "penalty": p.penalty,
         "steps": len(h["objective"]) - 1,
@@ -1383,9 +1431,16 @@ def result_json(result: OptimizationResult, pareto: dict | None = None) -> dict:
                     "evaluations": int(n),
                 }
                 for bound, mass, obj, force, x, feasible, ok, dom, n in zip(
-                    pareto["mass_bound"], pareto["moving_mass"], pareto["objective"],
-                    pareto["peak_actuator_force"], pareto["x"], pareto["feasible"], pareto["verified"],
-                    pareto["dominated"], pareto["evaluations"], strict=True,
+                    pareto["mass_bound"],
+                    pareto["moving_mass"],
+                    pareto["objective"],
+                    pareto["peak_actuator_force"],
+                    pareto["x"],
+                    pareto["feasible"],
+                    pareto["verified"],
+                    pareto["dominated"],
+                    pareto["evaluations"],
+                    strict=True,
                 )
             ],
         }

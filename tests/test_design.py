@@ -168,9 +168,16 @@ def test_cli_writes_result_matching_library_loads(tmp_path):
     assert "NaN" not in text and "Infinity" not in text
     result = json.loads(text)
     assert result["samples"] == 61 and result["task"]["examples"] == ["translation", "rotation"]
-    assert result["task"]["workspace"] == {"center": [0.0, 0.0], "radius": 0.05, "phi": [-math.pi / 12, math.pi / 12]}
+    assert result["task"]["workspace"] == {
+        "center": [0.0, 0.0],
+        "radius": 0.05,
+        "phi": [-math.pi / 12, math.pi / 12],
+    }
     assert result["task"]["payload"] == {"mass": 2.0, "com": [0.02, 0.0], "inertia": 0.005}
-    assert result["verification"]["satisfied"] is True and result["verification"]["grid"]["workspace_poses"] > 10**4
+    assert (
+        result["verification"]["satisfied"] is True
+        and result["verification"]["grid"]["workspace_poses"] > 10**4
+    )
     assert result["objective"] == "peak_actuator_force" and result["feasible"] is True
     assert set(result["bounds"]) == {
         "base_radius",
@@ -185,7 +192,9 @@ def test_cli_writes_result_matching_library_loads(tmp_path):
         params = params_from_json(entry["params"])  # the robot without its payload
         assert set(entry["params"]) == set(pj.PARAM_FIELDS) | set(pj.STATIC_FIELDS)
         assert entry["feasible"]
-        np.testing.assert_allclose(entry["peak_actuator_force"], task_peak(with_default_payload(params)), rtol=1e-12)
+        np.testing.assert_allclose(
+            entry["peak_actuator_force"], task_peak(with_default_payload(params)), rtol=1e-12
+        )
         for name, (lo, hi) in result["bounds"].items():
             assert lo <= entry["variables"][name] <= hi
     initial = params_from_json(result["initial"]["params"])
@@ -272,7 +281,9 @@ def dense_requirement_check(problem, x):
     gx, gy = np.meshgrid(g, g)
     inside = gx**2 + gy**2 <= ws.radius**2
     a = np.linspace(0, 2 * np.pi, 360, endpoint=False)
-    xy = np.concatenate([np.stack([gx[inside], gy[inside]], -1), ws.radius * np.stack([np.cos(a), np.sin(a)], -1)])
+    xy = np.concatenate(
+        [np.stack([gx[inside], gy[inside]], -1), ws.radius * np.stack([np.cos(a), np.sin(a)], -1)]
+    )
     xy = xy + np.asarray(ws.center)
     phi = np.linspace(*ws.phi, 25)
     pose = np.concatenate([np.repeat(xy, len(phi), 0), np.tile(phi, len(xy))[:, None]], -1)
@@ -292,9 +303,12 @@ def dense_requirement_check(problem, x):
             "force": float(np.max(np.abs(loads.actuator))),
         }
     ok = all(
-        v["reachable"] and v["serial"] >= c.serial_margin and v["parallel"] >= c.parallel_margin
+        v["reachable"]
+        and v["serial"] >= c.serial_margin
+        and v["parallel"] >= c.parallel_margin
         and v["force"] <= c.force_limit
-        for k, v in out.items() if k != "poses"
+        for k, v in out.items()
+        if k != "poses"
     )
     return ok, out
 
@@ -340,7 +354,7 @@ def test_toolbox_measures_match_their_formulas(problem):
     m = design._evaluate_jit(problem, x)
     params = with_default_payload(pj.paper_params())
     t = np.linspace(0, 3, 61)
-    poses, guide, cond, extent, speed, energy = [], [], [], [], [], 0.0
+    guide, cond, extent, speed, energy = [], [], [], [], 0.0
     still = problem.task.workspace
     motions = [pj.paper_motion(t, e) for e in ("translation", "rotation")]
     for mo in (*motions, still):
