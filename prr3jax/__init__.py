@@ -25,7 +25,7 @@ from .design import optimize as optimize
 from .design import paper_design as paper_design
 from .design import pareto_front as pareto_front
 from .design import sweep as sweep
-from .design import verify as verify_design
+from .design import verify_design as verify_design
 from .dynamics import METHODS as METHODS
 from .dynamics import BodyWrenches as BodyWrenches
 from .dynamics import body_wrenches as body_wrenches

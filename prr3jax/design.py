@@ -73,7 +73,7 @@ __all__ = [
     "OBJECTIVE_FORMULAS",
     "design_from_params",
     "moving_mass",
-    "verify",
+    "verify_design",
     "describe_verification",
     "describe_requirement",
     "pareto_front",
@@ -231,7 +231,7 @@ class Workspace:
     problem's margins and carry the payload statically within the force limit.
 
     The optimiser sees it at :meth:`poses` (the centre, ``rings`` concentric circles, ``phis``
-    orientations); :func:`verify` checks it on a dense grid of the same form."""
+    orientations); :func:`verify_design` checks it on a dense grid of the same form."""
 
     center: tuple[float, float] = (0.0, 0.0)
     radius: float = 0.05
@@ -1076,12 +1076,12 @@ def config_steps(path: str | os.PathLike, default: int = 200) -> int:
 
 # -- verification on a dense grid ---------------------------------------------------------------
 
-#: The dense grid :func:`verify` checks a design on: 20 rings (radius steps of R/20) with 6 k
+#: The dense grid :func:`verify_design` checks a design on: 20 rings (radius steps of R/20) with 6 k
 #: points on ring k (arc steps <= 2 pi R / 120), 21 orientations, 301 time samples per motion.
 DENSE_GRID = {"rings": 20, "points": 120, "phis": 21, "samples": 301}
 
 
-def verify(problem: Problem, x, **grid) -> dict:
+def verify_design(problem: Problem, x, **grid) -> dict:
     """Check every constraint of ``problem`` at variables ``x`` on a dense grid (``grid``: keys of
     :data:`DENSE_GRID`), not only at the optimiser's samples: the task's motions at ``samples``
     instants and the workspace at :meth:`Workspace.poses` of ``rings``, ``points``, ``phis``.
@@ -1089,7 +1089,9 @@ def verify(problem: Problem, x, **grid) -> dict:
     normalised ``violation``, the margins' minima and the loads' maxima over that grid."""
     unknown = set(grid) - set(DENSE_GRID)
     if unknown:
-        raise DesignError(f"verify: unknown grid key(s) {sorted(unknown)}; expected {', '.join(DENSE_GRID)}")
+        raise DesignError(
+            f"verify_design: unknown grid key(s) {sorted(unknown)}; expected {', '.join(DENSE_GRID)}"
+        )
     grid = {**DENSE_GRID, **grid}
     spec = dict(problem.task_spec)
     sampling = {k: grid[k] for k in ("rings", "points", "phis")}
@@ -1134,7 +1136,7 @@ def describe_requirement(problem: Problem) -> str:
 
 
 def describe_verification(v: dict) -> str:
-    """One line: what :func:`verify` checked and found."""
+    """One line: what :func:`verify_design` checked and found."""
     g = v["grid"]
     where = f"{g['workspace_poses']} workspace poses and {g['samples']} samples per motion"
     verdict = "requirement met" if v["satisfied"] else f"requirement VIOLATED (by {v['violation']:.3g})"
@@ -1152,7 +1154,7 @@ class OptimizationResult(NamedTuple):
     """``history``: per step (of the iterate before the step) the exact and smooth objective,
     peak actuator force, constraint violation, feasibility and evaluations spent; ``initial`` and
     ``optimized`` (the best feasible iterate): variable values ``x`` and :func:`evaluate` metrics;
-    ``verification``: :func:`verify` of the optimum on the dense grid (None when not asked)."""
+    ``verification``: :func:`verify_design` of the optimum on the dense grid (None when not asked)."""
 
     problem: Problem
     history: dict[str, np.ndarray]
@@ -1186,7 +1188,7 @@ def optimize(
     dense_check: bool = True,
 ) -> OptimizationResult:
     """Adam on the variables scaled to [0, 1], projected onto the bounds after each step; keeps the
-    best feasible iterate and (``dense_check``) verifies it on :data:`DENSE_GRID` (:func:`verify`).
+    best feasible iterate and (``dense_check``) verifies it on :data:`DENSE_GRID` (:func:`verify_design`).
     The value-and-gradient and the update are jit-compiled once per problem structure (a second
     run, or another problem with the same names, does not recompile)."""
     if not isinstance(steps, int | np.integer) or isinstance(steps, bool) or steps < 0:
@@ -1219,7 +1221,7 @@ def optimize(
             f"optimize: no feasible iterate in {steps} steps (the start violates: "
             f"{_describe_infeasible(problem, records[0])})"
         )
-    check = verify(problem, best[0]) if dense_check else None
+    check = verify_design(problem, best[0]) if dense_check else None
     return OptimizationResult(problem, history, start, {"x": best[0], **best[1]}, check)
 
 
