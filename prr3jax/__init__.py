@@ -20,11 +20,17 @@ from .checks import WorkspaceError as WorkspaceError
 from .checks import check_motion as check_motion
 from .design import Constraints as Constraints
 from .design import DesignError as DesignError
+from .design import Payload as Payload
+from .design import Workspace as Workspace
+from .design import design_from_params as design_from_params
 from .design import design_params as design_params
 from .design import make_problem as make_problem
+from .design import moving_mass as moving_mass
 from .design import optimize as optimize
 from .design import paper_design as paper_design
+from .design import pareto_front as pareto_front
 from .design import sweep as sweep
+from .design import verify_design as verify_design
 from .distributed import gather_shares as gather_shares
 from .distributed import process_share as process_share
 from .dexterity import Dexterity as Dexterity
