@@ -1,13 +1,15 @@
 """Test-session settings (never at library import): float64 on, and one persistent compilation
 cache per test session.
 
-The cache is a temporary folder created here and removed when the session ends; the processes the
-tests start (the benchmark scripts, ``python -m prr3jax``, the notebooks' kernels) inherit it through
-``JAX_COMPILATION_CACHE_DIR``, so a program compiled by one of them is loaded, not compiled again, by
-the next. Nothing is written to the user's home.
+The cache is a temporary folder created by the session's first process (the controller under
+pytest-xdist) and removed when that process's session ends. Its xdist workers, and the processes
+the tests start (the benchmark scripts, ``python -m prr3jax``, the notebooks' kernels), inherit it
+through the environment, so a program compiled by any of them is loaded, not compiled again, by
+the others. Nothing is written to the user's home.
 """
 
 import os
+import pathlib
 import shutil
 import tempfile
 
@@ -21,13 +23,19 @@ os.environ.setdefault("PRR3JAX_NO_CACHE", "1")
 
 jax.config.update("jax_enable_x64", True)
 
-_CACHE_DIR = tempfile.mkdtemp(prefix="prr3jax-test-jax-cache-")
+#: The session's cache folder, for its xdist workers (set by the process that created it).
+SESSION_CACHE_ENV = "PRR3JAX_TEST_SESSION_CACHE"
+if os.environ.get("PYTEST_XDIST_WORKER") and os.environ.get(SESSION_CACHE_ENV):
+    _CACHE_DIR, _OWNS_CACHE = os.environ[SESSION_CACHE_ENV], False  # the controller's; it removes it
+else:
+    _CACHE_DIR, _OWNS_CACHE = tempfile.mkdtemp(prefix="prr3jax-test-jax-cache-"), True
 _CACHE_ENV = {
     "JAX_COMPILATION_CACHE_DIR": _CACHE_DIR,
     # cache every program, however small or quick to compile: most of the suite's programs are
     # small, and start-up of a subprocess is where they add up
     "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0",
     "JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES": "0",
+    SESSION_CACHE_ENV: _CACHE_DIR,
 }
 _SAVED_ENV = {name: os.environ.get(name) for name in _CACHE_ENV}
 os.environ.update(_CACHE_ENV)
@@ -36,13 +44,40 @@ jax.config.update("jax_persistent_cache_min_compile_time_secs", 0)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
 
+def _write_cache_entries_whole() -> None:
+    """JAX writes a cache entry in place: with several processes on one folder, one could read an
+    entry another is still writing (a warning, then a recompile). Write it under a temporary name
+    and rename it instead (atomic), so a reader sees the whole entry or none."""
+    try:
+        from jax._src import lru_cache
+    except ImportError:  # another JAX layout: in-place writes, as before
+        return
+    put = lru_cache.LRUCache.put
+
+    def put_whole(self, key, value):
+        if getattr(self, "eviction_enabled", True) or not isinstance(self.path, pathlib.Path):
+            return put(self, key, value)  # not the plain local folder of this session
+        path = self.path / f"{key}{lru_cache._CACHE_SUFFIX}"
+        if path.exists():
+            return
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        tmp.write_bytes(value)
+        os.replace(tmp, path)
+
+    lru_cache.LRUCache.put = put_whole
+
+
+_write_cache_entries_whole()
+
+
 def pytest_sessionfinish(session, exitstatus):
     for name, value in _SAVED_ENV.items():
         if value is None:
             os.environ.pop(name, None)
         else:
             os.environ[name] = value
-    shutil.rmtree(_CACHE_DIR, ignore_errors=True)
+    if _OWNS_CACHE:  # after the workers' sessions: xdist ends them before the controller's
+        shutil.rmtree(_CACHE_DIR, ignore_errors=True)
 
 
 # Files whose tests start other processes (a kernel, a script) run last, so that those processes
