@@ -114,12 +114,29 @@ def plot_legs(ax, t, values, name: str, *, legend: bool = True) -> None:
         ax.legend(loc="best", fontsize="small")
 
 
+def _fixed_layout(fig: Figure, left: float, right: float, bottom: float, top: float, **spacing) -> None:
+    """Margins in inches, fixed: the figures a command writes have known labels, and matplotlib's
+    constrained layout (a tight bounding box of every text, before each draw) was about half of
+    their drawing time."""
+    width, height = fig.get_size_inches()
+    fig.subplots_adjust(
+        left=left / width, right=1 - right / width, bottom=bottom / height, top=1 - top / height, **spacing
+    )
+
+
+def _title(ax, text: str, **kwargs) -> None:
+    """An axes title at a fixed height: matplotlib otherwise measures the tick labels at every
+    draw to lift the title above any on top (these axes have none there)."""
+    ax.set_title(text, fontsize="medium", y=1.0, **kwargs)
+
+
 def quantity_figure(sim: Simulation, name: str) -> Figure:
     """One quantity of the three legs against time, titled with the paper's caption."""
-    fig = Figure(figsize=(6.4, 4.2), layout="constrained")
+    fig = Figure(figsize=(6.4, 4.2))
+    _fixed_layout(fig, left=0.85, right=0.2, bottom=0.55, top=0.6)
     ax = fig.add_subplot()
     plot_legs(ax, sim.t, sim.series[name], name)
-    ax.set_title(f"{caption(name, sim.example)}\n{sim.example} example", fontsize="medium")
+    _title(ax, f"{caption(name, sim.example)}\n{sim.example} example")
     return fig
 
 
@@ -129,20 +146,22 @@ OVERVIEW_PANELS = ("f10", "f10y", "m10", "f21x", "f21y", "f32x", "f32y", "p10", 
 def overview_figure(sim: Simulation, params: RobotParams | None = None) -> Figure:
     """Every load, the actuator power and the slider displacements of one example in a grid;
     with ``params``, beside it a drawing of the robot at the start pose and the path of G."""
-    fig = Figure(figsize=(12 if params is None else 16.5, 9), layout="constrained")
-    host = fig
+    fig = Figure(figsize=(12 if params is None else 16.5, 9))
+    _fixed_layout(fig, left=0.8, right=0.25, bottom=0.6, top=0.75, wspace=0.45, hspace=0.25)
+    grid = fig.add_gridspec(
+        3, 3 if params is None else 4, width_ratios=None if params is None else (1, 1, 1, 1.3)
+    )
     if params is not None:
-        host, side = fig.subfigures(1, 2, width_ratios=(3, 1.3))
-        ax = side.add_subplot()
+        ax = fig.add_subplot(grid[:, 3])
         draw_robot(ax, params, sim.pose[0])
         ax.plot(sim.pose[:, 0], sim.pose[:, 1], color="tab:orange", linewidth=1.5, label="path of G")
         ax.legend(loc="lower right", fontsize="small")
-        ax.set_title(f"robot at the start pose (t = {sim.t[0]:.3g} s)", fontsize="medium")
-    axes = host.subplots(3, 3, sharex=True)
+        _title(ax, f"robot at the start pose (t = {sim.t[0]:.3g} s)")
+    axes = grid[:, :3].subgridspec(3, 3, wspace=0.45, hspace=0.25).subplots(sharex=True)
     for ax, name in zip(axes.flat, OVERVIEW_PANELS, strict=True):
         plot_legs(ax, sim.t, sim.series[name], name, legend=name == OVERVIEW_PANELS[0])
         number = figure_number(sim.example, name)
-        ax.set_title(f"{_symbol(name)}" + (f" (Fig. {number})" if number else ""), fontsize="medium")
+        _title(ax, f"{_symbol(name)}" + (f" (Fig. {number})" if number else ""))
         if ax not in axes[-1]:
             ax.set_xlabel("")
     fig.suptitle(f"3-PRR robot, {sim.example} example: joint loads per leg")

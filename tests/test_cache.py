@@ -29,3 +29,17 @@ def test_library_import_leaves_the_cache_off():
 
     # the test session runs without the commands' cache unless JAX_COMPILATION_CACHE_DIR is set
     assert jax.config.jax_compilation_cache_dir == os.environ.get("JAX_COMPILATION_CACHE_DIR")
+
+
+def test_the_test_session_shares_one_temporary_cache_folder():
+    """tests/conftest.py: the controller's folder, inherited by its xdist workers (and by the
+    processes the tests start), in the temporary directory, never in the user's home."""
+    import tempfile
+
+    import jax
+
+    path = os.environ["JAX_COMPILATION_CACHE_DIR"]
+    assert path == os.environ["PRR3JAX_TEST_SESSION_CACHE"] == jax.config.jax_compilation_cache_dir
+    assert os.path.isdir(path)
+    assert os.path.commonpath([path, tempfile.gettempdir()]) == tempfile.gettempdir()
+    assert os.path.commonpath([path, os.path.expanduser("~")]) != os.path.expanduser("~")
