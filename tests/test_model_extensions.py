@@ -99,9 +99,13 @@ def test_the_checks_see_the_new_fields():
     _, ne = _both_methods(params, motion, wrench)
     vw_at_g, _ = _both_methods(params.replace(platform_com=np.zeros(2)), motion, wrench)
     assert np.max(_rel_diff(vw_at_g, ne)) > 1e-4
-    residual, scale = _power_residual(params.replace(working_modes=(1, 1, 1)), motion, wrench)
-    valid = np.asarray(pj.inverse_dynamics(params.replace(working_modes=(1, 1, 1)), motion).valid)
-    other = np.asarray(_both_methods(params.replace(working_modes=(1, 1, 1)), motion, wrench)[0].actuator)
+    # another mode of MODES (legs B and C flipped): its programs are already compiled above
+    flipped = params.replace(working_modes=MODES[3])
+    assert flipped.working_modes != params.working_modes
+    residual, scale = _power_residual(flipped, motion, wrench)
+    other_vw = _both_methods(flipped, motion, wrench)[0]
+    valid = np.asarray(other_vw.valid)
+    other = np.asarray(other_vw.actuator)
     assert np.nanmax(np.abs(other - np.asarray(ne.actuator))) > 1.0  # other root, other loads
     assert np.all(np.abs(np.asarray(residual)[valid]) / np.asarray(scale)[valid] < 1e-10)  # and consistent
 
