@@ -2,7 +2,10 @@
 examples) and ``prr3jax optimize`` (200 steps), on a first run (empty compilation cache) and on
 repeated runs (the cache filled by the first), and without the cache (``PRR3JAX_NO_CACHE=1``).
 
-    python benchmarks/commands.py [--repeats 2] [--commands simulate optimize]
+    python benchmarks/commands.py [--repeats 2] [--commands simulate optimize] [--phases]
+
+``--phases`` also splits a repeated ``simulate`` into its parts (import, loads, table, figures),
+timed in a fresh process with the cache filled by the runs before.
 
 Each run is a fresh subprocess (``python -m prr3jax``) with ``XDG_CACHE_HOME`` pointed at a
 temporary folder, so the user's own cache is neither used nor touched. Targets (issue 14): repeated
@@ -12,6 +15,7 @@ runs under 4 s (simulate) and 6 s (optimize); first runs under 8 s and 12 s.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import statistics
@@ -38,11 +42,46 @@ def wall(args: list[str], env: dict, out: str) -> float:
     return time.perf_counter() - t0
 
 
+def simulate_phases(out: str) -> dict:
+    """In this (fresh) process: the parts of ``prr3jax simulate``, each in seconds (wall)."""
+    t0 = time.perf_counter()
+    import jax
+
+    from prr3jax import cli, paper_params
+    from prr3jax import simulate as sim
+
+    t1 = time.perf_counter()
+    jax.config.update("jax_enable_x64", True)
+    jax.config.update("jax_compilation_cache_dir", cli.compilation_cache_dir())  # as the command does
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    params = paper_params()
+    runs = [sim.simulate(params, example) for example in sim.DEFAULT_EXAMPLES]
+    t2 = time.perf_counter()
+    from pathlib import Path
+
+    from prr3jax import plots
+
+    for run in runs:
+        directory = Path(out) / run.example
+        directory.mkdir(parents=True, exist_ok=True)
+        sim.write_table(sim.load_columns(run), directory, "csv")
+    t3 = time.perf_counter()
+    for run in runs:
+        plots.save_example_figures(run, Path(out) / run.example, "png", 150, params=params)
+    t4 = time.perf_counter()
+    return {"import": t1 - t0, "loads": t2 - t1, "table": t3 - t2, "figures": t4 - t3}
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=2, help="repeated (cached) runs per command")
     ap.add_argument("--commands", nargs="+", choices=sorted(COMMANDS), default=list(COMMANDS))
+    ap.add_argument("--phases", action="store_true", help="split a repeated simulate into its parts")
+    ap.add_argument("--phases-child", metavar="OUT", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.phases_child:
+        print(json.dumps(simulate_phases(args.phases_child)))
+        return
     print(f"machine: {platform.node()}, {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}")
     print(f"{'command':10} {'first (empty cache)':>20} {'repeated (median)':>18} {'no cache':>10}")
     for name in args.commands:
@@ -57,7 +96,13 @@ def main(argv=None) -> None:
             first = wall(COMMANDS[name], env, out)
             repeated = statistics.median(wall(COMMANDS[name], env, out) for _ in range(args.repeats))
             uncached = wall(COMMANDS[name], {**env, "PRR3JAX_NO_CACHE": "1"}, out)
+            if args.phases and name == "simulate":
+                child = [sys.executable, __file__, "--phases-child", os.path.join(tmp, "phases")]
+                run = subprocess.run(child, env=env, capture_output=True, text=True, check=True)
+                phases = json.loads(run.stdout.strip().splitlines()[-1])
         print(f"{name:10} {first:19.2f}s {repeated:17.2f}s {uncached:9.2f}s")
+        if args.phases and name == "simulate":
+            print("  repeated simulate, in parts: " + ", ".join(f"{k} {v:.2f}s" for k, v in phases.items()))
 
 
 if __name__ == "__main__":
