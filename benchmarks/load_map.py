@@ -140,9 +140,8 @@ def kernel_route(params, x, y, phi, devices):
 
     from prr3jax import workspace
 
-    g = workspace._grid(
-        params, x, y, phi, None, None, None, devices, workspace.SERIAL_TOL, workspace.PARALLEL_TOL
-    )
+    # load_map's default: the margin rule with no per-measure override
+    g = workspace._grid(params, x, y, phi, None, None, None, devices, None, None)
     points = workspace._chunk_points(g, None, 1)
     total, ny = g.x.size * g.y.size, g.y.size
     chunks = []

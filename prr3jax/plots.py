@@ -520,6 +520,9 @@ def dexterity_figure(dex, phi_index: int = 0, *, cond_max: float = 100.0) -> Fig
     fig.suptitle(
         f"Dexterity at $\\varphi$ = {phi:g}°: $J_L = d\\lambda/d(x, y, L\\varphi)$, L = {dex.length:g} m"
     )
+    return fig
+
+
 # -- capability maps (prr3jax.capability) -------------------------------------------------------
 
 
@@ -593,6 +596,9 @@ def acceleration_map_figure(
     fig.colorbar(mesh, ax=axes, label="acceleration [m/s$^2$]", extend="max", shrink=0.8)
     fig.suptitle(title)
     _over_phi_title(fig, peaks)
+    return fig
+
+
 # -- tracking (prr3jax track, notebook 06) ---------------------------------------------------------
 
 
