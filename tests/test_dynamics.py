@@ -172,16 +172,39 @@ def _objective(params, motion, wrench):
 
 
 def test_gradients_match_finite_differences_for_every_field():
-    """``check_grads`` (forward and reverse) with respect to every RobotParams field."""
+    """Forward and reverse derivatives with respect to every RobotParams field, each against a
+    central difference along a random direction in that field (what ``check_grads`` does field by
+    field), from one compiled forward-mode, one reverse-mode and one value program for all fields:
+    a ``check_grads`` per field compiled two derivative programs per field."""
     params, motion, wrench = random_case(5, 8)
-    for name in pj.PARAM_FIELDS:
+    eps, tol = 1e-6, 1e-6
 
-        def f(value, name=name):
-            return _objective(params.replace(**{name: value}), motion, wrench)
+    def objective(p):
+        return _objective(p, motion, wrench)
 
-        check_grads(
-            f, (getattr(params, name),), order=1, modes=["fwd", "rev"], eps=1e-6, atol=1e-6, rtol=1e-6
+    value = jax.jit(objective)
+    grad = jax.jit(jax.grad(objective))(params)
+    jvp = jax.jit(lambda p, t: jax.jvp(objective, (p,), (t,))[1])
+    leaves, treedef = jax.tree_util.tree_flatten_with_path(params)
+    paths = [jax.tree_util.keystr(path) for path, _ in leaves]
+
+    def along(name, v):  # the tangent: v in the field ``name``, zero elsewhere (unflattened, so
+        # not checked as a robot)
+        return jax.tree_util.tree_unflatten(
+            treedef, [v if path == f".{name}" else jnp.zeros_like(x) for path, (_, x) in zip(paths, leaves)]
         )
+
+    assert sorted(paths) == sorted(f".{name}" for name in pj.PARAM_FIELDS)
+    rng = np.random.default_rng(5)
+    for name in pj.PARAM_FIELDS:
+        x = jnp.asarray(getattr(params, name))
+        v = jnp.asarray(rng.normal(size=x.shape), x.dtype)
+        fd = (value(params.replace(**{name: x + eps * v})) - value(params.replace(**{name: x - eps * v}))) / (2 * eps)
+        forward = jvp(params, along(name, v))
+        reverse = jnp.sum(jnp.asarray(getattr(grad, name)) * v)
+        np.testing.assert_allclose(forward, fd, atol=tol, rtol=tol, err_msg=f"forward mode, {name}")
+        np.testing.assert_allclose(reverse, fd, atol=tol, rtol=tol, err_msg=f"reverse mode, {name}")
+        np.testing.assert_allclose(reverse, forward, atol=1e-12, rtol=1e-9, err_msg=f"fwd vs rev, {name}")
 
 
 @pytest.mark.parametrize("name", ["guide_angles", "rod_length", "rod_com", "platform_inertia"])
