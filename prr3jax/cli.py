@@ -52,6 +52,30 @@ def _int_at_least(minimum: int, why: str = "", maximum: int | None = None, limit
     return parse
 
 
+def add_output_options(
+    parser, out: str, *, figures: str = "raster figures", figure_format: bool = False, dpi: bool = True
+) -> None:
+    """The options the commands share: ``--out DIR`` (default ``out``), ``--figure-format`` (where
+    the command writes its figures in a choice of formats), ``--dpi`` (at most ``MAX_DPI``) and
+    ``--debug``."""
+    parser.add_argument("--out", default=out, metavar="DIR", help="output directory (default %(default)s)")
+    if figure_format:
+        parser.add_argument(
+            "--figure-format",
+            choices=FIGURE_FORMATS,
+            default="png",
+            help="figure file format, or none (default %(default)s)",
+        )
+    if dpi:
+        parser.add_argument(
+            "--dpi",
+            type=_int_at_least(1, "", MAX_DPI, " (the limit for figures)"),
+            default=150,
+            help=f"resolution of {figures} (1 to {MAX_DPI}; default %(default)s)",
+        )
+    parser.add_argument("--debug", action="store_true", help="show Python tracebacks on errors")
+
+
 def add_simulate_parser(subparsers) -> None:
     parser = subparsers.add_parser(
         "simulate",
@@ -107,28 +131,13 @@ def add_simulate_parser(subparsers) -> None:
         help="constant external wrench on the platform at G, base frame: N, N, N m (default none)",
     )
     parser.add_argument(
-        "--out", default="prr3jax-out", metavar="DIR", help="output directory (default %(default)s)"
-    )
-    parser.add_argument(
         "--format",
         dest="data_format",
         choices=("csv", "npz"),
         default="csv",
         help="loads table format (default %(default)s)",
     )
-    parser.add_argument(
-        "--figure-format",
-        choices=FIGURE_FORMATS,
-        default="png",
-        help="figure file format, or none (default %(default)s)",
-    )
-    parser.add_argument(
-        "--dpi",
-        type=_int_at_least(1, "", MAX_DPI, " (the limit for figures)"),
-        default=150,
-        help=f"resolution of raster figures (1 to {MAX_DPI}; default %(default)s)",
-    )
-    parser.add_argument("--debug", action="store_true", help="show Python tracebacks on errors")
+    add_output_options(parser, "prr3jax-out", figure_format=True)
     add_motion_options(parser)
     parser.set_defaults(func=run_simulate)
 
@@ -242,16 +251,7 @@ def add_loadmap_parser(subparsers) -> None:
     parser.add_argument(
         "--params", metavar="FILE.toml", help="TOML file overriding fields of the paper's robot (as simulate)"
     )
-    parser.add_argument(
-        "--out", default="prr3jax-loadmap", metavar="DIR", help="output directory (default %(default)s)"
-    )
-    parser.add_argument(
-        "--dpi",
-        type=_int_at_least(1, "", MAX_DPI, " (the limit for figures)"),
-        default=150,
-        help=f"resolution of the heatmaps (1 to {MAX_DPI}; default %(default)s)",
-    )
-    parser.add_argument("--debug", action="store_true", help="show Python tracebacks on errors")
+    add_output_options(parser, "prr3jax-loadmap", figures="the heatmaps")
     parser.set_defaults(func=run_loadmap)
 
 
@@ -338,10 +338,7 @@ def add_optimize_parser(subparsers) -> None:
         help=f"time samples per example over 0..3 s (2 to {MAX_OPTIMIZE_SAMPLES:,}; "
         "default: config, else 61)",
     )
-    parser.add_argument(
-        "--out", default="prr3jax-optimize", metavar="DIR", help="output directory (default %(default)s)"
-    )
-    parser.add_argument("--debug", action="store_true", help="show Python tracebacks on errors")
+    add_output_options(parser, "prr3jax-optimize", dpi=False)
     parser.set_defaults(func=run_optimize)
 
 
@@ -453,13 +450,7 @@ def add_identify_parser(subparsers) -> None:
         default="actuator",
         help="loads used: the actuator forces, or all 21 loads (default %(default)s)",
     )
-    parser.add_argument(
-        "--out", default="prr3jax-identify", metavar="DIR", help="output directory (default %(default)s)"
-    )
-    parser.add_argument(
-        "--dpi", type=_int_at_least(1), default=150, help="resolution of fit.png (default %(default)s)"
-    )
-    parser.add_argument("--debug", action="store_true", help="show Python tracebacks on errors")
+    add_output_options(parser, "prr3jax-identify", figures="fit.png")
     parser.set_defaults(func=run_identify)
 
 
@@ -668,6 +659,8 @@ def capability_maps(args, params, x, y, phi, peaks) -> CapabilityOutputs:
                 f"(max {np.nanmax(values):.4f} {unit}; over the valid grid, every orientation)"
             )
     return CapabilityOutputs(arrays, record, figures, summary)
+
+
 # -- prr3jax track: computed-torque tracking of a paper example (issue 17) -------------------------
 
 #: Time samples ``track`` accepts: every sample is a saved state of the ODE solve.
@@ -755,22 +748,7 @@ def add_track_parser(subparsers) -> None:
         metavar="DX,DY,DPHI",
         help="start the robot this far from the reference's start pose (m, m, rad; default 0,0,0)",
     )
-    parser.add_argument(
-        "--out", default="prr3jax-track", metavar="DIR", help="output directory (default %(default)s)"
-    )
-    parser.add_argument(
-        "--figure-format",
-        choices=FIGURE_FORMATS,
-        default="png",
-        help="figure file format, or none (default %(default)s)",
-    )
-    parser.add_argument(
-        "--dpi",
-        type=_int_at_least(1, "", MAX_DPI, " (the limit for figures)"),
-        default=150,
-        help=f"resolution of raster figures (1 to {MAX_DPI}; default %(default)s)",
-    )
-    parser.add_argument("--debug", action="store_true", help="show Python tracebacks on errors")
+    add_output_options(parser, "prr3jax-track", figure_format=True)
     parser.set_defaults(func=run_track)
 
 
