@@ -31,12 +31,12 @@ from .design import paper_design as paper_design
 from .design import pareto_front as pareto_front
 from .design import sweep as sweep
 from .design import verify_design as verify_design
-from .distributed import gather_shares as gather_shares
-from .distributed import process_share as process_share
 from .dexterity import Dexterity as Dexterity
 from .dexterity import OrientationRange as OrientationRange
 from .dexterity import dexterity_map as dexterity_map
 from .dexterity import orientation_range as orientation_range
+from .distributed import gather_shares as gather_shares
+from .distributed import process_share as process_share
 from .dynamics import METHODS as METHODS
 from .dynamics import BodyWrenches as BodyWrenches
 from .dynamics import body_wrenches as body_wrenches
@@ -104,9 +104,9 @@ from .workspace import AccelerationMap as AccelerationMap
 from .workspace import CapacityMap as CapacityMap
 from .workspace import Envelope as Envelope
 from .workspace import LoadMap as LoadMap
+from .workspace import PeakMap as PeakMap
 from .workspace import acceleration_map as acceleration_map
 from .workspace import capacity_map as capacity_map
-from .workspace import PeakMap as PeakMap
 from .workspace import dynamic_envelope as dynamic_envelope
 from .workspace import load_map as load_map
 from .workspace import peak_map as peak_map

@@ -409,7 +409,8 @@ def _read_table(path) -> dict[str, np.ndarray]:
 
 def read_measurements(path, params: RobotParams, rows="actuator") -> Measurements:
     """Read a CSV data file for :func:`identify`: columns ``t, x, y, phi`` (s, m, rad), optional
-    :data:`RATE_COLUMNS` (else from :func:`~prr3jax.motion.motion_from_samples`), measured ``f10_A, f10_B, f10_C`` and, with
+    :data:`RATE_COLUMNS` (else from :func:`~prr3jax.motion.motion_from_samples`), measured
+    ``f10_A, f10_B, f10_C`` and, with
     ``rows="all"``, ``f10y_L, m10_L, f21x_L, f21y_L, f32x_L, f32y_L`` for L = A, B, C in the
     paper's local frames (the columns of ``prr3jax simulate``'s ``loads.csv``), converted to world
     components with the frames of :func:`~prr3jax.paper_components`. Raises

@@ -772,7 +772,6 @@ def dynamic_envelope(
     )
 
 
-
 # -- capability maps: prr3jax.capability on the grid --------------------------------------------
 
 

@@ -1,6 +1,6 @@
 """Several processes (issue 18): two processes joined by ``jax.distributed`` over loopback (CPU
-collectives: gloo) compute ``load_map``, ``peak_map`` (a stack of two designs), ``sweep`` and ``capacity_map``; the
-result process 0 writes must equal the one-process result bit for bit.
+collectives: gloo) compute ``load_map``, ``peak_map`` (a stack of two designs), ``sweep`` and
+``capacity_map``; the result process 0 writes must equal the one-process result bit for bit.
 
 The grid (21 x 20 points, 4 orientations, 256-pose chunks) spans 7 chunks, so the two shares are
 uneven (4 and 3 chunks) and the last chunk is partial; the 10 designs in batches of 4 are 3

@@ -190,16 +190,18 @@ def test_gradients_match_finite_differences_for_every_field():
 
     def along(name, v):  # the tangent: v in the field ``name``, zero elsewhere (unflattened, so
         # not checked as a robot)
-        return jax.tree_util.tree_unflatten(
-            treedef, [v if path == f".{name}" else jnp.zeros_like(x) for path, (_, x) in zip(paths, leaves)]
-        )
+        pairs = zip(paths, leaves, strict=True)
+        picked = [v if p == f".{name}" else jnp.zeros_like(x) for p, (_, x) in pairs]
+        return jax.tree_util.tree_unflatten(treedef, picked)
 
     assert sorted(paths) == sorted(f".{name}" for name in pj.PARAM_FIELDS)
     rng = np.random.default_rng(5)
     for name in pj.PARAM_FIELDS:
         x = jnp.asarray(getattr(params, name))
         v = jnp.asarray(rng.normal(size=x.shape), x.dtype)
-        fd = (value(params.replace(**{name: x + eps * v})) - value(params.replace(**{name: x - eps * v}))) / (2 * eps)
+        fd = (value(params.replace(**{name: x + eps * v})) - value(params.replace(**{name: x - eps * v}))) / (
+            2 * eps
+        )
         forward = jvp(params, along(name, v))
         reverse = jnp.sum(jnp.asarray(getattr(grad, name)) * v)
         np.testing.assert_allclose(forward, fd, atol=tol, rtol=tol, err_msg=f"forward mode, {name}")
