@@ -2,7 +2,7 @@
 examples) and ``prr3jax optimize`` (200 steps), on a first run (empty compilation cache) and on
 repeated runs (the cache filled by the first), and without the cache (``PRR3JAX_NO_CACHE=1``).
 
-    python benchmarks/commands.py [--repeats 2] [--commands simulate optimize] [--phases]
+    python benchmarks/commands.py [--repeats 2] [--commands simulate optimize] [--phases] [--record]
 
 ``--phases`` also splits a repeated ``simulate`` into its parts (import, loads, table, figures),
 timed in a fresh process with the cache filled by the runs before.
@@ -73,16 +73,21 @@ def simulate_phases(out: str) -> dict:
 
 
 def main(argv=None) -> None:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["--phases-child"]:  # before anything imports JAX: the child times its import
+        print(json.dumps(simulate_phases(argv[1])))
+        return
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from timing import Results, add_record_options  # imports JAX
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=2, help="repeated (cached) runs per command")
     ap.add_argument("--commands", nargs="+", choices=sorted(COMMANDS), default=list(COMMANDS))
     ap.add_argument("--phases", action="store_true", help="split a repeated simulate into its parts")
-    ap.add_argument("--phases-child", metavar="OUT", help=argparse.SUPPRESS)
+    add_record_options(ap)
     args = ap.parse_args(argv)
-    if args.phases_child:
-        print(json.dumps(simulate_phases(args.phases_child)))
-        return
     print(f"machine: {platform.node()}, {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}")
+    results = Results(args, "commands.py")
     print(f"{'command':10} {'first (empty cache)':>20} {'repeated (median)':>18} {'no cache':>10}")
     for name in args.commands:
         with tempfile.TemporaryDirectory() as tmp:
@@ -101,8 +106,17 @@ def main(argv=None) -> None:
                 run = subprocess.run(child, env=env, capture_output=True, text=True, check=True)
                 phases = json.loads(run.stdout.strip().splitlines()[-1])
         print(f"{name:10} {first:19.2f}s {repeated:17.2f}s {uncached:9.2f}s")
+        what = f"prr3jax {' '.join(COMMANDS[name])}, wall time from the shell with figures"
+        results.add(f"command_{name}_first", first, "s", f"{what}, first run (empty compilation cache)")
+        results.add(f"command_{name}_repeated", repeated, "s", f"{what}, repeated run (median)")
+        results.add(f"command_{name}_uncached", uncached, "s", f"{what}, PRR3JAX_NO_CACHE=1")
         if args.phases and name == "simulate":
             print("  repeated simulate, in parts: " + ", ".join(f"{k} {v:.2f}s" for k, v in phases.items()))
+            for k, v in phases.items():
+                results.add(
+                    f"command_simulate_phase_{k}", v, "s", f"repeated prr3jax simulate, its part: {k}"
+                )
+    results.save()
 
 
 if __name__ == "__main__":

@@ -8,7 +8,10 @@ route, so neither warms the other's caches); repeated calls are medians, side by
 process. Float64, the paper's translation example on 301 samples; the gradient objective is
 ``max |f10 of leg A|`` with respect to every design parameter.
 
-    python benchmarks/eager.py [--repeats 20]
+    python benchmarks/eager.py [--repeats 20] [--record]
+
+With ``--record`` the figures go into ``benchmarks/results.json`` (``eager_<route>_...``; targets of
+issue 14: a repeated forward under 5 ms, a repeated gradient under 0.1 s, a first gradient under 3 s).
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ import jax.numpy as jnp  # noqa: E402
 import prr3jax  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(__file__))
-from timing import median_time  # noqa: E402
+from timing import Results, add_record_options, median_time  # noqa: E402
 
 
 def routes():
@@ -73,6 +76,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=20)
     ap.add_argument("--first", choices=("new", "old"), help=argparse.SUPPRESS)
+    add_record_options(ap)
     args = ap.parse_args(argv)
     if args.first:
         print(json.dumps(first_calls(args.first)))
@@ -102,6 +106,21 @@ def main(argv=None):
             f"{route:6} {r['first_forward_s']:11.3f}s {r['forward_s'] * 1e3:8.2f}ms "
             f"{r['first_grad_s']:9.3f}s {r['grad_s'] * 1e3:8.2f}ms"
         )
+    results = Results(args, "eager.py")
+    words = {
+        "new": "eager prr3jax.inverse_dynamics (checks, then the library's compiled program)",
+        "old": "the unjitted core, op by op",
+    }
+    what = {
+        "first_forward_s": "first call in a fresh process, 301 poses",
+        "forward_s": "repeated call (median), 301 poses",
+        "first_grad_s": "first jax.grad of max|f10 of leg A| in a fresh process (after the first call)",
+        "grad_s": "repeated jax.grad of max|f10 of leg A| (median)",
+    }
+    for route, r in rows.items():
+        for key, text in what.items():
+            results.add(f"eager_{route}_{key[:-2]}", r[key], "s", f"{words[route]}: {text}")
+    results.save()
 
 
 if __name__ == "__main__":
