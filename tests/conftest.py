@@ -1,5 +1,13 @@
-"""Test-session settings (never at library import): float64 on, and one persistent compilation
-cache per test session.
+"""Test-session settings (never at library import): float64 on, XLA's quick compilation, and one
+persistent compilation cache per test session.
+
+Quick compilation (``JAX_DISABLE_MOST_OPTIMIZATIONS=1``: LLVM at optimisation level 0, no
+expensive passes): the suite compiles several hundred programs and runs most of them on a few
+hundred poses, so compiling is most of its time. The setting cuts a dynamics gradient's compile
+by about a quarter and runs it about three times slower, which small shapes don't notice; it
+holds for the processes the tests start too (they inherit the environment), so results compared
+across processes come from the same compiler settings. ``JAX_DISABLE_MOST_OPTIMIZATIONS=0 python
+-m pytest ...`` runs the suite with the compiler settings users get.
 
 The cache is a temporary folder created by the session's first process (the controller under
 pytest-xdist) and removed when that process's session ends. Its xdist workers, and the processes
@@ -13,8 +21,10 @@ import pathlib
 import shutil
 import tempfile
 
-import jax
-import pytest
+os.environ.setdefault("JAX_DISABLE_MOST_OPTIMIZATIONS", "1")  # read when JAX is imported, just below
+
+import jax  # noqa: E402
+import pytest  # noqa: E402
 
 # The commands (cli.main, in-process or in subprocesses, which inherit the environment) would
 # otherwise fill the user's ~/.cache/prr3jax; a JAX_COMPILATION_CACHE_DIR set for the session
@@ -22,6 +32,9 @@ import pytest
 os.environ.setdefault("PRR3JAX_NO_CACHE", "1")
 
 jax.config.update("jax_enable_x64", True)
+# the same again, should a plugin have imported JAX before this file
+_QUICK = os.environ["JAX_DISABLE_MOST_OPTIMIZATIONS"].strip().lower() in ("1", "y", "yes", "t", "true", "on")
+jax.config.update("jax_disable_most_optimizations", _QUICK)
 
 #: The session's cache folder, for its xdist workers (set by the process that created it).
 SESSION_CACHE_ENV = "PRR3JAX_TEST_SESSION_CACHE"
