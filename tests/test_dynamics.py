@@ -218,7 +218,7 @@ def test_second_derivatives_match_finite_differences(name):
     def f(value):
         return _objective(params.replace(**{name: value}), motion, wrench)
 
-    check_grads(f, (getattr(params, name),), order=2, modes=["rev"], eps=1e-5, atol=1e-5, rtol=1e-5)
+    check_grads(jax.jit(f), (getattr(params, name),), order=2, modes=["rev"], eps=1e-5, atol=1e-5, rtol=1e-5)
 
 
 def test_gradient_of_all_fields_at_once_matches_directional_fd():
@@ -291,8 +291,8 @@ def test_gradients_with_respect_to_motion_and_wrench_match_finite_differences():
         return _objective(params, pj.PlatformMotion(pose, vel, acc), w)
 
     args = tuple(jnp.asarray(a) for a in (*motion, wrench))
-    check_grads(f, args, order=1, modes=["fwd", "rev"], eps=1e-5, atol=1e-5, rtol=1e-5)
-    check_grads(f, args, order=2, modes=["rev"], eps=1e-5, atol=1e-5, rtol=1e-5)
+    check_grads(jax.jit(f), args, order=1, modes=["fwd", "rev"], eps=1e-5, atol=1e-5, rtol=1e-5)
+    check_grads(jax.jit(f), args, order=2, modes=["rev"], eps=1e-5, atol=1e-5, rtol=1e-5)
 
 
 def test_float32_accuracy_against_float64():

@@ -210,7 +210,7 @@ def test_gradients_of_a_simulated_quantity_match_finite_differences():
         sim = pj.simulate_forward(robot, start, jnp.zeros(3), ts, control)
         return jnp.sum((sim.motion.pose[-1] - _reference(ts[-1]).pose) ** 2) * 1e6
 
-    check_grads(final_error, (3.5, 100.0), order=1, modes=["rev"], eps=1e-4, atol=1e-6, rtol=1e-5)
+    check_grads(jax.jit(final_error), (3.5, 100.0), order=1, modes=["rev"], eps=1e-4, atol=1e-6, rtol=1e-5)
 
 
 def test_gradients_of_the_forward_dynamics_with_friction_match_finite_differences():
@@ -222,7 +222,7 @@ def test_gradients_of_the_forward_dynamics_with_friction_match_finite_difference
         p = params.replace(rod_mass=rod_mass)
         return pj.forward_dynamics(p, pose, vel, f, friction=pj.Friction(mu, b, 1e-2)).acc
 
-    check_grads(acc, (params.rod_mass, 0.1, 1.5), order=1, modes=["fwd", "rev"], eps=1e-6)
+    check_grads(jax.jit(acc), (params.rod_mass, 0.1, 1.5), order=1, modes=["fwd", "rev"], eps=1e-6)
 
 
 def test_simulate_forward_checks_the_times_and_traces_under_a_callers_jit():

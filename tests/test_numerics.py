@@ -130,9 +130,10 @@ def test_masked_gradients_are_finite_at_parallel_singular_and_overflowing_poses(
     np.testing.assert_array_equal(np.asarray(ne[1].vel[:2]), 0.0)
     for a, b in zip(jax.tree.leaves(ne), jax.tree.leaves(vw), strict=True):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-8, atol=1e-8)
-    alone = _GRAD["virtual_work"](PARAMS, pj.PlatformMotion(*(a[2:] for a in motion)))
+    # the valid pose alone, three times (the compiled program of three poses): three times its gradient
+    alone = _GRAD["virtual_work"](PARAMS, pj.PlatformMotion(*(jnp.repeat(a[2:], 3, axis=0) for a in motion)))
     for a, b in zip(jax.tree.leaves(vw[0]), jax.tree.leaves(alone[0]), strict=True):
-        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-10, atol=1e-9)
+        np.testing.assert_allclose(3 * np.asarray(a), np.asarray(b), rtol=1e-10, atol=3e-9)
     value, grads = pj.summed_value_and_grad(_MASKED["newton_euler"], PARAMS, motion, chunk_size=3)
     assert _finite_grads(grads)
     np.testing.assert_allclose(float(grads.base_radius), float(ne[0].base_radius), rtol=1e-10)
