@@ -93,14 +93,16 @@ def pytest_sessionfinish(session, exitstatus):
         shutil.rmtree(_CACHE_DIR, ignore_errors=True)
 
 
-# Files whose tests start other processes (a kernel, a script) run last, so that those processes
-# find in the cache the programs the in-process tests compiled (the CLI's simulate, the default
-# design problem) instead of compiling them again.
-_LAST = ("test_benchmarks.py", "test_notebooks.py")
+# The longest files first (they start other processes: the notebooks' kernels, the benchmark
+# scripts): under ``pytest -n 2 --dist loadfile`` one worker takes them while the other works
+# through the rest, and the run ends on short files instead of one worker left with the notebooks.
+# The session's compilation cache is shared either way, whichever process compiles a program first.
+_FIRST = ("test_notebooks.py", "test_benchmarks.py")
 
 
 def pytest_collection_modifyitems(session, config, items):
-    items.sort(key=lambda item: item.path.name in _LAST)  # stable: the order within each group stays
+    # stable: the order within each group stays
+    items.sort(key=lambda item: _FIRST.index(item.path.name) if item.path.name in _FIRST else len(_FIRST))
 
 
 @pytest.fixture(autouse=True, scope="module")
