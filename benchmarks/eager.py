@@ -119,7 +119,9 @@ def main(argv=None):
     }
     for route, r in rows.items():
         for key, text in what.items():
-            results.add(f"eager_{route}_{key[:-2]}", r[key], "s", f"{words[route]}: {text}")
+            first = key.startswith("first")  # first calls in s, repeated ones in ms
+            value, unit = (r[key], "s") if first else (r[key] * 1e3, "ms")
+            results.add(f"eager_{route}_{key[:-2]}", value, unit, f"{words[route]}: {text}")
     results.save()
 
 

@@ -94,7 +94,24 @@ ROWS = [
         None,
         "{:.2f}",
     ),
+    (
+        "`load_map` / its chunked kernel alone, 500 x 500 x 8 grid (target 90 %)",
+        "load_map_500x500x8_float64_devices1_kernel_ratio",
+        None,
+        "{:.2f}",
+    ),
     ("temporaries / output, 1e6 poses", "memory_1000000_temp_over_output", None, "{:.2f}"),
+    # everyday speed (issue 14): first and repeated eager calls, the commands, the test suite
+    ("eager `inverse_dynamics`, 301 poses, first call", "eager_new_first_forward", None, "{:.2f}"),
+    ("eager `inverse_dynamics`, 301 poses, repeated (target 5 ms)", "eager_new_forward", None, "{:.2f}"),
+    ("eager `jax.grad` of a load objective, first (target 3 s)", "eager_new_first_grad", None, "{:.2f}"),
+    ("eager `jax.grad` of a load objective, repeated (target 100 ms)", "eager_new_grad", None, "{:.0f}"),
+    ("the same repeated `jax.grad`, unjitted core (op by op)", "eager_old_grad", None, "{:.0f}"),
+    ("`prr3jax simulate`, first run (target 8 s)", "command_simulate_first", None, "{:.1f}"),
+    ("`prr3jax simulate`, repeated run (target 4 s)", "command_simulate_repeated", None, "{:.1f}"),
+    ("`prr3jax optimize --steps 200`, first run (target 12 s)", "command_optimize_first", None, "{:.1f}"),
+    ("`prr3jax optimize --steps 200`, repeated run (target 6 s)", "command_optimize_repeated", None, "{:.1f}"),
+    ("test suite, README.md's command, fresh clone (target 300 s)", "test_suite_wall", None, "{:.0f}"),
     ("virtual work vs Newton-Euler, max relative difference", "accuracy_vw_ne_max_rel", "C", "{:.1e}"),
     ("power-balance residual, max relative", "accuracy_power_residual_rel", "C", "{:.1e}"),
     # the sizing problem has a workspace and payload requirement since issue 18: no carried-over figure
@@ -129,7 +146,7 @@ def _value(entry: dict | None, fmt: str) -> str:
         return "-"
     unit = entry["unit"]
     number = fmt.format(entry["value"]) if entry["source"] == "run" else f"{entry['value']:.4g}"
-    return number + (unit if unit in ("", "x") else f" {unit}")
+    return number + ("" if unit == "1" else unit if unit in ("", "x") else f" {unit}")
 
 
 def _shown(command: str) -> str:
