@@ -15,7 +15,6 @@ The labelling is ``scipy.ndimage.label`` on the host (linear time in the number 
 from __future__ import annotations
 
 import numpy as np
-from scipy import ndimage
 
 __all__ = ["HOME", "FOUR_CONNECTED", "home_index", "usable_region"]
 
@@ -49,6 +48,8 @@ def usable_region(usable, x, y, home=HOME) -> np.ndarray:
     nx, ny = usable.shape[-3:-1]
     if (np.size(x), np.size(y)) != (nx, ny):
         raise ValueError(f"x, y: {np.size(x)} x {np.size(y)} points for a grid of {nx} x {ny}")
+    from scipy import ndimage  # here, not at import: it adds about 0.3 s to every `import prr3jax`
+
     i, j = home_index(x, y, home)
     out = np.zeros_like(usable)
     for lead in np.ndindex(usable.shape[:-3]):
