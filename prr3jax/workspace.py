@@ -513,6 +513,20 @@ def _grid_poses(x, y, phi, start, points: int):
     )
 
 
+#: Alignment of the host result arrays: a CPU device takes a 64-byte aligned array without a copy.
+HOST_ALIGNMENT = 64
+
+
+def _host_empty(shape, dtype) -> np.ndarray:
+    """``np.empty(shape, dtype)`` starting on a :data:`HOST_ALIGNMENT` boundary, so that placing
+    the finished map on a CPU device (:func:`_lay_out`) shares its memory instead of copying it."""
+    dtype = np.dtype(dtype)
+    nbytes = math.prod(shape) * dtype.itemsize
+    raw = np.empty(nbytes + HOST_ALIGNMENT, np.uint8)
+    start = -raw.ctypes.data % HOST_ALIGNMENT
+    return raw[start : start + nbytes].view(dtype).reshape(shape)
+
+
 def _evaluate(g: _Grid, kind: str, extra, chunk_size, show, per_pose: int = 1, guard=None):
     """Run kernel ``kind`` over the grid in chunks; host arrays ``(designs?, nx, ny, ...)``.
     ``guard(nbytes)`` sees the size of those arrays before they are allocated (and may refuse).
@@ -551,7 +565,7 @@ def _evaluate(g: _Grid, kind: str, extra, chunk_size, show, per_pose: int = 1, g
     if guard is not None:
         guard(sum(math.prod(s.shape) // points * total * s.dtype.itemsize for s in jax.tree.leaves(shapes)))
     local = stop - first
-    out = jax.tree.map(lambda s: np.empty(s.shape[:lead] + (local,) + s.shape[lead + 1 :], s.dtype), shapes)
+    out = jax.tree.map(lambda s: _host_empty(s.shape[:lead] + (local,) + s.shape[lead + 1 :], s.dtype), shapes)
 
     def store(start, result):
         n = min(points, total - start)
