@@ -137,7 +137,7 @@ def test_numpy_chunk_sizes_unhashable_objectives_and_time_axes(case, reference):
     ``(N, T, 3)`` (N trajectories of T samples); the result is still that of the whole batch."""
     params, motion = case
     ref_value, ref_grad = reference
-    value, grad = pj.summed_value_and_grad(_Unhashable(), params, motion, chunk_size=np.int64(300))
+    value, grad = pj.summed_value_and_grad(_Unhashable(), params, motion, chunk_size=np.int64(256))
     np.testing.assert_allclose(value, ref_value, rtol=1e-13)
     for g, r in zip(jax.tree.leaves(grad), jax.tree.leaves(ref_grad), strict=True):
         np.testing.assert_allclose(g, r, rtol=1e-12, atol=1e-12 * np.max(np.abs(r)))
@@ -151,7 +151,8 @@ def test_numpy_chunk_sizes_unhashable_objectives_and_time_axes(case, reference):
 def test_two_devices_take_the_chunks_in_turn(tmp_path):
     """Given two CPU devices the chunks alternate between them; the sum equals that of one device
     and of ``jax.value_and_grad`` of the whole batch, and lands on the first device given. With
-    no devices given the chunks run where the inputs are."""
+    no devices given the chunks run where the inputs are. (Chunks of 256, as above: the chunk
+    programs of 256 and 188 poses are in the session's compilation cache by then.)"""
     script = textwrap.dedent(
         """
         import jax, numpy as np
@@ -169,10 +170,10 @@ def test_two_devices_take_the_chunks_in_turn(tmp_path):
                 calls.append(device.id)
             return device_put(x, device, **kw)
         jax.device_put = recorded
-        two = pj.summed_value_and_grad(masked_sum, params, motion, chunk_size=128, devices=jax.devices())
+        two = pj.summed_value_and_grad(masked_sum, params, motion, chunk_size=256, devices=jax.devices())
         jax.device_put = device_put
-        one = pj.summed_value_and_grad(masked_sum, params, motion, chunk_size=128, devices=jax.devices()[1:])
-        default = pj.summed_value_and_grad(masked_sum, params, motion, chunk_size=128)
+        one = pj.summed_value_and_grad(masked_sum, params, motion, chunk_size=256, devices=jax.devices()[1:])
+        default = pj.summed_value_and_grad(masked_sum, params, motion, chunk_size=256)
         ref = jax.jit(jax.value_and_grad(masked_sum))(params, motion)
         assert two[0].devices() == {jax.devices()[0]}, two[0].devices()
         assert one[0].devices() == {jax.devices()[1]}, one[0].devices()  # the one device given
@@ -191,4 +192,4 @@ def test_two_devices_take_the_chunks_in_turn(tmp_path):
         [sys.executable, "-c", script], cwd=root, env=env, capture_output=True, text=True, timeout=300
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "chunks to devices [0, 1, 0, 1, 0, 1]" in proc.stdout, proc.stdout  # 700 = 5 x 128 + 60
+    assert "chunks to devices [0, 1, 0]" in proc.stdout, proc.stdout  # 700 = 2 x 256 + 188
