@@ -4,7 +4,7 @@ persistent compilation cache per test session.
 Quick compilation (``JAX_DISABLE_MOST_OPTIMIZATIONS=1``: LLVM at optimisation level 0, no
 expensive passes): the suite compiles several hundred programs and runs most of them on a few
 hundred poses, so compiling is most of its time. The setting cuts a dynamics gradient's compile
-by about a quarter and runs it about three times slower, which small shapes don't notice; it
+by a quarter or more and runs it two to three times slower, which small shapes don't notice; it
 holds for the processes the tests start too (they inherit the environment), so results compared
 across processes come from the same compiler settings. ``JAX_DISABLE_MOST_OPTIMIZATIONS=0 python
 -m pytest ...`` runs the suite with the compiler settings users get.
