@@ -142,6 +142,8 @@ def test_optimize_refuses_a_bad_learning_rate(small_problem, rate):
         (["optimize", "--samples", "99999999999999999999"], ["--samples", "10,000"]),
         (["optimize", "--steps", "99999999999999999999"], ["--steps", "1,000,000"]),
         (["loadmap", "--dpi", "100000"], ["--dpi", "1,200"]),
+        (["identify", "--data", "any.csv", "--dpi", "100000"], ["--dpi", "1,200"]),
+        (["track", "--dpi", "100000"], ["--dpi", "1,200"]),
         (["loadmap", "--grid", "99999999999999999999", "3"], ["--grid", "100,000"]),
     ],
 )
