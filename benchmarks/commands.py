@@ -52,8 +52,7 @@ def simulate_phases(out: str) -> dict:
 
     t1 = time.perf_counter()
     jax.config.update("jax_enable_x64", True)
-    jax.config.update("jax_compilation_cache_dir", cli.compilation_cache_dir())  # as the command does
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    cli._use_compilation_cache()  # the command's own cache set-up
     params = paper_params()
     runs = [sim.simulate(params, example) for example in sim.DEFAULT_EXAMPLES]
     t2 = time.perf_counter()
