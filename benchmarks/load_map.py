@@ -8,8 +8,9 @@ The first call compiles and runs (compile time = first call - median run); then 
 ``--devices N`` gives the process N CPU devices (``jax_num_cpu_devices``), which take the chunks
 in turn; the map is then also timed on the first device alone, in the same process.
 Side by side, in the same process, the chunked kernel alone (the same compiled chunk function on
-the same chunks, poses already on the device, results left there): the end-to-end map should run
-at 90 % or more of the kernel's throughput (issue 14).
+the same chunks, poses already on the device, results left there), timed in turn with the map
+round by round: the end-to-end map should run at 90 % or more of the kernel's throughput (issue
+14; the median of the rounds' ratios, so a change of the machine's load between rounds cancels).
 Target (issue 4): 5 M poses/s for a 1000 x 1000 x 8 map in float64.
 Then, in the same process on the same grid and devices, :func:`prr3jax.capacity_map` (the largest
 payload within a 100 N actuator limit, closed form from the loads at two payload masses) and
@@ -25,7 +26,7 @@ import platform
 import time
 
 import jax
-from timing import Results, add_record_options, median_time
+from timing import Results, add_record_options, median_time, paired_times
 
 
 def main() -> None:
@@ -70,7 +71,12 @@ def main() -> None:
         t0 = time.perf_counter()
         run()  # compiles the chunk function (one shape for every chunk, once per device), then runs
         first = time.perf_counter() - t0
-        med = median_time(run, args.repeats)  # each map is dropped before the next
+        if args.peaks:
+            med = median_time(run, args.repeats)  # each map is dropped before the next
+        else:  # the map and its kernel in turn, round by round (timing.paired_times)
+            kernel = kernel_route(params, x, y, phi, devices)
+            jax.block_until_ready(kernel())
+            med_k, med, ratio = paired_times(lambda k=kernel: jax.block_until_ready(k()), run, args.repeats)
         print(f"{name}: first call {first:.2f} s, so compile ~ {first - med:.2f} s")
         print(f"{name}: median of {args.repeats}: {med:.2f} s -> {n / med / 1e6:.2f} M poses/s (target 5)")
         tag = f"{fn.__name__}_{nx}x{ny}x{nphi}_{args.dtype}_devices{len(devices)}"
@@ -81,15 +87,17 @@ def main() -> None:
         results.add(f"{tag}_throughput", n / med / 1e6, "M poses/s", what)
         results.add(f"{tag}_compile", first - med, "s", f"compile time (first call - median), {what}")
         if not args.peaks:
-            kernel = kernel_route(params, x, y, phi, devices)
-            jax.block_until_ready(kernel())
-            med_k = median_time(lambda k=kernel: jax.block_until_ready(k()), args.repeats)
             print(
                 f"{name}: chunked kernel alone: {med_k:.2f} s -> {n / med_k / 1e6:.2f} M poses/s; "
-                f"load_map at {med_k / med:.0%} of the kernel's throughput (target 90 %)"
+                f"load_map at {1 / ratio:.0%} of the kernel's throughput (median of the rounds' "
+                "ratios; target 90 %)"
             )
             results.add(
-                f"{tag}_kernel_ratio", med_k / med, "1", f"load_map / chunked kernel throughput, {what}"
+                f"{tag}_kernel_ratio",
+                1 / ratio,
+                "1",
+                f"load_map / chunked kernel throughput (median of {args.repeats} rounds, each timing "
+                f"both in turn), {what}",
             )
             if not args.no_capability:
                 capability(params, x, y, phi, devices, args.repeats, med, name, what, results)

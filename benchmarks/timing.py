@@ -1,5 +1,5 @@
-"""What every benchmark script shares: the timing rule (the median wall time of repeated calls),
-the round-robin chunk route, and the results file (``--record``, :class:`Results`)."""
+"""What every benchmark script shares: the timing rule (the median wall time of repeated calls;
+for a ratio, the median of per-round ratios of calls made in turn), the round-robin chunk route, and the results file (``--record``, :class:`Results`)."""
 
 from __future__ import annotations
 
@@ -26,6 +26,20 @@ def median_time(fn, repeats: int) -> float:
         fn()
         times.append(time.perf_counter() - t0)
     return statistics.median(times)
+
+
+def paired_times(first, second, repeats: int) -> tuple[float, float, float]:
+    """``(median first, median second, median of second / first)`` over ``repeats`` rounds that
+    call ``first()`` then ``second()`` back to back (warm both first). The ratio of each round is
+    taken before the median, so a change in the machine's load between rounds cancels out of it,
+    where two medians taken one after the other would carry it."""
+    a, b = [], []
+    for _ in range(repeats):
+        for fn, times in ((first, a), (second, b)):
+            t0 = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - t0)
+    return statistics.median(a), statistics.median(b), statistics.median(y / x for x, y in zip(a, b))
 
 
 def in_turn(fn, params, chunks, devices):
