@@ -110,7 +110,12 @@ ROWS = [
     ("`prr3jax simulate`, first run (target 8 s)", "command_simulate_first", None, "{:.1f}"),
     ("`prr3jax simulate`, repeated run (target 4 s)", "command_simulate_repeated", None, "{:.1f}"),
     ("`prr3jax optimize --steps 200`, first run (target 12 s)", "command_optimize_first", None, "{:.1f}"),
-    ("`prr3jax optimize --steps 200`, repeated run (target 6 s)", "command_optimize_repeated", None, "{:.1f}"),
+    (
+        "`prr3jax optimize --steps 200`, repeated run (target 6 s)",
+        "command_optimize_repeated",
+        None,
+        "{:.1f}",
+    ),
     ("test suite, README.md's command, fresh clone (target 300 s)", "test_suite_wall", None, "{:.0f}"),
     ("virtual work vs Newton-Euler, max relative difference", "accuracy_vw_ne_max_rel", "C", "{:.1e}"),
     ("power-balance residual, max relative", "accuracy_power_residual_rel", "C", "{:.1e}"),

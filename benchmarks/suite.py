@@ -5,7 +5,11 @@ its ``pip install ... &&`` part: this environment must already have the test ext
 fresh ``git clone`` of this checkout's committed HEAD (so no cache or stray file of the working
 tree helps), with this interpreter first on ``PATH``.
 
-    python benchmarks/suite.py [--durations 30] [--record]
+    python benchmarks/suite.py [--durations 30] [--compile-profile 30] [--record]
+
+``--compile-profile N`` also loads the plugin ``benchmarks/compile_profile.py`` into every pytest
+process and prints, per process, the seconds spent tracing, lowering and compiling (XLA), a
+histogram of the compile times, and the N tests that compile longest.
 
 Target (issue 14): at most 5 minutes on the 2-core machine.
 """
@@ -13,6 +17,7 @@ Target (issue 14): at most 5 minutes on the 2-core machine.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import pathlib
 import re
@@ -34,6 +39,13 @@ def test_command() -> str:
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--durations", type=int, default=0, help="also print pytest's N slowest phases")
+    ap.add_argument(
+        "--compile-profile",
+        type=int,
+        default=0,
+        metavar="N",
+        help="also print JAX's compile time per pytest process and the N tests that compile longest",
+    )
     sys.path.insert(0, str(ROOT / "benchmarks"))
     from timing import Results, add_record_options
 
@@ -47,11 +59,22 @@ def main(argv=None) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         clone = pathlib.Path(tmp) / "clone"
         subprocess.run(["git", "clone", "--quiet", str(ROOT), str(clone)], check=True)
+        if args.compile_profile:
+            command += " -p compile_profile"
+            profiles = pathlib.Path(tmp) / "profiles"
+            profiles.mkdir()
+            path = os.pathsep.join(filter(None, [str(clone / "benchmarks"), env.get("PYTHONPATH")]))
+            env.update(PYTHONPATH=path, PRR3JAX_COMPILE_PROFILE=str(profiles))
         print(f"+ {command}  (in a fresh clone of {ROOT} at HEAD; load average {os.getloadavg()[0]:.1f})")
         t0 = time.perf_counter()
         run = subprocess.run(["bash", "-c", command], cwd=clone, env=env, capture_output=True, text=True)
         wall = time.perf_counter() - t0
+        profile = []
+        if args.compile_profile:
+            profile = [json.loads(p.read_text()) for p in sorted(profiles.glob("*.json"))]
     print(run.stdout[-6000:])
+    if profile:
+        print_compile_profile(profile, args.compile_profile)
     if run.returncode != 0:
         print(run.stderr[-3000:], file=sys.stderr)
         sys.exit(f"the test command failed (exit {run.returncode}); nothing recorded")
@@ -59,6 +82,30 @@ def main(argv=None) -> None:
     print(f"test suite: {wall:.0f} s wall, {summary[-1] if summary else '?'} passed")
     results.add("test_suite_wall", wall, "s", f"README.md's test command on a fresh clone: {command}")
     results.save()
+
+
+def print_compile_profile(profile: list[dict], top: int) -> None:
+    """Per pytest process: its wall time and JAX's trace / lower / compile seconds; the compile
+    times' histogram; the ``top`` tests by compile seconds (one table over the processes)."""
+    print("\nJAX compile time per pytest process (benchmarks/compile_profile.py):")
+    print("process wall s | trace s | lower s | XLA compile s (programs) | compile share")
+    for p in profile:
+        s, n = p["seconds"], p["counts"]
+        print(
+            f"{p['wall']:14.0f} | {s.get('trace', 0):7.1f} | {s.get('lower', 0):7.1f} | "
+            f"{s.get('compile', 0):8.1f} ({n.get('compile', 0)}) | {s.get('compile', 0) / p['wall']:.0%}"
+        )
+    histogram = {}
+    for p in profile:
+        for edge, count in p["histogram"].items():
+            histogram[edge] = histogram.get(edge, 0) + count
+    print("programs by compile time: " + ", ".join(f"< {e} s: {c}" for e, c in histogram.items()))
+    tests = sorted(
+        ((c, wall, n, name) for p in profile for name, (wall, c, n) in p["tests"].items()), reverse=True
+    )
+    print(f"\n{'compile s':>9} {'wall s':>7} {'programs':>8}  test")
+    for c, wall, n, name in tests[:top]:
+        print(f"{c:9.1f} {wall:7.1f} {n:8d}  {name}")
 
 
 if __name__ == "__main__":

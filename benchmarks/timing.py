@@ -1,5 +1,6 @@
 """What every benchmark script shares: the timing rule (the median wall time of repeated calls;
-for a ratio, the median of per-round ratios of calls made in turn), the round-robin chunk route, and the results file (``--record``, :class:`Results`)."""
+for a ratio, the median of per-round ratios of calls made in turn), the round-robin chunk route,
+and the results file (``--record``, :class:`Results`)."""
 
 from __future__ import annotations
 
@@ -39,7 +40,11 @@ def paired_times(first, second, repeats: int) -> tuple[float, float, float]:
             t0 = time.perf_counter()
             fn()
             times.append(time.perf_counter() - t0)
-    return statistics.median(a), statistics.median(b), statistics.median(y / x for x, y in zip(a, b))
+    return (
+        statistics.median(a),
+        statistics.median(b),
+        statistics.median(y / x for x, y in zip(a, b, strict=True)),
+    )
 
 
 def in_turn(fn, params, chunks, devices):

@@ -565,7 +565,9 @@ def _evaluate(g: _Grid, kind: str, extra, chunk_size, show, per_pose: int = 1, g
     if guard is not None:
         guard(sum(math.prod(s.shape) // points * total * s.dtype.itemsize for s in jax.tree.leaves(shapes)))
     local = stop - first
-    out = jax.tree.map(lambda s: _host_empty(s.shape[:lead] + (local,) + s.shape[lead + 1 :], s.dtype), shapes)
+    out = jax.tree.map(
+        lambda s: _host_empty(s.shape[:lead] + (local,) + s.shape[lead + 1 :], s.dtype), shapes
+    )
 
     def store(start, result):
         n = min(points, total - start)
