@@ -61,6 +61,7 @@ def pytest_sessionfinish(session):
     folder = os.environ.get("PRR3JAX_COMPILE_PROFILE")
     if not folder:
         return
+    os.makedirs(folder, exist_ok=True)
     worker = os.environ.get("PYTEST_XDIST_WORKER", "main")
     record = {
         "wall": time.perf_counter() - _start,
