@@ -66,6 +66,8 @@ ROWS = [
         "{:.1f}",
     ),
     ("gradient compile, 1e5 poses", "gradient_100000_grad_compile", None, "{:.1f}"),
+    ("gradient compile, VW, 301 poses", "compile_gradient_virtual_work_301_default", None, "{:.1f}"),
+    ("gradient compile, NE, 301 poses", "compile_gradient_newton_euler_301_default", None, "{:.1f}"),
     ("NumPy loop, one pose at a time", "baseline_numpy_us_per_pose", "C", "{:.0f}"),
     ("prr3jax over the NumPy loop", "baseline_speedup_numpy", "C", "{:.0f}"),
     ("Pinocchio, one pose at a time", "baseline_pinocchio_us_per_pose", "C", "{:.0f}"),
