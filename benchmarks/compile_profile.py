@@ -59,7 +59,7 @@ def pytest_runtest_protocol(item, nextitem):
 
 def pytest_sessionfinish(session):
     folder = os.environ.get("PRR3JAX_COMPILE_PROFILE")
-    if not folder:
+    if not folder or not _per_test:  # not asked, or the xdist controller (it runs no test)
         return
     os.makedirs(folder, exist_ok=True)
     worker = os.environ.get("PYTEST_XDIST_WORKER", "main")
