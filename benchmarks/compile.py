@@ -28,6 +28,8 @@ from timing import Results, add_record_options  # noqa: E402
 import prr3jax as pj  # noqa: E402
 from prr3jax import newton_euler  # noqa: E402
 
+TRUE = ("1", "y", "yes", "t", "true", "on")
+
 
 def programs(motion):
     """``{name: f(params)}``, in the order they are compiled."""
@@ -72,7 +74,8 @@ def main() -> None:
     results = Results(args, "compile.py")
     params = pj.paper_params()
     motion = pj.paper_motion(jnp.linspace(0.0, 3.0, args.poses), "translation")
-    quick = os.environ.get("JAX_DISABLE_MOST_OPTIMIZATIONS", "0") not in ("", "0", "false", "False")
+    # the flag as JAX reads it (its bool_env: these words are true, anything else false)
+    quick = os.environ.get("JAX_DISABLE_MOST_OPTIMIZATIONS", "").strip().lower() in TRUE
     setting = "quick compile (JAX_DISABLE_MOST_OPTIMIZATIONS=1)" if quick else "users' compiler settings"
     print(f"{args.poses} poses of the translation example, float64, {setting}")
     print(f"{'program':<24} {'jaxpr eqns':>10} {'trace s':>8} {'lower s':>8} {'compile s':>9}")
