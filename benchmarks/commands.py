@@ -5,7 +5,9 @@ repeated runs (the cache filled by the first), and without the cache (``PRR3JAX_
     python benchmarks/commands.py [--repeats 2] [--commands simulate optimize] [--phases] [--record]
 
 ``--phases`` also splits a repeated ``simulate`` into its parts (import, loads, table, figures),
-timed in a fresh process with the cache filled by the runs before.
+timed in a fresh process with the cache filled by the runs before. Repeated ``simulate`` runs
+alternate with runs that draw every figure in the command's own process
+(``PRR3JAX_NO_FIGURE_WORKER=1``), for the figure worker's gain.
 
 Each run is a fresh subprocess (``python -m prr3jax``) with ``XDG_CACHE_HOME`` pointed at a
 temporary folder, so the user's own cache is neither used nor touched. Targets (issue 14): repeated
@@ -53,21 +55,24 @@ def simulate_phases(out: str) -> dict:
     t1 = time.perf_counter()
     jax.config.update("jax_enable_x64", True)
     cli._use_compilation_cache()  # the command's own cache set-up
-    params = paper_params()
-    runs = [sim.simulate(params, example) for example in sim.DEFAULT_EXAMPLES]
-    t2 = time.perf_counter()
     from pathlib import Path
 
     from prr3jax import plots
+    from prr3jax.figure_worker import FigureWorker, save_figures
 
-    for run in runs:
-        directory = Path(out) / run.example
-        directory.mkdir(parents=True, exist_ok=True)
-        sim.write_table(sim.load_columns(run), directory, "csv")
-    t3 = time.perf_counter()
-    for run in runs:
-        plots.save_example_figures(run, Path(out) / run.example, "png", 150, params=params)
-    t4 = time.perf_counter()
+    with FigureWorker() as worker:  # started before the loads, as the command does
+        params = paper_params()
+        runs = [sim.simulate(params, example) for example in sim.DEFAULT_EXAMPLES]
+        t2 = time.perf_counter()
+        jobs = []
+        for run in runs:
+            directory = Path(out) / run.example
+            directory.mkdir(parents=True, exist_ok=True)
+            sim.write_table(sim.load_columns(run), directory, "csv")
+            jobs += plots.example_figure_jobs(run, directory, "png", 150, params=params)
+        t3 = time.perf_counter()
+        save_figures(jobs, worker)
+        t4 = time.perf_counter()
     return {"import": t1 - t0, "loads": t2 - t1, "table": t3 - t2, "figures": t4 - t3}
 
 
@@ -98,7 +103,12 @@ def main(argv=None) -> None:
             env["XDG_CACHE_HOME"] = os.path.join(tmp, "cache")
             out = os.path.join(tmp, "out")
             first = wall(COMMANDS[name], env, out)
-            repeated = statistics.median(wall(COMMANDS[name], env, out) for _ in range(args.repeats))
+            repeated, one_process = [], []
+            for _ in range(args.repeats):  # simulate: in turn, with and without the figure worker
+                repeated.append(wall(COMMANDS[name], env, out))
+                if name == "simulate":
+                    one_process.append(wall(COMMANDS[name], {**env, "PRR3JAX_NO_FIGURE_WORKER": "1"}, out))
+            repeated = statistics.median(repeated)
             uncached = wall(COMMANDS[name], {**env, "PRR3JAX_NO_CACHE": "1"}, out)
             if args.phases and name == "simulate":
                 child = [sys.executable, __file__, "--phases-child", os.path.join(tmp, "phases")]
@@ -109,6 +119,17 @@ def main(argv=None) -> None:
         results.add(f"command_{name}_first", first, "s", f"{what}, first run (empty compilation cache)")
         results.add(f"command_{name}_repeated", repeated, "s", f"{what}, repeated run (median)")
         results.add(f"command_{name}_uncached", uncached, "s", f"{what}, PRR3JAX_NO_CACHE=1")
+        if one_process:
+            median = statistics.median(one_process)
+            print(
+                f"  repeated simulate, all figures in one process (PRR3JAX_NO_FIGURE_WORKER=1): {median:.2f}s"
+            )
+            results.add(
+                "command_simulate_repeated_one_process",
+                median,
+                "s",
+                f"{what}, repeated run (median), PRR3JAX_NO_FIGURE_WORKER=1",
+            )
         if args.phases and name == "simulate":
             print("  repeated simulate, in parts: " + ", ".join(f"{k} {v:.2f}s" for k, v in phases.items()))
             for k, v in phases.items():

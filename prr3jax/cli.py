@@ -8,6 +8,7 @@ Each subcommand is a ``add_<name>_parser(subparsers)`` that sets ``func(args) ->
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import signal
 import sys
@@ -17,6 +18,7 @@ import warnings
 import jax
 
 from . import simulate as sim
+from .figure_worker import FigureWorker
 from .fileio import UserError, discard_staging, installed_outputs, write_atomically
 from .kinematics import MARGIN
 from .model import PARAM_FIELDS, STATIC_FIELDS, paper_params, with_payload
@@ -1044,6 +1046,13 @@ def payload_and_wrench(args) -> tuple[list[float] | None, list[float] | None]:
 
 
 def run_simulate(args) -> int:
+    figure_format = None if args.figure_format == "none" else args.figure_format
+    # the second process for the figures starts now: its start-up overlaps the loads' computation
+    with FigureWorker() if figure_format is not None else contextlib.nullcontext() as worker:
+        return _simulate_with(args, figure_format, worker)
+
+
+def _simulate_with(args, figure_format: str | None, worker: FigureWorker | None) -> int:
     payload, wrench = payload_and_wrench(args)
     params = sim.load_params(args.params) if args.params else paper_params()
     if payload is not None:
@@ -1061,7 +1070,6 @@ def run_simulate(args) -> int:
             for r in results
         ]
         header = f"{args.samples} samples over 0..3 s"
-    figure_format = None if args.figure_format == "none" else args.figure_format
     directories = sim.write_results(
         results,
         args.out,
@@ -1071,6 +1079,7 @@ def run_simulate(args) -> int:
         params=params,
         records=records,
         animate=args.animate,
+        worker=worker,
     )
     source = args.params or "paper_params()"
     if payload is not None:

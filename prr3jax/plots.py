@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 from matplotlib.figure import Figure
 
+from .figure_worker import FigureJob, FigureWorker, save_figures
 from .kinematics import MARGIN, inverse_kinematics
 from .model import LEG_NAMES, RobotParams
 from .results import Simulation
@@ -28,6 +29,7 @@ __all__ = [
     "plot_legs",
     "quantity_figure",
     "overview_figure",
+    "example_figure_jobs",
     "save_example_figures",
     "draw_robot",
     "save_motion_gif",
@@ -171,18 +173,35 @@ def overview_figure(sim: Simulation, params: RobotParams | None = None) -> Figur
     return fig
 
 
-def save_example_figures(
+def example_figure_jobs(
     sim: Simulation, directory: Path, fmt: str = "png", dpi: int = 150, *, params: RobotParams | None = None
+) -> list[FigureJob]:
+    """The figures of :func:`figure_stems` as jobs for :func:`~prr3jax.figure_worker.save_figures`.
+    With ``params`` the overview includes the robot at the start pose; drawing it needs JAX
+    (:func:`draw_robot`), so that job stays in the caller's process."""
+    jobs = []
+    for name, stem in figure_stems(sim.example).items():
+        path = Path(directory) / f"{stem}.{fmt}"
+        if name == "overview":
+            jobs.append(FigureJob(path, overview_figure, (sim, params), fmt, dpi, shareable=params is None))
+        else:
+            jobs.append(FigureJob(path, quantity_figure, (sim, name), fmt, dpi))
+    return jobs
+
+
+def save_example_figures(
+    sim: Simulation,
+    directory: Path,
+    fmt: str = "png",
+    dpi: int = 150,
+    *,
+    params: RobotParams | None = None,
+    worker: FigureWorker | None = None,
 ) -> list[Path]:
     """Write every figure of :func:`figure_stems` into ``directory``; returns the paths. With
-    ``params`` the overview includes the robot at the start pose."""
-    paths = []
-    for name, stem in figure_stems(sim.example).items():
-        fig = overview_figure(sim, params) if name == "overview" else quantity_figure(sim, name)
-        path = Path(directory) / f"{stem}.{fmt}"
-        fig.savefig(path, dpi=dpi, format=fmt)
-        paths.append(path)
-    return paths
+    ``params`` the overview includes the robot at the start pose; with a running ``worker``
+    (:class:`~prr3jax.figure_worker.FigureWorker`) the figures are drawn in two processes."""
+    return save_figures(example_figure_jobs(sim, directory, fmt, dpi, params=params), worker)
 
 
 def draw_robot(ax, params: RobotParams, pose, *, color: str = "k", labels: bool = True, lam=None):

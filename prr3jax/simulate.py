@@ -20,6 +20,7 @@ import numpy as np
 from . import plots
 from .checks import WorkspaceError, check_motion
 from .dynamics import inverse_dynamics, paper_components
+from .figure_worker import FigureWorker, save_figures
 from .fileio import OutputError, UserError, read_toml, write_atomically
 from .kinematics import inverse_kinematics, relative_velocities
 from .model import LEG_NAMES, PARAM_FIELDS, STATIC_FIELDS, RobotParams, paper_params
@@ -241,26 +242,31 @@ def write_results(
     params: RobotParams | None = None,
     records: Sequence[dict] | None = None,
     animate: bool = False,
+    worker: FigureWorker | None = None,
 ) -> list[Path]:
     """Write ``<out>/<example>/`` (table and figures) for each simulation, atomically
     (:func:`write_atomically`). ``figure_format=None`` writes no figures. With ``params``, the
     overview includes a drawing of the robot at the start pose and ``animate`` writes
     ``motion.gif``; ``records`` (one per simulation, :func:`run_record`) are written as
-    ``run.json``. Returns the example directories."""
+    ``run.json``. With a running ``worker`` (:class:`~prr3jax.figure_worker.FigureWorker`), the
+    figures are drawn in two processes. Returns the example directories."""
     if records is not None and len(records) != len(simulations):
         raise ValueError("write_results: one record per simulation expected")
 
     def write(staging: Path) -> list[str]:
+        figures = []
         for k, sim in enumerate(simulations):
             directory = staging / sim.example
             directory.mkdir()
             write_table(load_columns(sim), directory, data_format)
             if figure_format is not None:
-                plots.save_example_figures(sim, directory, figure_format, dpi, params=params)
-            if animate and params is not None:
-                plots.save_motion_gif(sim, params, directory / "motion.gif")
+                figures += plots.example_figure_jobs(sim, directory, figure_format, dpi, params=params)
             if records is not None:
                 write_run_json(records[k], directory)
+        save_figures(figures, worker)  # every example's figures in one queue, for the two processes
+        if animate and params is not None:
+            for sim in simulations:
+                plots.save_motion_gif(sim, params, staging / sim.example / "motion.gif")
         return [sim.example for sim in simulations]
 
     return write_atomically(out, write)

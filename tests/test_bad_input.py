@@ -474,7 +474,7 @@ def test_moving_entries_in_restores_every_entry_when_a_later_move_fails(tmp_path
 # -- 11: Ctrl-C in a real process ---------------------------------------------------------------
 
 
-def start(args, tmp_path):
+def start(args, tmp_path, **popen):
     env = dict(os.environ, PYTHONPATH=f"{REPO}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
     return subprocess.Popen(
         [sys.executable, "-c", "import prr3jax_entry; prr3jax_entry.main()", *args],
@@ -483,6 +483,7 @@ def start(args, tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        **popen,
     )
 
 
@@ -507,6 +508,46 @@ def open_when_read(fifo, proc, timeout=120.0) -> int:
             assert proc.poll() is None, proc.communicate()
             time.sleep(0.02)
     pytest.fail("the command never opened its parameters file")
+
+
+def processes_in(folder) -> list[int]:
+    """The processes whose working folder is ``folder`` (Linux's /proc)."""
+    pids = []
+    for entry in os.listdir("/proc"):
+        try:
+            if entry.isdigit() and os.readlink(f"/proc/{entry}/cwd") == str(folder):
+                pids.append(int(entry))
+        except OSError:  # ended meanwhile, or not ours to read
+            pass
+    return pids
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="process groups and /proc")
+@pytest.mark.parametrize("to_group", [True, False], ids=["terminal", "command"])
+def test_ctrl_c_ends_simulate_and_its_figure_worker(tmp_path, monkeypatch, to_group):
+    """A Ctrl-C at the terminal reaches the whole process group (the command and its figure
+    worker); ``kill -INT`` reaches the command alone. Either way: exit 130, one line, and no
+    process left."""
+    monkeypatch.delenv("PRR3JAX_NO_FIGURE_WORKER", raising=False)
+    args = ["simulate", "--samples", "31", "--dpi", "30", "--out", "o"]
+    proc = start(args, tmp_path, start_new_session=True)
+    end = time.monotonic() + 120
+    # the first figure is written (in the staging folder): both processes are drawing
+    while not ([pid for pid in processes_in(tmp_path) if pid != proc.pid] and any(tmp_path.rglob("*.png"))):
+        assert proc.poll() is None and time.monotonic() < end, proc.communicate()
+        time.sleep(0.01)
+    if to_group:
+        os.killpg(proc.pid, signal.SIGINT)
+    else:
+        proc.send_signal(signal.SIGINT)
+    code, stderr = finish(proc)
+    assert code == 130, stderr
+    assert len(stderr.strip().splitlines()) == 1 and "interrupted" in stderr and "Traceback" not in stderr
+    end = time.monotonic() + 30  # the worker ends with its current figure at most
+    while processes_in(tmp_path) and time.monotonic() < end:
+        time.sleep(0.05)
+    assert processes_in(tmp_path) == []
+    assert sorted(p.name for p in tmp_path.iterdir()) in ([], ["o"])
 
 
 @pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="POSIX signals and FIFOs")
