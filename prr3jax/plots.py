@@ -6,6 +6,7 @@ Built on :class:`matplotlib.figure.Figure` (no ``pyplot``, so no global figure s
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 from typing import TYPE_CHECKING, NamedTuple
@@ -184,8 +185,9 @@ def example_figure_jobs(
         path = Path(directory) / f"{stem}.{fmt}"
         if name == "overview":
             jobs.append(FigureJob(path, overview_figure, (sim, params), fmt, dpi, shareable=params is None))
-        else:
-            jobs.append(FigureJob(path, quantity_figure, (sim, name), fmt, dpi))
+        else:  # the one series it draws: what a worker is sent
+            alone = dataclasses.replace(sim, series={name: sim.series[name]})
+            jobs.append(FigureJob(path, quantity_figure, (alone, name), fmt, dpi))
     return jobs
 
 
