@@ -1045,10 +1045,31 @@ def payload_and_wrench(args) -> tuple[list[float] | None, list[float] | None]:
     return payload, wrench
 
 
+@contextlib.contextmanager
+def _quick_compilation():
+    """XLA's quick compilation (``jax_disable_most_optimizations``) while the block runs, unless
+    the environment sets ``JAX_DISABLE_MOST_OPTIMIZATIONS`` either way. For ``simulate``: its
+    programs run once, on at most ``MAX_SAMPLES`` samples, so compiling them (1-2 s less on a first
+    run) matters and running them two to three times slower (milliseconds) does not."""
+    name = "jax_disable_most_optimizations"
+    if "JAX_DISABLE_MOST_OPTIMIZATIONS" in os.environ:
+        yield
+        return
+    previous = jax.config.read(name)
+    jax.config.update(name, True)
+    try:
+        yield
+    finally:
+        jax.config.update(name, previous)
+
+
 def run_simulate(args) -> int:
     figure_format = None if args.figure_format == "none" else args.figure_format
     # the second process for the figures starts now: its start-up overlaps the loads' computation
-    with FigureWorker() if figure_format is not None else contextlib.nullcontext() as worker:
+    with (
+        _quick_compilation(),
+        FigureWorker() if figure_format is not None else contextlib.nullcontext() as worker,
+    ):
         return _simulate_with(args, figure_format, worker)
 
 

@@ -397,3 +397,30 @@ def test_module_entry_point_runs_in_float64(tmp_path):
     assert proc.returncode == 0, proc.stderr
     table = np.genfromtxt(tmp_path / "res" / "translation" / "loads.csv", delimiter=",", names=True)
     assert_columns_match(table, expected_columns("translation", 31))
+
+
+@pytest.mark.parametrize("environment", [None, "0"])
+def test_simulate_compiles_quickly_unless_the_environment_says(monkeypatch, environment):
+    """simulate's programs run once on few samples: XLA's quick compilation for the command
+    (restored after it), unless JAX_DISABLE_MOST_OPTIMIZATIONS is set in the environment."""
+    name = "jax_disable_most_optimizations"
+    seen = []
+
+    def record(*args, **kwargs):
+        seen.append(jax.config.read(name))
+        raise simulate.SimulationError("stop here")
+
+    monkeypatch.setattr(simulate, "simulate", record)
+    if environment is None:
+        monkeypatch.delenv("JAX_DISABLE_MOST_OPTIMIZATIONS", raising=False)
+    else:
+        monkeypatch.setenv("JAX_DISABLE_MOST_OPTIMIZATIONS", environment)
+    before = jax.config.read(name)
+    jax.config.update(name, False)
+    try:
+        code, _, stderr = run(["simulate", "--example", "rotation", "--out", "unused"] + FAST)
+        after = jax.config.read(name)
+    finally:
+        jax.config.update(name, before)
+    assert code == 2 and "stop here" in stderr
+    assert seen == [environment is None] and after is False
