@@ -60,7 +60,8 @@ def simulate_phases(out: str) -> dict:
     from prr3jax import plots
     from prr3jax.figure_worker import FigureWorker, save_figures
 
-    with FigureWorker() as worker:  # started before the loads, as the command does
+    # the command's compiler settings, and its figure worker started before the loads
+    with cli._quick_compilation(), FigureWorker() as worker:
         params = paper_params()
         runs = [sim.simulate(params, example) for example in sim.DEFAULT_EXAMPLES]
         t2 = time.perf_counter()

@@ -111,6 +111,12 @@ ROWS = [
     ("the same repeated `jax.grad`, unjitted core (op by op)", "eager_old_grad", None, "{:.0f}"),
     ("`prr3jax simulate`, first run (target 8 s)", "command_simulate_first", None, "{:.1f}"),
     ("`prr3jax simulate`, repeated run (target 4 s)", "command_simulate_repeated", None, "{:.1f}"),
+    (
+        "the same, every figure in one process (`PRR3JAX_NO_FIGURE_WORKER=1`, in turn)",
+        "command_simulate_repeated_one_process",
+        None,
+        "{:.1f}",
+    ),
     ("`prr3jax optimize --steps 200`, first run (target 12 s)", "command_optimize_first", None, "{:.1f}"),
     (
         "`prr3jax optimize --steps 200`, repeated run (target 6 s)",
