@@ -44,11 +44,15 @@ def test_worker_draws_the_same_files_as_this_process(runs, worker, tmp_path):
     here = _jobs(runs, tmp_path / "here", params)
     both = _jobs(runs, tmp_path / "both", params)
     assert fw.save_figures(here) == [job.path for job in here]
+    by_worker = []
+    draw = worker.draw
+    worker.draw = lambda job: by_worker.append(job.path.name) or draw(job)
     assert fw.save_figures(both, worker) == [job.path for job in both]
     drawn = _files(tmp_path / "here")
     assert len(drawn) == 18 and drawn == _files(tmp_path / "both")
     # the overviews (which draw the robot with JAX) stay here; the worker drew some of the rest
     assert [job.path.stem for job in both if not job.shareable] == ["overview", "overview"]
+    assert by_worker and "overview.png" not in by_worker
     assert worker.draw(both[0]) == drawn[str(both[0].path.relative_to(tmp_path / "both"))]
 
 
