@@ -25,6 +25,7 @@ import pytest
 import prr3jax as pj
 from prr3jax import cli, design, fileio
 from prr3jax import simulate as sim
+from prr3jax.figure_worker import available_cpus
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -523,6 +524,7 @@ def processes_in(folder) -> list[int]:
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="process groups and /proc")
+@pytest.mark.skipif(available_cpus() < 2, reason="the figure worker starts on 2 or more CPUs")
 @pytest.mark.parametrize("to_group", [True, False], ids=["terminal", "command"])
 def test_ctrl_c_ends_simulate_and_its_figure_worker(tmp_path, monkeypatch, to_group):
     """A Ctrl-C at the terminal reaches the whole process group (the command and its figure
