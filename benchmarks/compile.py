@@ -15,7 +15,6 @@ are most of the test suite's time, of a first eager gradient and of a first comm
 from __future__ import annotations
 
 import argparse
-import os
 import time
 
 import jax
@@ -27,8 +26,6 @@ from timing import Results, add_record_options  # noqa: E402
 
 import prr3jax as pj  # noqa: E402
 from prr3jax import newton_euler  # noqa: E402
-
-TRUE = ("1", "y", "yes", "t", "true", "on")
 
 
 def programs(motion):
@@ -74,8 +71,7 @@ def main() -> None:
     results = Results(args, "compile.py")
     params = pj.paper_params()
     motion = pj.paper_motion(jnp.linspace(0.0, 3.0, args.poses), "translation")
-    # the flag as JAX reads it (its bool_env: these words are true, anything else false)
-    quick = os.environ.get("JAX_DISABLE_MOST_OPTIMIZATIONS", "").strip().lower() in TRUE
+    quick = jax.config.read("jax_disable_most_optimizations")  # as JAX parsed the environment
     setting = "quick compile (JAX_DISABLE_MOST_OPTIMIZATIONS=1)" if quick else "users' compiler settings"
     print(f"{args.poses} poses of the translation example, float64, {setting}")
     print(f"{'program':<24} {'jaxpr eqns':>10} {'trace s':>8} {'lower s':>8} {'compile s':>9}")

@@ -43,7 +43,10 @@ def test_worker_draws_the_same_files_as_this_process(runs, worker, tmp_path):
     params = paper_params()
     here = _jobs(runs, tmp_path / "here", params)
     both = _jobs(runs, tmp_path / "both", params)
-    assert fw.save_figures(here) == [job.path for job in here]
+    drawn_here = [
+        plots.save_example_figures(r, tmp_path / "here" / r.example, "png", 40, params=params) for r in runs
+    ]
+    assert sum(drawn_here, []) == [job.path for job in here]
     by_worker = []
     draw = worker.draw
     worker.draw = lambda job: by_worker.append(job.path.name) or draw(job)
