@@ -2,9 +2,9 @@
 persistent compilation cache per test session.
 
 Quick compilation (``JAX_DISABLE_MOST_OPTIMIZATIONS=1``: LLVM at optimisation level 0, no
-expensive passes, and the two XLA:CPU options of ``QUICK_XLA_FLAGS``): the suite compiles
+expensive passes, and the XLA:CPU option of ``QUICK_XLA_FLAGS``): the suite compiles
 thousands of programs and runs most of them on a few hundred poses, so compiling is most of its
-time. The settings cut a dynamics gradient's compile two- to threefold and run it slower, which
+time. The settings cut a dynamics gradient's compile about twofold and run it slower, which
 small shapes don't notice; they hold for the processes the tests start too (they inherit the
 environment), so results compared across processes come from the same compiler settings.
 ``JAX_DISABLE_MOST_OPTIMIZATIONS=0 python -m pytest ...`` runs the suite with the compiler
@@ -25,16 +25,14 @@ import tempfile
 os.environ.setdefault("JAX_DISABLE_MOST_OPTIMIZATIONS", "1")  # read when JAX is imported, just below
 _QUICK = os.environ["JAX_DISABLE_MOST_OPTIMIZATIONS"].strip().lower() in ("1", "y", "yes", "t", "true", "on")
 
-#: XLA:CPU options that halve the compile time of the large programs (the dynamics' derivatives)
-#: and slow their runs, which the suite's small shapes don't notice: kernels that share inputs
-#: fused into one, and the older loop emitters. Process-wide (read when JAX starts its CPU
-#: backend, after this file) and inherited by the processes the tests start; an option named in
-#: the environment's own XLA_FLAGS is left as it is there.
-QUICK_XLA_FLAGS = {
-    "xla_cpu_use_fusion_emitters": "false",
-    "xla_backend_extra_options": "xla_cpu_use_multi_output_fusion",
-}
-_SAVED_XLA_FLAGS = os.environ.get("XLA_FLAGS")
+#: XLA:CPU options that cut the compile time of the large programs (the dynamics' derivatives) by
+#: a third to a half and slow their runs, which the suite's small shapes don't notice: kernels
+#: that share inputs fused into one kernel. Process-wide (read when JAX starts its CPU backend,
+#: after this file) and inherited by the processes the tests start; an option named in the
+#: environment's own XLA_FLAGS is left as it is there.
+QUICK_XLA_FLAGS = {"xla_backend_extra_options": "xla_cpu_use_multi_output_fusion"}
+#: XLA_FLAGS as the environment gave it (None: unset), for the tests that need the users' fusion.
+ENVIRONMENT_XLA_FLAGS = os.environ.get("XLA_FLAGS")
 if _QUICK:
     _flags = os.environ.get("XLA_FLAGS", "")
     _added = [f"--{name}={value}" for name, value in QUICK_XLA_FLAGS.items() if name not in _flags]
@@ -66,7 +64,7 @@ _CACHE_ENV = {
     "JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES": "0",
     SESSION_CACHE_ENV: _CACHE_DIR,
 }
-_SAVED_ENV = {name: os.environ.get(name) for name in _CACHE_ENV} | {"XLA_FLAGS": _SAVED_XLA_FLAGS}
+_SAVED_ENV = {name: os.environ.get(name) for name in _CACHE_ENV} | {"XLA_FLAGS": ENVIRONMENT_XLA_FLAGS}
 os.environ.update(_CACHE_ENV)
 jax.config.update("jax_compilation_cache_dir", _CACHE_DIR)
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0)

@@ -57,7 +57,7 @@ def test_the_quick_test_session_compiles_with_its_xla_options():
 
     if not jax.config.read("jax_disable_most_optimizations"):
         pytest.skip("the session runs with the users' compiler settings")
-    for name, value in QUICK_XLA_FLAGS.items():
+    for name in QUICK_XLA_FLAGS:
         assert f"--{name}=" in os.environ["XLA_FLAGS"], name
     text = jax.jit(lambda x: (jnp.sin(x) * 2, jnp.sin(x) + 1)).lower(jnp.ones(64)).compile().as_text()
     assert re.search(r"= \([^)]*\) fusion\(", text), text
