@@ -2,13 +2,12 @@
 persistent compilation cache per test session.
 
 Quick compilation (``JAX_DISABLE_MOST_OPTIMIZATIONS=1``: LLVM at optimisation level 0, no
-expensive passes, and the XLA:CPU option of ``QUICK_XLA_FLAGS``): the suite compiles
-thousands of programs and runs most of them on a few hundred poses, so compiling is most of its
-time. The settings cut a dynamics gradient's compile about twofold and run it slower, which
-small shapes don't notice; they hold for the processes the tests start too (they inherit the
-environment), so results compared across processes come from the same compiler settings.
-``JAX_DISABLE_MOST_OPTIMIZATIONS=0 python -m pytest ...`` runs the suite with the compiler
-settings users get.
+expensive passes): the suite compiles several hundred programs and runs most of them on a few
+hundred poses, so compiling is most of its time. The setting cuts a dynamics gradient's compile
+by a quarter or more and runs it two to three times slower, which small shapes don't notice; it
+holds for the processes the tests start too (they inherit the environment), so results compared
+across processes come from the same compiler settings. ``JAX_DISABLE_MOST_OPTIMIZATIONS=0 python
+-m pytest ...`` runs the suite with the compiler settings users get.
 
 The cache is a temporary folder created by the session's first process (the controller under
 pytest-xdist) and removed when that process's session ends. Its xdist workers, and the processes
@@ -23,20 +22,6 @@ import shutil
 import tempfile
 
 os.environ.setdefault("JAX_DISABLE_MOST_OPTIMIZATIONS", "1")  # read when JAX is imported, just below
-_QUICK = os.environ["JAX_DISABLE_MOST_OPTIMIZATIONS"].strip().lower() in ("1", "y", "yes", "t", "true", "on")
-
-#: XLA:CPU options that cut the compile time of the large programs (the dynamics' derivatives) by
-#: a third to a half and slow their runs, which the suite's small shapes don't notice: kernels
-#: that share inputs fused into one kernel. Process-wide (read when JAX starts its CPU backend,
-#: after this file) and inherited by the processes the tests start; an option named in the
-#: environment's own XLA_FLAGS is left as it is there.
-QUICK_XLA_FLAGS = {"xla_backend_extra_options": "xla_cpu_use_multi_output_fusion"}
-#: XLA_FLAGS as the environment gave it (None: unset), for the tests that need the users' fusion.
-ENVIRONMENT_XLA_FLAGS = os.environ.get("XLA_FLAGS")
-if _QUICK:
-    _flags = os.environ.get("XLA_FLAGS", "")
-    _added = [f"--{name}={value}" for name, value in QUICK_XLA_FLAGS.items() if name not in _flags]
-    os.environ["XLA_FLAGS"] = " ".join([_flags, *_added]).strip()
 
 import jax  # noqa: E402
 import pytest  # noqa: E402
@@ -48,6 +33,7 @@ os.environ.setdefault("PRR3JAX_NO_CACHE", "1")
 
 jax.config.update("jax_enable_x64", True)
 # the same again, should a plugin have imported JAX before this file
+_QUICK = os.environ["JAX_DISABLE_MOST_OPTIMIZATIONS"].strip().lower() in ("1", "y", "yes", "t", "true", "on")
 jax.config.update("jax_disable_most_optimizations", _QUICK)
 
 #: The session's cache folder, for its xdist workers (set by the process that created it).
@@ -64,7 +50,7 @@ _CACHE_ENV = {
     "JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES": "0",
     SESSION_CACHE_ENV: _CACHE_DIR,
 }
-_SAVED_ENV = {name: os.environ.get(name) for name in _CACHE_ENV} | {"XLA_FLAGS": ENVIRONMENT_XLA_FLAGS}
+_SAVED_ENV = {name: os.environ.get(name) for name in _CACHE_ENV}
 os.environ.update(_CACHE_ENV)
 jax.config.update("jax_compilation_cache_dir", _CACHE_DIR)
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0)

@@ -43,21 +43,3 @@ def test_the_test_session_shares_one_temporary_cache_folder():
     assert os.path.isdir(path)
     assert os.path.commonpath([path, tempfile.gettempdir()]) == tempfile.gettempdir()
     assert os.path.commonpath([path, os.path.expanduser("~")]) != os.path.expanduser("~")
-
-
-def test_the_quick_test_session_compiles_with_its_xla_options():
-    """tests/conftest.py's XLA:CPU options reach the CPU backend (they are read when it starts):
-    two outputs that share an input come out of one multi-output fusion."""
-    import re
-
-    import jax
-    import jax.numpy as jnp
-
-    from tests.conftest import QUICK_XLA_FLAGS
-
-    if not jax.config.read("jax_disable_most_optimizations"):
-        pytest.skip("the session runs with the users' compiler settings")
-    for name in QUICK_XLA_FLAGS:
-        assert f"--{name}=" in os.environ["XLA_FLAGS"], name
-    text = jax.jit(lambda x: (jnp.sin(x) * 2, jnp.sin(x) + 1)).lower(jnp.ones(64)).compile().as_text()
-    assert re.search(r"= \([^)]*\) fusion\(", text), text

@@ -9,17 +9,12 @@ batches (2 and 1, the last partial).
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
-
 import jax
 import numpy as np
 import pytest
 
 import prr3jax as pj
 from prr3jax import distributed, distributed_demo
-from tests.conftest import ENVIRONMENT_XLA_FLAGS
 
 
 def _gloo() -> bool:
@@ -36,33 +31,12 @@ needs_gloo = pytest.mark.skipif(
 
 
 @pytest.fixture(scope="module")
-def users_fusion():
-    """The environment's XLA_FLAGS, without the test session's multi-output fusion (tests/conftest.py)
-    for the processes these tests start: with it, XLA fuses a multi-process program differently
-    from the one-process program, and the results differ in the last bits (seen: the sweep's)."""
-    with pytest.MonkeyPatch.context() as patch:
-        if ENVIRONMENT_XLA_FLAGS is None:
-            patch.delenv("XLA_FLAGS", raising=False)
-        else:
-            patch.setenv("XLA_FLAGS", ENVIRONMENT_XLA_FLAGS)
-        yield
+def one_process():
+    return distributed_demo.compute()[0]
 
 
 @pytest.fixture(scope="module")
-def one_process(users_fusion, tmp_path_factory):
-    path = tmp_path_factory.mktemp("one_process") / "result.npz"
-    script = (
-        "import sys, jax, numpy as np; from prr3jax import distributed_demo; "
-        "jax.config.update('jax_enable_x64', True); np.savez(sys.argv[1], **distributed_demo.compute()[0])"
-    )
-    env = {**os.environ, "JAX_PLATFORMS": "cpu"}
-    proc = subprocess.run([sys.executable, "-c", script, str(path)], env=env, capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    return dict(np.load(path))
-
-
-@pytest.fixture(scope="module")
-def two_processes(users_fusion, tmp_path_factory):
+def two_processes(tmp_path_factory):
     # the workers compile their own programs (a multi-process program is not the one-process
     # program of the session's cache); the timeout makes a hang fail instead of block
     path = distributed_demo.launch(2, tmp_path_factory.mktemp("distributed"), timeout=300)
@@ -103,10 +77,14 @@ def test_one_process_keeps_its_work_and_rejects_foreign_devices():
         distributed.split_devices(["cpu:0"])
 
 
-def test_sweep_in_shares_on_one_process_equals_the_plain_sweep():
+def test_sweep_in_shares_on_one_process_equals_the_plain_sweep(one_process):
     # the share-and-gather path of sweep, run by one process (its share is every batch)
     *_, problem, designs = distributed_demo.inputs()
     shared = pj.sweep(problem, designs, batch_size=4, all_processes=True)
-    plain = pj.sweep(problem, designs, batch_size=4)
-    assert sorted(shared) == sorted(plain)
-    assert distributed_demo.identical(shared, plain) == []
+    assert (
+        distributed_demo.identical(
+            {f"sweep[{k!r}]": v for k, v in shared.items()},
+            {k: v for k, v in one_process.items() if k.startswith("sweep")},
+        )
+        == []
+    )

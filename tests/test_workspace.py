@@ -126,7 +126,7 @@ def test_one_and_four_devices_agree(dynamic_map, tmp_path):
         np.savez({str(tmp_path / "four.npz")!r}, *[np.asarray(a) for a in jax.tree.leaves(m)])
         """
     )
-    # the session's XLA flags kept (the maps are compared to rounding)
+    # the environment's XLA flags kept: the one-device map in this process compiled with them too
     flags = f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=4"
     env = dict(os.environ, XLA_FLAGS=flags.strip(), JAX_PLATFORMS="cpu")
     proc = subprocess.run(
