@@ -60,7 +60,7 @@ def write_atomically(out: str | os.PathLike, write: Callable[[Path], Sequence[st
     out = Path(os.path.abspath(out))
     if out.is_symlink():  # swap the folder the link points to, keep the link
         out = Path(os.path.realpath(out))
-    if out.exists() and not out.is_dir():
+    if _is_other_than_folder(out):
         raise OutputError(f"cannot write to {out}: it is a file, not a directory")
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -82,6 +82,16 @@ def write_atomically(out: str | os.PathLike, write: Callable[[Path], Sequence[st
     finally:
         _STAGING.discard(staging)
         shutil.rmtree(staging, ignore_errors=True)
+
+
+def _is_other_than_folder(out: Path) -> bool:
+    """Whether ``out`` exists and is not a folder, from one ``stat``: another writer may be
+    swapping ``out`` meanwhile (not locked here), and ``exists()`` then ``is_dir()`` could see it
+    before and after it is renamed aside, and call a folder a file."""
+    try:
+        return not stat.S_ISDIR(os.stat(out).st_mode)
+    except OSError:  # absent, or unreachable (the steps after say why)
+        return False
 
 
 #: Output folders put in place by :func:`write_atomically` in this process, in order; and the

@@ -387,16 +387,21 @@ def test_two_concurrent_writers_leave_one_complete_set(tmp_path, monkeypatch):
     slow_renames(monkeypatch)
     out = tmp_path / "out"
     names = [f"file{i}" for i in range(6)]
-    for round_ in range(8):
+    # the second writer starts a little later each round, so that its first look at ``out`` falls
+    # at every moment of the first one's swap (``out`` renamed aside, the new folder renamed in):
+    # a check in two steps, exists() then is_dir(), once took the folder for a file there
+    for round_ in range(16):
         errors = []
 
-        def go(tag, errors=errors):
+        def go(tag, delay, errors=errors):
+            time.sleep(delay)
             try:
                 fileio.write_atomically(out, writer(tag, names))
             except BaseException as exc:  # pragma: no cover - reported below
                 errors.append(exc)
 
-        threads = [threading.Thread(target=go, args=(f"run{round_}{k}",)) for k in "ab"]
+        delays = {"a": 0.0, "b": 0.0005 * round_}
+        threads = [threading.Thread(target=go, args=(f"run{round_}{k}", delays[k])) for k in "ab"]
         for t in threads:
             t.start()
         for t in threads:
