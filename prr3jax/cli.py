@@ -1366,7 +1366,14 @@ def main(argv=None) -> int:
 
     While a command runs, SIGINT (Ctrl-C) ends the process at once with status 130 and one line
     on stderr that says whether the output was already in place (:func:`_interrupted`); a
-    ``KeyboardInterrupt`` raised otherwise gets the same line and status."""
+    ``KeyboardInterrupt`` raised otherwise gets the same line and status. The SIGINT handler
+    that was there before is put back on return."""
+    return _main(argv, restore_handler=True)
+
+
+def _main(argv, restore_handler: bool) -> int:
+    """:func:`main`; with ``restore_handler=False`` (:func:`entry`, which exits right after) the
+    command's SIGINT handler stays, so a Ctrl-C after the output is in place still says so."""
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -1400,7 +1407,7 @@ def main(argv=None) -> int:
         print(f"{prefix}: rerun with --debug for the traceback", file=sys.stderr)
         return EXIT_INTERNAL
     finally:
-        if previous is not None:
+        if restore_handler and previous is not None:
             signal.signal(signal.SIGINT, previous)
 
 
@@ -1453,9 +1460,11 @@ def _exit(code: int, line: str | None = None) -> None:
 
 def entry() -> None:
     """The console script ``prr3jax`` and ``python -m prr3jax``: :func:`main`, then exit at once
-    (JAX's exit handlers are skipped, so a late Ctrl-C cannot print a traceback from them)."""
+    (JAX's exit handlers are skipped, so a late Ctrl-C cannot print a traceback from them). The
+    command's SIGINT handler stays until the exit: put back, the start-up one would report
+    "nothing written" for a Ctrl-C that comes after the output was put in place."""
     try:
-        code = main()
+        code = _main(None, restore_handler=False)
     except KeyboardInterrupt:  # before main's handler was set
         _exit(EXIT_INTERRUPTED, "prr3jax: interrupted; nothing written, earlier results left as they were")
     _exit(code)

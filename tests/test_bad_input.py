@@ -13,6 +13,7 @@ import signal
 import stat
 import subprocess
 import sys
+import textwrap
 import threading
 import time
 from pathlib import Path
@@ -514,6 +515,45 @@ def open_when_read(fifo, proc, timeout=120.0) -> int:
             assert proc.poll() is None, proc.communicate()
             time.sleep(0.02)
     pytest.fail("the command never opened its parameters file")
+
+
+def test_ctrl_c_right_after_the_output_is_in_place_says_it_was_written(tmp_path):
+    """A SIGINT between the command's return and the process's exit (sent from a patched exit,
+    so the moment is certain) is reported by the command's handler: the output was written, and
+    the folder it names is complete. (The start-up handler, put back there before, said
+    "nothing written".)"""
+    script = textwrap.dedent(
+        """
+        import os, signal, sys
+        import prr3jax_entry
+        from prr3jax import cli
+
+        real = cli._exit
+
+        def late(code, line=None):
+            cli._exit = real
+            os.kill(os.getpid(), signal.SIGINT)  # handled before the next line runs
+            real(code, line)
+
+        cli._exit = late
+        prr3jax_entry.main()
+        """
+    )
+    args = ["simulate", "--example", "rotation", "--samples", "31", "--figure-format", "none", "--out", "o"]
+    env = dict(os.environ, PYTHONPATH=f"{REPO}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
+    proc = subprocess.run(
+        [sys.executable, "-c", script, *args],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 130, proc.stderr
+    assert proc.stderr.strip().splitlines() == [
+        "prr3jax simulate: interrupted after the output was written: o/ holds this run's complete results"
+    ], proc.stderr
+    assert (tmp_path / "o" / "rotation" / "loads.csv").is_file()
 
 
 def processes_in(folder) -> list[int]:
