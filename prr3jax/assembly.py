@@ -33,6 +33,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from ._entry import entry
 from .kinematics import check_params
 from .model import RobotParams
 
@@ -204,6 +205,23 @@ def _one(params: RobotParams, lam) -> AssemblyModes:
     )
 
 
+def _check_one_design(params) -> RobotParams:
+    params = check_params(params)
+    if any(jnp.ndim(getattr(params, name)) > 1 for name in ("rod_length", "slider_length")):
+        raise ValueError("forward_kinematics_all: params must be one design (leg fields of shape (3,))")
+    return params
+
+
+def _check_lam(lam) -> jax.Array:
+    lam = jnp.asarray(lam)
+    if not jnp.issubdtype(lam.dtype, jnp.floating):
+        lam = lam.astype(jnp.zeros(()).dtype)
+    if lam.ndim == 0 or lam.shape[-1] != 3:
+        raise ValueError(f"forward_kinematics_all: lam must have shape (..., 3), got {lam.shape}")
+    return lam
+
+
+@entry(params=_check_one_design, lam=_check_lam)
 def forward_kinematics_all(params: RobotParams, lam) -> AssemblyModes:
     """Every platform pose that closes the three rods for actuator positions ``lam`` (``(..., 3)``),
     whatever working modes of eq. (5) they imply (method: module docstring).
@@ -213,14 +231,7 @@ def forward_kinematics_all(params: RobotParams, lam) -> AssemblyModes:
     Composes with ``jax.jit`` and ``jax.vmap``. Not differentiable through the mode search (use
     :func:`prr3jax.forward_kinematics` from a mode's pose for derivatives).
     """
-    params = check_params(params)
-    lam = jnp.asarray(lam)
-    if not jnp.issubdtype(lam.dtype, jnp.floating):
-        lam = lam.astype(jnp.zeros(()).dtype)
-    if lam.ndim == 0 or lam.shape[-1] != 3:
-        raise ValueError(f"forward_kinematics_all: lam must have shape (..., 3), got {lam.shape}")
-    if any(jnp.ndim(getattr(params, name)) > 1 for name in ("rod_length", "slider_length")):
-        raise ValueError("forward_kinematics_all: params must be one design (leg fields of shape (3,))")
+    params, lam = _check_one_design(params), _check_lam(lam)
     lam = lam.astype(jnp.result_type(lam, params.rod_length))
     fn = lambda x: _one(params, x)  # noqa: E731
     for _ in range(lam.ndim - 1):

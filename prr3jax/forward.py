@@ -39,6 +39,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import kinematics as kin
+from ._entry import entry
 from .dynamics import inverse_dynamics
 from .fileio import UserError
 from .friction import Friction, check_friction, guide_friction
@@ -148,6 +149,18 @@ def _check_single_design(params: RobotParams, what: str) -> RobotParams:
     return params
 
 
+def _check_optional_wrench(wrench):
+    return None if wrench is None else kin.check_vector3("wrench", wrench)
+
+
+_POSE_VEL = dict(
+    pose=functools.partial(kin.check_vector3, "pose"),
+    vel=functools.partial(kin.check_vector3, "vel"),
+    wrench=_check_optional_wrench,
+)
+
+
+@entry(params=functools.partial(_check_single_design, what="task_space_dynamics"), **_POSE_VEL)
 def task_space_dynamics(params: RobotParams, pose, vel, wrench=None) -> TaskSpaceDynamics:
     """``M(x)``, ``h(x, x')`` with ``J^T f10 = M x'' + h``, and ``A``, ``b`` with ``f10 = A x'' + b``
     (module docstring): exact, batched over the
@@ -201,6 +214,12 @@ def _forward_one(params, pose, vel, actuator, wrench, friction) -> PlatformAccel
     return PlatformAcceleration(jnp.where(ok, acc, jnp.nan), aff.flags, converged)
 
 
+@entry(
+    params=functools.partial(_check_single_design, what="forward_dynamics"),
+    actuator=functools.partial(kin.check_vector3, "actuator"),
+    friction=check_friction,
+    **_POSE_VEL,
+)
 def forward_dynamics(
     params: RobotParams, pose, vel, actuator, *, wrench=None, friction: Friction | None = None
 ) -> PlatformAcceleration:

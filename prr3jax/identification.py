@@ -34,7 +34,6 @@ from .progress import progress
 from .regressor import (
     LOAD_NAMES,
     BaseParameters,
-    _regressor_jit,
     base_parameters_from_regressor,
     inertial_parameters,
     load_regressor,
@@ -86,7 +85,7 @@ class Identification:
     def predict(self, motion: PlatformMotion) -> np.ndarray:
         """The identified model's loads of the same rows for any motion, ``(..., len(rows))``,
         from the base parameters alone (the geometry and gravity of the reference params)."""
-        y = np.asarray(_regressor_jit(self.reference, motion))[..., list(self.rows), :]
+        y = np.asarray(load_regressor(self.reference, motion))[..., list(self.rows), :]
         return y[..., list(self.basis.leading)] @ self.base
 
     @property
@@ -133,7 +132,7 @@ def identify(
     Samples with a NaN measurement or a flagged pose are dropped with a warning.
     """
     idx = row_indices(rows)
-    y = np.array(_regressor_jit(params, motion), dtype=float)
+    y = np.array(load_regressor(params, motion), dtype=float)
     if y.ndim != 3:
         raise ValueError(f"identify: expected a motion of shape (T, 3), got regressor shape {y.shape}")
     t = y.shape[0]

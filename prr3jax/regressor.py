@@ -76,6 +76,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import kinematics as kin
+from ._entry import entry
 from .dynamics import inverse_dynamics
 from .model import LEG_NAMES, RobotParams
 from .motion import PlatformMotion
@@ -177,6 +178,7 @@ def _reference_pi(dtype) -> jax.Array:
     return jnp.asarray(np.concatenate([leg, leg, leg, [1.0, 0.0, 0.0, 1.0]]), dtype)
 
 
+@entry(static_argnames=("method", "serial_tol", "parallel_tol"), params=kin.check_params)
 def load_regressor(
     params: RobotParams,
     motion: PlatformMotion,
@@ -311,9 +313,6 @@ def base_parameters_from_regressor(y, rows="actuator", *, rtol: float = 1e-8) ->
     )
 
 
-_regressor_jit = jax.jit(load_regressor, static_argnames=("method",))
-
-
 def base_parameters(
     params: RobotParams, motion: PlatformMotion, rows="actuator", *, rtol: float = 1e-8
 ) -> BaseParameters:
@@ -321,4 +320,4 @@ def base_parameters(
     over ``motion``: rank, ``matrix`` (``base = matrix @ pi``), ``names`` in words. Computed by
     an SVD of the stacked column-scaled regressor; singular values below ``rtol`` times the largest
     count as zero (module docstring: which groupings arise and why)."""
-    return base_parameters_from_regressor(_regressor_jit(params, motion), rows, rtol=rtol)
+    return base_parameters_from_regressor(load_regressor(params, motion), rows, rtol=rtol)

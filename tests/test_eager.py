@@ -66,6 +66,14 @@ def _calls(params, motion, wrench):
         (pj.forward_kinematics, (params, legs.lam[0]), dict(iterations=20)),
         (pj.mechanical_energy, (params, pose, vel), {}),
         (pj.energy_rate, (params, motion), {}),
+        (pj.forward_kinematics_all, (params, legs.lam[0]), {}),
+        (pj.task_space_dynamics, (params, pose, vel), dict(wrench=wrench)),
+        (
+            pj.forward_dynamics,
+            (params, pose, vel, loads.actuator),
+            dict(friction=pj.Friction(0.1, 2.0, 1e-3)),
+        ),
+        (pj.load_regressor, (params, motion), dict(method="newton_euler")),
     ]
 
 
@@ -79,9 +87,16 @@ def _core(fn):
     return run
 
 
+#: Entry points whose unjitted run dispatches loops and nested derivatives op by op (15-30 s
+#: each): their own test files check them, through the entry point, against independent
+#: references (a dense scan of the assembly modes, Newton-Euler, finite differences).
+_LOOP_HEAVY = {"forward_kinematics_all", "task_space_dynamics", "forward_dynamics", "load_regressor"}
+
+
 def test_entries_equal_unjitted_core(case):
     for fn, args, kwargs in _calls(*case):
-        _same(fn(*args, **kwargs), _core(fn)(*args, **kwargs))
+        if fn.__name__ not in _LOOP_HEAVY:
+            _same(fn(*args, **kwargs), _core(fn)(*args, **kwargs))
 
 
 def test_second_call_does_not_compile(case):
@@ -120,6 +135,10 @@ def test_errors_raised_eagerly_with_the_same_messages(case):
         (pj.forward_kinematics, (params, np.zeros(4)), {}),
         (pj.forward_kinematics, (params, np.zeros(3), np.zeros(2)), {}),
         (pj.mechanical_energy, (params, pose, np.zeros((N, 1))), {}),
+        (pj.forward_kinematics_all, (params, np.zeros(2)), {}),
+        (pj.task_space_dynamics, (params, pose, np.zeros((N, 2))), {}),
+        (pj.forward_dynamics, (params, pose, pose, pose), dict(friction="rough")),
+        (pj.load_regressor, ("not params", motion), {}),
     ]
     for fn, args, kwargs in bad:
         with pytest.raises((TypeError, ValueError)) as core_error:
