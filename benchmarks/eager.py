@@ -6,7 +6,9 @@ library's own compiled program). The old route is the unjitted core, dispatched 
 points it is the public function itself). First calls are timed in fresh subprocesses (one per
 route, so neither warms the other's caches); repeated calls are medians, side by side in one
 process. Float64, the paper's translation example on 301 samples; the gradient objective is
-``max |f10 of leg A|`` with respect to every design parameter.
+``max |f10 of leg A|`` with respect to every design parameter. The same for the assembly modes
+(``prr3jax.forward_kinematics_all`` of one actuator position; its old route ran its loops op by op
+and compiled them again on every call).
 
     python benchmarks/eager.py [--repeats 20] [--record]
 
@@ -45,6 +47,17 @@ def routes():
     return {"new": new, "old": lambda p, m: core(p, m)[0]}
 
 
+#: Actuator positions with six assembly modes (the paper's design).
+LAM = (-0.033, 0.048, 0.188)
+
+
+def modes_routes():
+    """``{route: forward_kinematics_all}``, as :func:`routes`."""
+    new = prr3jax.forward_kinematics_all
+    core = getattr(new, "__wrapped__", None)
+    return {"old": new} if core is None else {"new": new, "old": core}
+
+
 def problem():
     params = prr3jax.paper_params()
     motion = prr3jax.paper_motion(jnp.linspace(0.0, 3.0, 301), "translation")
@@ -69,7 +82,9 @@ def first_calls(route: str) -> dict:
     t1 = time.perf_counter()
     block(jax.grad(objective(forward, motion))(params))
     t2 = time.perf_counter()
-    return {"first_forward_s": t1 - t0, "first_grad_s": t2 - t1}
+    block(modes_routes()[route](params, jnp.asarray(LAM)))
+    t3 = time.perf_counter()
+    return {"first_forward_s": t1 - t0, "first_grad_s": t2 - t1, "first_modes_s": t3 - t2}
 
 
 def main(argv=None):
@@ -100,11 +115,19 @@ def main(argv=None):
             "forward_s": median_time(lambda f=forward: block(f(params, motion)), args.repeats),
             "grad_s": median_time(lambda g=grad: block(g(params)), max(3, args.repeats // 4)),
         }
-    print(f"{'route':6} {'1st forward':>12} {'forward':>10} {'1st grad':>10} {'grad':>10}")
+        modes, lam = modes_routes()[route], jnp.asarray(LAM)
+        block(modes(params, lam))
+        repeats = max(3, args.repeats // 4)
+        rows[route]["modes_s"] = median_time(lambda m=modes, x=lam: block(m(params, x)), repeats)
+    print(
+        f"{'route':6} {'1st forward':>12} {'forward':>10} {'1st grad':>10} {'grad':>10} "
+        f"{'1st modes':>10} {'modes':>10}"
+    )
     for route, r in rows.items():
         print(
             f"{route:6} {r['first_forward_s']:11.3f}s {r['forward_s'] * 1e3:8.2f}ms "
-            f"{r['first_grad_s']:9.3f}s {r['grad_s'] * 1e3:8.2f}ms"
+            f"{r['first_grad_s']:9.3f}s {r['grad_s'] * 1e3:8.2f}ms "
+            f"{r['first_modes_s']:9.3f}s {r['modes_s'] * 1e3:8.2f}ms"
         )
     results = Results(args, "eager.py")
     words = {
@@ -116,6 +139,8 @@ def main(argv=None):
         "forward_s": "repeated call (median), 301 poses",
         "first_grad_s": "first jax.grad of max|f10 of leg A| in a fresh process (after the first call)",
         "grad_s": "repeated jax.grad of max|f10 of leg A| (median)",
+        "first_modes_s": "first forward_kinematics_all of one lam in a fresh process (after the gradient)",
+        "modes_s": "repeated forward_kinematics_all of one lam (median)",
     }
     for route, r in rows.items():
         for key, text in what.items():
