@@ -87,9 +87,10 @@ def _core(fn):
     return run
 
 
-#: Entry points whose unjitted run dispatches loops and nested derivatives op by op (15-30 s
-#: each): their own test files check them, through the entry point, against independent
-#: references (a dense scan of the assembly modes, Newton-Euler, finite differences).
+#: Entry points whose unjitted run dispatches loops and nested derivatives op by op (3.5-31 s
+#: each on the 2-core machine, 8 poses): their own test files check them, through the entry
+#: point, against independent references (a dense scan of the assembly modes, Newton-Euler,
+#: finite differences).
 _LOOP_HEAVY = {"forward_kinematics_all", "task_space_dynamics", "forward_dynamics", "load_regressor"}
 
 
