@@ -98,8 +98,9 @@ def _check_motion(motion) -> PlatformMotion:
     return PlatformMotion(pose.astype(dtype), vel.astype(dtype), acc.astype(dtype))
 
 
-def _check_wrench_value(wrench):
-    """:func:`_check_wrench` at the Python boundary (the dtype follows the motion's inside)."""
+def check_wrench(wrench):
+    """A wrench ``(..., 3)`` ``(Fx, Fy, Mz about G)`` at the Python boundary, or None; a clear
+    error naming ``wrench`` otherwise (the dtype follows the motion's inside)."""
     return None if wrench is None else _check_wrench(wrench, jnp.asarray(wrench))
 
 
@@ -110,7 +111,7 @@ def _check_method(method):
 
 
 #: The eager checks of the public routines; their non-array options are static under ``jit``.
-_LOADS_CHECKS = dict(params=kin.check_params, motion=_check_motion, wrench=_check_wrench_value)
+_LOADS_CHECKS = dict(params=kin.check_params, motion=_check_motion, wrench=check_wrench)
 _LOADS_OPTIONS = ("method", "serial_tol", "parallel_tol")
 
 

@@ -40,7 +40,7 @@ import numpy as np
 
 from . import kinematics as kin
 from ._entry import entry
-from .dynamics import inverse_dynamics
+from .dynamics import check_wrench, inverse_dynamics
 from .fileio import UserError
 from .friction import Friction, check_friction, guide_friction
 from .model import RobotParams
@@ -149,14 +149,10 @@ def _check_single_design(params: RobotParams, what: str) -> RobotParams:
     return params
 
 
-def _check_optional_wrench(wrench):
-    return None if wrench is None else kin.check_vector3("wrench", wrench)
-
-
 _POSE_VEL = dict(
     pose=functools.partial(kin.check_vector3, "pose"),
     vel=functools.partial(kin.check_vector3, "vel"),
-    wrench=_check_optional_wrench,
+    wrench=check_wrench,
 )
 
 
