@@ -26,6 +26,7 @@ import functools
 import json
 import math
 import os
+import threading
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import NamedTuple
@@ -698,7 +699,10 @@ def _loss(problem: Problem, z):
     return m["smooth_objective"] / problem.scale + problem.penalty * m["penalty"], m
 
 
-_evaluate_jit = jax.jit(evaluate)
+#: XLA's quick settings (as ``JAX_DISABLE_MOST_OPTIMIZATIONS``) for the evaluations run once per
+#: problem (:func:`make_problem`'s, the last iterate's, :func:`verify_design`'s).
+_RUN_ONCE = {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
+_evaluate_jit = jax.jit(evaluate, compiler_options=_RUN_ONCE)
 
 
 @functools.partial(jax.jit, static_argnames="batch_size")
@@ -1111,6 +1115,13 @@ def config_steps(path: str | os.PathLike, default: int = 200) -> int:
 DENSE_GRID = {"rings": 20, "points": 120, "phis": 21, "samples": 301}
 
 
+def _dense_problem(problem: Problem, grid: dict) -> Problem:
+    """``problem`` with its task sampled on ``grid`` (all keys of :data:`DENSE_GRID`)."""
+    sampling = {k: grid[k] for k in ("rings", "points", "phis")}
+    task = paper_task(grid["samples"], dict(problem.task_spec)["examples"], problem.workspace, **sampling)
+    return dataclasses.replace(problem, task=task)
+
+
 def verify_design(problem: Problem, x, **grid) -> dict:
     """Check every constraint of ``problem`` at variables ``x`` on a dense grid (``grid``: keys of
     :data:`DENSE_GRID`), not only at the optimiser's samples: the task's motions at ``samples``
@@ -1123,10 +1134,8 @@ def verify_design(problem: Problem, x, **grid) -> dict:
             f"verify_design: unknown grid key(s) {sorted(unknown)}; expected {', '.join(DENSE_GRID)}"
         )
     grid = {**DENSE_GRID, **grid}
-    spec = dict(problem.task_spec)
-    sampling = {k: grid[k] for k in ("rings", "points", "phis")}
-    task = paper_task(grid["samples"], spec["examples"], problem.workspace, **sampling)
-    dense = dataclasses.replace(problem, task=task)
+    dense = _dense_problem(problem, grid)
+    task = dense.task
     m = jax.device_get(_evaluate_jit(dense, jnp.asarray(x)))
     keys = (
         "violation",
@@ -1209,6 +1218,22 @@ def _update(z, g, state, learning_rate):
     return jnp.clip(optax.apply_updates(z, updates), 0.0, 1.0), state
 
 
+def _compile_ahead(fn, *args) -> threading.Thread:
+    """Call ``fn(*args)`` in a daemon thread, for its compiled program only (result and errors
+    dropped: the real call raises them); XLA compiles without the GIL, so on two or more cores
+    this overlaps the compile with the caller's work. ``join()`` the thread before the real call."""
+
+    def run():
+        try:
+            jax.block_until_ready(fn(*args))
+        except Exception:  # the real call reports it
+            pass
+
+    thread = threading.Thread(target=run, name="prr3jax-compile-ahead", daemon=True)
+    thread.start()
+    return thread
+
+
 def optimize(
     problem: Problem,
     steps: int = 200,
@@ -1225,6 +1250,20 @@ def optimize(
         raise DesignError(f"steps must be a whole number >= 0, got {steps!r}")
     if not (_is_number(learning_rate) and np.isfinite(learning_rate) and learning_rate > 0):
         raise DesignError(f"learning_rate: expected a finite number > 0, got {learning_rate!r}")
+    # the dense check's program compiles in another thread while this one runs the steps
+    dense = _dense_problem(problem, DENSE_GRID) if dense_check else None
+    ahead = _compile_ahead(_evaluate_jit, dense, jnp.asarray(problem.initial)) if dense_check else None
+    try:
+        history, start, best = _descend(problem, steps, learning_rate, show_progress)
+    finally:  # no thread outlives the call
+        if ahead is not None:
+            ahead.join()
+    check = verify_design(problem, best["x"]) if dense_check else None
+    return OptimizationResult(problem, history, start, best, check)
+
+
+def _descend(problem: Problem, steps: int, learning_rate: float, show_progress):
+    """The steps of :func:`optimize`: the history, the start and the best feasible iterate."""
     z = jnp.asarray(problem.to_unit(problem.initial))
     state = _optimizer(learning_rate).init(z)
     records, best = [], None
@@ -1251,8 +1290,7 @@ def optimize(
             f"optimize: no feasible iterate in {steps} steps (the start violates: "
             f"{_describe_infeasible(problem, records[0])})"
         )
-    check = verify_design(problem, best[0]) if dense_check else None
-    return OptimizationResult(problem, history, start, {"x": best[0], **best[1]}, check)
+    return history, start, {"x": best[0], **best[1]}
 
 
 def pareto_front(

@@ -10,6 +10,8 @@ import dataclasses
 import io
 import json
 import math
+import threading
+import time
 
 import jax.numpy as jnp
 import numpy as np
@@ -320,6 +322,10 @@ def test_default_optimisation_meets_its_requirement_on_a_dense_grid(problem):
     assert ok, found
     assert found["poses"] > 30_000
     assert res.verification["satisfied"] and res.verification["grid"]["workspace_poses"] > 20_000
+    # the dense check compiled in a thread while the steps ran; it is the same check, and the
+    # thread is gone once optimize returns
+    assert res.verification == design.verify_design(problem, x)
+    assert not _compile_threads()
     # the optimiser's own dense check agrees with the independent one on the worst still load
     np.testing.assert_allclose(res.verification["peak_workspace_force"], found["still"]["force"], rtol=0.02)
     assert res.optimized["objective"] < 0.7 * res.initial["objective"]
@@ -327,6 +333,24 @@ def test_default_optimisation_meets_its_requirement_on_a_dense_grid(problem):
     z = problem.to_unit(x)
     inside = [n for n, v in zip(problem.variables, z, strict=True) if 0.02 < v < 0.98]
     assert {"base_radius", "rod_length"} <= set(inside), dict(zip(problem.variables, z, strict=True))
+
+
+def _compile_threads():
+    return [t for t in threading.enumerate() if t.name == "prr3jax-compile-ahead"]
+
+
+def test_optimize_waits_for_its_compile_thread_when_the_steps_raise(problem, monkeypatch):
+    """An error in the steps (here a stand-in for Ctrl-C) leaves no compile thread running."""
+
+    def interrupted(*args):
+        assert _compile_threads(), "the dense check should be compiling (the test would be vacuous)"
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(design, "_evaluate_jit", lambda *args: time.sleep(0.5))  # a slow compile
+    monkeypatch.setattr(design, "_descend", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        design.optimize(problem, steps=3, show_progress=False)
+    assert not _compile_threads()
 
 
 def test_designs_keep_the_base_robot_and_carry_the_payload(problem):
