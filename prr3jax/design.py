@@ -1245,7 +1245,9 @@ def optimize(
     """Adam on the variables scaled to [0, 1], projected onto the bounds after each step; keeps the
     best feasible iterate and (``dense_check``) verifies it on :data:`DENSE_GRID` (:func:`verify_design`).
     The value-and-gradient and the update are jit-compiled once per problem structure (a second
-    run, or another problem with the same names, does not recompile)."""
+    run, or another problem with the same names, does not recompile); the dense check's program
+    compiles in another thread while the steps run, and that thread ends before this returns or
+    raises."""
     if not isinstance(steps, int | np.integer) or isinstance(steps, bool) or steps < 0:
         raise DesignError(f"steps must be a whole number >= 0, got {steps!r}")
     if not (_is_number(learning_rate) and np.isfinite(learning_rate) and learning_rate > 0):
