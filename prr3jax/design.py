@@ -1134,7 +1134,11 @@ def verify_design(problem: Problem, x, **grid) -> dict:
             f"verify_design: unknown grid key(s) {sorted(unknown)}; expected {', '.join(DENSE_GRID)}"
         )
     grid = {**DENSE_GRID, **grid}
-    dense = _dense_problem(problem, grid)
+    return _verify_dense(_dense_problem(problem, grid), x, grid)
+
+
+def _verify_dense(dense: Problem, x, grid: dict) -> dict:
+    """:func:`verify_design` on ``dense``, the problem already sampled on ``grid``."""
     task = dense.task
     m = jax.device_get(_evaluate_jit(dense, jnp.asarray(x)))
     keys = (
@@ -1252,15 +1256,14 @@ def optimize(
         raise DesignError(f"steps must be a whole number >= 0, got {steps!r}")
     if not (_is_number(learning_rate) and np.isfinite(learning_rate) and learning_rate > 0):
         raise DesignError(f"learning_rate: expected a finite number > 0, got {learning_rate!r}")
-    # the dense check's program compiles in another thread while this one runs the steps
     dense = _dense_problem(problem, DENSE_GRID) if dense_check else None
-    ahead = _compile_ahead(_evaluate_jit, dense, jnp.asarray(problem.initial)) if dense_check else None
+    ahead = None if dense is None else _compile_ahead(_evaluate_jit, dense, jnp.asarray(problem.initial))
     try:
         history, start, best = _descend(problem, steps, learning_rate, show_progress)
     finally:  # no thread outlives the call
         if ahead is not None:
             ahead.join()
-    check = verify_design(problem, best["x"]) if dense_check else None
+    check = None if dense is None else _verify_dense(dense, best["x"], DENSE_GRID)
     return OptimizationResult(problem, history, start, best, check)
 
 
