@@ -24,6 +24,7 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 from timing import median_time  # noqa: E402
 
 import prr3jax as pj  # noqa: E402
+from prr3jax.core import assembly  # noqa: E402
 
 
 def main() -> None:
@@ -38,7 +39,7 @@ def main() -> None:
     modes = jax.block_until_ready(fn(params, lam))
     compile_s = time.perf_counter() - t0
     run_s = median_time(lambda: jax.block_until_ready(fn(params, lam)), args.repeats)
-    counts = np.bincount(np.asarray(modes.count), minlength=pj.assembly.MAX_MODES + 1)
+    counts = np.bincount(np.asarray(modes.count), minlength=assembly.MAX_MODES + 1)
     worst = float(np.nanmax(np.asarray(modes.residual))) if np.any(np.asarray(modes.count)) else 0.0
     print(f"forward_kinematics_all, {jax.devices()[0].platform}, float64, batch {args.batch}")
     print(f"  compile + first call  {compile_s:8.2f} s")

@@ -83,16 +83,17 @@ def simulate_phases(out: str) -> dict:
     t0 = time.perf_counter()
     import jax
 
-    from prr3jax import cli, paper_params
-    from prr3jax import simulate as sim
+    from prr3jax import paper_params
+    from prr3jax.cli import main as cli
+    from prr3jax.cli import simulate as sim
 
     t1 = time.perf_counter()
     jax.config.update("jax_enable_x64", True)
     cli._use_compilation_cache()  # the command's own cache set-up
     from pathlib import Path
 
-    from prr3jax import plots
-    from prr3jax.figure_worker import FigureWorker, save_figures
+    from prr3jax.cli import plots
+    from prr3jax.cli.figure_worker import FigureWorker, save_figures
 
     # the command's compiler settings, and its figure worker started before the loads
     with cli._quick_compilation(), FigureWorker() as worker:

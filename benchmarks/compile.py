@@ -25,7 +25,7 @@ import jax.numpy as jnp  # noqa: E402
 from timing import Results, add_record_options  # noqa: E402
 
 import prr3jax as pj  # noqa: E402
-from prr3jax import newton_euler  # noqa: E402
+from prr3jax.core import newton_euler  # noqa: E402
 
 
 def programs(motion):

@@ -25,7 +25,7 @@ jax.config.update("jax_enable_x64", True)
 
 from timing import Results, add_record_options  # noqa: E402
 
-from prr3jax import design  # noqa: E402
+from prr3jax.analysis import design  # noqa: E402
 
 
 def best_at(evaluations, best, budget):

@@ -33,6 +33,7 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 
 import prr3jax  # noqa: E402
+import prr3jax.core.dynamics  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(__file__))
 from timing import Results, add_record_options, median_time  # noqa: E402
@@ -40,7 +41,7 @@ from timing import Results, add_record_options, median_time  # noqa: E402
 
 def routes():
     """``{route: forward(params, motion)}``; the old route is the unjitted core."""
-    core = getattr(prr3jax.dynamics.inverse_dynamics_with_diagnostics, "__wrapped__", None)
+    core = getattr(prr3jax.core.dynamics.inverse_dynamics_with_diagnostics, "__wrapped__", None)
     new = prr3jax.inverse_dynamics
     if core is None:  # a checkout without compiled entry points: the public function is the old route
         return {"old": new}

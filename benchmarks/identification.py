@@ -17,8 +17,8 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 import prr3jax as pj  # noqa: E402
-from prr3jax import identification as ident  # noqa: E402
-from prr3jax import regressor as reg  # noqa: E402
+from prr3jax.analysis import identification as ident  # noqa: E402
+from prr3jax.analysis import regressor as reg  # noqa: E402
 
 try:
     from timing import median_time  # noqa: E402

@@ -45,7 +45,7 @@ def main() -> None:
     import numpy as np
 
     import prr3jax as pj
-    from prr3jax import workspace
+    from prr3jax.analysis import maps as workspace
 
     nx, ny, nphi = args.grid
     x, y = np.linspace(-0.2, 0.2, nx), np.linspace(-0.2, 0.2, ny)
@@ -146,7 +146,7 @@ def kernel_route(params, x, y, phi, devices):
     import numpy as np
     from timing import in_turn
 
-    from prr3jax import workspace
+    from prr3jax.analysis import maps as workspace
 
     # load_map's default: the margin rule with no per-measure override
     g = workspace._grid(params, x, y, phi, None, None, None, devices, None, None)

@@ -17,7 +17,6 @@ the others. Nothing is written to the user's home.
 """
 
 import os
-import pathlib
 import shutil
 import tempfile
 
@@ -55,32 +54,6 @@ os.environ.update(_CACHE_ENV)
 jax.config.update("jax_compilation_cache_dir", _CACHE_DIR)
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-
-
-def _write_cache_entries_whole() -> None:
-    """JAX writes a cache entry in place: with several processes on one folder, one could read an
-    entry another is still writing (a warning, then a recompile). Write it under a temporary name
-    and rename it instead (atomic), so a reader sees the whole entry or none."""
-    try:
-        from jax._src import lru_cache
-    except ImportError:  # another JAX layout: in-place writes, as before
-        return
-    put = lru_cache.LRUCache.put
-
-    def put_whole(self, key, value):
-        if getattr(self, "eviction_enabled", True) or not isinstance(self.path, pathlib.Path):
-            return put(self, key, value)  # not the plain local folder of this session
-        path = self.path / f"{key}{lru_cache._CACHE_SUFFIX}"
-        if path.exists():
-            return
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        tmp.write_bytes(value)
-        os.replace(tmp, path)
-
-    lru_cache.LRUCache.put = put_whole
-
-
-_write_cache_entries_whole()
 
 
 def pytest_sessionfinish(session, exitstatus):

@@ -1,0 +1,519 @@
+"""Dynamic model identification: least squares on the base regressor, and excitation trajectories.
+
+The loads are linear in the inertial parameters (:mod:`prr3jax.regressor`): for measured loads
+``z`` of some rows over a motion, ``z = Y_b beta + noise`` with ``Y_b`` the base regressor (the
+columns of ``Y`` at the leading parameters of :func:`~prr3jax.base_parameters`) and ``beta`` the
+base parameters. :func:`identify` solves the (weighted) least-squares problem with the columns
+scaled to unit norm, and gives the standard deviations ``sigma sqrt(diag((Y_b^T W^2 Y_b)^-1))``,
+``sigma^2 = |r|^2 / (n - b)`` (``n`` measurements, ``b`` base parameters).
+
+:func:`excitation_trajectory` builds the standard exciting motion, a finite Fourier series in
+``x, y, phi``, and tunes its coefficients with optax (Adam) to lower the condition number of the
+stacked, column-scaled base regressor, keeping every sample away from the serial and parallel
+singularities by given margins and within velocity and acceleration limits.
+
+:func:`read_measurements` takes the rates of measured data given without them from
+:func:`prr3jax.motion.motion_from_samples` (a not-a-knot cubic spline through the poses).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import warnings
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from ..core import kinematics as kin
+from ..core.model import RobotParams
+from ..core.motion import PlatformMotion, motion_from_samples
+from ..core.progress import progress
+from .regressor import (
+    LOAD_NAMES,
+    BaseParameters,
+    base_parameters_from_regressor,
+    inertial_parameters,
+    load_regressor,
+    row_indices,
+    with_inertial_parameters,
+)
+
+__all__ = [
+    "Identification",
+    "Excitation",
+    "identify",
+    "excitation_trajectory",
+    "fourier_motion",
+    "scaled_condition",
+]
+
+# typical magnitudes of the inertial parameters (kg, kg m, kg m^2), for the nearest physical design
+_TYPICAL = np.array(([1.0, 0.1, 1.0, 0.1, 0.01] * 3) + [1.0, 0.1, 0.1, 0.01])
+
+
+@dataclasses.dataclass(frozen=True)
+class Identification:
+    """Result of :func:`identify`.
+
+    ``names`` and ``base`` (the estimated base parameters, SI units) with their standard
+    deviations ``std``, ``covariance``; ``sigma`` the noise level estimated from the residual
+    (``sqrt(|r|^2 / (n - b))``) and ``residual_rms`` the root mean square of the residual;
+    ``condition`` the condition number of the column-scaled stacked base regressor; ``basis`` the
+    :class:`~prr3jax.regressor.BaseParameters` (``matrix``, ``leading``, ``rows``); ``n_samples``
+    the samples used and ``dropped`` those left out (NaN in the measurement or flagged poses).
+    """
+
+    names: tuple[str, ...]
+    base: np.ndarray
+    std: np.ndarray
+    covariance: np.ndarray
+    sigma: float
+    residual_rms: float
+    condition: float
+    basis: BaseParameters
+    n_samples: int
+    dropped: int
+    reference: RobotParams
+
+    @property
+    def rows(self) -> tuple[int, ...]:
+        return self.basis.rows
+
+    def predict(self, motion: PlatformMotion) -> np.ndarray:
+        """The identified model's loads of the same rows for any motion, ``(..., len(rows))``,
+        from the base parameters alone (the geometry and gravity of the reference params)."""
+        y = np.asarray(load_regressor(self.reference, motion))[..., list(self.rows), :]
+        return y[..., list(self.basis.leading)] @ self.base
+
+    @property
+    def params(self) -> RobotParams | None:
+        """A physically consistent ``RobotParams`` with these base parameters: the one nearest
+        (relative to typical magnitudes) to the reference design's inertial parameters, with the
+        reference's geometry. ``None`` when that one is not physical: a non-positive mass or
+        inertia about a centre of mass, or (unless the reference has ``allow_outside_com``) a
+        centre of mass outside its slider or rod."""
+        pi0 = np.asarray(inertial_parameters(self.reference), float)
+        s2 = (np.abs(pi0) + _TYPICAL) ** 2
+        m = self.basis.matrix
+        pi = pi0 + s2 * (m.T @ np.linalg.solve((m * s2) @ m.T, self.base - m @ pi0))
+        try:
+            return with_inertial_parameters(self.reference, pi)
+        except ValueError:
+            return None
+
+
+def _scaled_svd(a: np.ndarray):
+    d = np.linalg.norm(a, axis=0)
+    d = np.where(d > 0, d, 1.0)
+    u, s, vt = np.linalg.svd(a / d, full_matrices=False)
+    return d, u, s, vt
+
+
+def identify(
+    params: RobotParams,
+    motion: PlatformMotion,
+    measured,
+    rows="actuator",
+    weights=None,
+    *,
+    rtol: float = 1e-8,
+) -> Identification:
+    """Identify the base parameters from measured loads by least squares.
+
+    ``params`` gives the geometry and gravity (its inertial fields are only the prior of
+    :attr:`Identification.params`); ``motion`` the sampled platform motion ``(T, 3)``;
+    ``measured`` ``(T, len(rows))`` the measured loads of ``rows`` (``"actuator"`` by default:
+    ``f10`` of legs A, B, C; ``"all"``: the 21 loads of :data:`~prr3jax.regressor.LOAD_NAMES`,
+    world components; or row indices / load names). ``weights`` ``(len(rows),)`` or ``(T,
+    len(rows))``: each equation is multiplied by its weight (the inverse of its noise level).
+    Samples with a NaN measurement or a flagged pose are dropped with a warning.
+    """
+    idx = row_indices(rows)
+    y = np.array(load_regressor(params, motion), dtype=float)
+    if y.ndim != 3:
+        raise ValueError(f"identify: expected a motion of shape (T, 3), got regressor shape {y.shape}")
+    t = y.shape[0]
+    z = np.asarray(measured, dtype=float)
+    if z.ndim == 1 and len(idx) == 1:
+        z = z[:, None]
+    if z.shape != (t, len(idx)):
+        raise ValueError(
+            f"identify: measured must have shape (T, len(rows)) = ({t}, {len(idx)}) for rows "
+            f"{[LOAD_NAMES[i] for i in idx]}, got {z.shape}"
+        )
+    w = np.ones((t, len(idx))) if weights is None else np.broadcast_to(np.asarray(weights, float), z.shape)
+    if not (np.all(np.isfinite(w)) and np.all(w > 0)):
+        raise ValueError("identify: weights must be finite and > 0")
+    keep = np.all(np.isfinite(y[:, idx, :]), axis=(1, 2)) & np.all(np.isfinite(z), axis=1)
+    dropped = int(t - keep.sum())
+    if dropped:
+        warnings.warn(
+            f"identify: {dropped} of {t} samples dropped (NaN measurement or flagged pose), first at "
+            f"sample {int(np.flatnonzero(~keep)[0])}",
+            stacklevel=2,
+        )
+    y[~keep] = np.nan
+    basis = base_parameters_from_regressor(y, idx, rtol=rtol)
+    yb = y[keep][:, idx, :][..., list(basis.leading)]  # (n, R, b)
+    a = (w[keep][..., None] * yb).reshape(-1, basis.rank)
+    b = (w[keep] * z[keep]).reshape(-1)
+    n, nb = a.shape
+    if n <= nb:
+        raise ValueError(f"identify: {n} equations for {nb} base parameters; more samples are needed")
+    d, u, s, vt = _scaled_svd(a)
+    beta = (vt.T @ ((u.T @ b) / s)) / d
+    r = b - a @ beta
+    sigma2 = float(r @ r) / (n - nb)
+    cov = sigma2 * ((vt.T / s**2) @ vt) / np.outer(d, d)
+    return Identification(
+        names=basis.names,
+        base=beta,
+        std=np.sqrt(np.diag(cov)),
+        covariance=cov,
+        sigma=math.sqrt(sigma2),
+        residual_rms=float(np.sqrt(np.mean(r**2))),
+        condition=float(s[0] / s[-1]),
+        basis=basis,
+        n_samples=int(keep.sum()),
+        dropped=dropped,
+        reference=params,
+    )
+
+
+# --- excitation trajectories ---------------------------------------------------------------------
+
+
+def fourier_motion(coefficients, t, duration, center=(0.0, 0.0, 0.0), amplitude=(0.02, 0.02, 0.2)):
+    """A finite Fourier series motion (period ``duration``), ``(T, 3)``:
+    ``q_j(t) = center_j + amplitude_j sum_k (a_jk sin(k w t) + b_jk (cos(k w t) - 1)) / k``,
+    ``w = 2 pi / duration``, ``coefficients`` ``(3, K, 2)`` = (a, b); ``q(0) = center``."""
+    c = jnp.asarray(coefficients)
+    t = jnp.asarray(t, c.dtype)
+    k = jnp.arange(1, c.shape[1] + 1, dtype=c.dtype)
+    w = 2.0 * math.pi / duration
+    arg = w * k[None, :] * t[:, None]  # (T, K)
+    s, co = jnp.sin(arg), jnp.cos(arg)
+    amp = jnp.asarray(amplitude, c.dtype) / 1.0
+    a, b = c[..., 0] / k, c[..., 1] / k  # (3, K)
+    pose = jnp.asarray(center, c.dtype) + amp * ((s @ a.T) + ((co - 1.0) @ b.T))
+    vel = amp * (w * ((co * k) @ a.T - (s * k) @ b.T))
+    acc = amp * (-(w**2) * ((s * k**2) @ a.T + (co * k**2) @ b.T))
+    return PlatformMotion(pose, vel, acc)
+
+
+def scaled_condition(a):
+    """Condition number of ``a`` ``(n, b)`` with its columns scaled to unit norm (jnp, differentiable)."""
+    a = a / jnp.linalg.norm(a, axis=0)
+    s = jnp.linalg.svd(a, compute_uv=False)
+    return s[0] / s[-1]
+
+
+@dataclasses.dataclass(frozen=True)
+class Excitation:
+    """Result of :func:`excitation_trajectory`: the ``motion`` sampled at ``t``, its Fourier
+    ``coefficients`` (see :func:`fourier_motion`), the condition numbers of the column-scaled
+    stacked base regressor ``condition_before`` / ``condition_after``, the accepted condition
+    number per step ``history``, and the ``basis`` whose leading columns were used."""
+
+    motion: PlatformMotion
+    t: np.ndarray
+    coefficients: np.ndarray
+    condition_before: float
+    condition_after: float
+    history: np.ndarray
+    basis: BaseParameters
+    duration: float
+    center: tuple
+    amplitude: tuple
+
+
+def excitation_trajectory(
+    params: RobotParams,
+    duration: float = 4.0,
+    harmonics: int = 5,
+    *,
+    samples: int = 100,
+    rows="actuator",
+    steps: int = 150,
+    learning_rate: float = 0.03,
+    center=(0.0, 0.0, 0.0),
+    amplitude=(0.02, 0.02, 0.2),
+    serial_margin: float = 0.3,
+    parallel_margin: float = 0.2,
+    max_vel=(0.3, 0.3, 2.0),
+    max_acc=(3.0, 3.0, 20.0),
+    seed: int = 0,
+    show_progress: bool | None = None,
+) -> Excitation:
+    """A finite Fourier series motion (:func:`fourier_motion`) whose coefficients Adam (optax)
+    tunes, with central-difference gradients, to minimise the log condition number of the
+    column-scaled stacked base regressor of ``rows`` over ``samples`` samples of one period
+    ``duration`` [s].
+
+    Every sample keeps ``u.e >= serial_margin`` on each leg and a normalised parallel margin
+    ``>= parallel_margin``, and ``|vel| <= max_vel``, ``|acc| <= max_acc`` per axis (m/s, rad/s;
+    m/s^2, rad/s^2): a soft penalty keeps the iterates inside, and a step that leaves the set is
+    refused (its step size halved), so the returned motion (the best accepted one) satisfies them.
+    The start is a seeded random series, shrunk until it is feasible.
+    """
+    idx = row_indices(rows)
+    dtype = jnp.result_type(params.base_radius)
+    t = jnp.linspace(0.0, duration, samples, endpoint=False, dtype=dtype)
+    vmax, amax = jnp.asarray(max_vel, dtype), jnp.asarray(max_acc, dtype)
+
+    def motion_of(c):
+        return fourier_motion(c, t, duration, center, amplitude)
+
+    def margins(c):
+        m = motion_of(c)
+        d = kin.diagnostics(params, m.pose)
+        serial = jnp.min(d.serial_margin) / serial_margin
+        parallel = jnp.min(d.parallel_margin) / parallel_margin
+        vel = jnp.max(jnp.abs(m.vel) / vmax)
+        acc = jnp.max(jnp.abs(m.acc) / amax)
+        return jnp.stack([serial, parallel, 1.0 / vel, 1.0 / acc])  # feasible: all >= 1
+
+    def regressor(c):
+        y = load_regressor(params, motion_of(c))[:, idx, :]
+        return y
+
+    rng = np.random.default_rng(seed)
+    c0 = rng.normal(0.0, 1.0, (3, harmonics, 2)) / math.sqrt(harmonics)
+    margins_jit = jax.jit(margins)
+    for _ in range(60):
+        if np.all(np.asarray(margins_jit(jnp.asarray(c0, dtype))) >= 1.0):
+            break
+        c0 = 0.7 * c0
+    else:
+        raise ValueError("excitation_trajectory: no feasible start; lower the amplitude or the margins")
+    basis = base_parameters_from_regressor(
+        np.asarray(jax.jit(lambda c: load_regressor(params, motion_of(c)))(jnp.asarray(c0, dtype))), idx
+    )
+    lead = jnp.asarray(basis.leading)
+
+    def objective(c):
+        a = regressor(c)[..., lead].reshape(-1, basis.rank)
+        cond = scaled_condition(a)
+        m = margins(c)
+        # soft barrier, active within 20 % of each limit
+        value = jnp.log(cond) + 10.0 * jnp.sum(jax.nn.relu(1.2 - m) ** 2)
+        return value, (value, cond, m)
+
+    # Gradient by central differences of the jit-compiled objective, all coefficients in one
+    # vmapped call: the objective already holds a forward-mode derivative (the regressor), and
+    # differentiating it again by AD compiles for minutes on a CPU, while this compiles the
+    # objective once and costs 2 x 6 K + 1 cheap evaluations per step.
+    n_coef = 3 * harmonics * 2
+    fd_step = 1e-6
+    basis_dirs = jnp.eye(n_coef, dtype=dtype).reshape(n_coef, 3, harmonics, 2) * fd_step
+
+    @jax.jit
+    def step_fn(c):
+        trials = jnp.concatenate([c[None], c + basis_dirs, c - basis_dirs])
+        values, (_, conds, ms) = jax.vmap(objective)(trials)
+        grad = ((values[1 : n_coef + 1] - values[n_coef + 1 :]) / (2 * fd_step)).reshape(c.shape)
+        return (values[0], (conds[0], ms[0])), grad
+
+    opt = optax.adam(1.0)
+    c = jnp.asarray(c0, dtype)
+    state = opt.init(c)
+    (_, (cond, _)), grad = step_fn(c)
+    before = float(cond)
+    best_c, best_cond = c, before
+    lr = learning_rate
+    history = [before]
+    for _ in progress(range(steps), total=steps, desc="excitation", enable=show_progress):
+        updates, new_state = opt.update(grad, state, c)
+        trial = c + lr * updates
+        (t_value, (t_cond, t_m)), t_grad = step_fn(trial)
+        if np.isfinite(float(t_value)) and np.all(np.asarray(t_m) >= 1.0):
+            c, state, grad = trial, new_state, t_grad
+            if float(t_cond) < best_cond:
+                best_c, best_cond = c, float(t_cond)
+        else:
+            lr *= 0.5
+        history.append(best_cond)
+    motion = motion_of(best_c)
+    return Excitation(
+        motion=PlatformMotion(*(np.asarray(a) for a in motion)),
+        t=np.asarray(t),
+        coefficients=np.asarray(best_c),
+        condition_before=before,
+        condition_after=best_cond,
+        history=np.asarray(history),
+        basis=basis,
+        duration=float(duration),
+        center=tuple(center),
+        amplitude=tuple(amplitude),
+    )
+
+
+# --- measured data from files (prr3jax identify) -------------------------------------------------
+
+#: Rate columns a data file may carry (all six or none); without them the rates come from
+#: :func:`prr3jax.motion.motion_from_samples`.
+RATE_COLUMNS = ("vx", "vy", "vphi", "ax", "ay", "aphi")
+_LEGS = ("A", "B", "C")
+#: The paper-frame load columns of ``loads.csv`` read with ``rows="all"`` (beyond ``f10_L``).
+PAPER_LOAD_COLUMNS = ("f10y", "m10", "f21x", "f21y", "f32x", "f32y")
+
+
+@dataclasses.dataclass(frozen=True)
+class Measurements:
+    """Samples read by :func:`read_measurements`: times ``t``, the motion, the measured loads of
+    ``rows`` in world components ``(T, len(rows))``, and whether the rates came from the file."""
+
+    t: np.ndarray
+    motion: PlatformMotion
+    measured: np.ndarray
+    rows: tuple[int, ...]
+    rates_given: bool
+
+
+def _read_table(path) -> dict[str, np.ndarray]:
+    import csv
+
+    from ..core.errors import UserError
+
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            lines = list(csv.reader(f))
+    except OSError as exc:
+        raise UserError(f"cannot read data file {path}: {exc.strerror or exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise UserError(f"{path}: not a text CSV file ({exc.reason})") from exc
+    lines = [row for row in lines if row and any(c.strip() for c in row)]
+    if len(lines) < 2:
+        raise UserError(f"{path}: expected a header line and at least one data line")
+    header = [c.strip() for c in lines[0]]
+    dup = sorted({c for c in header if header.count(c) > 1})
+    if dup:
+        raise UserError(f"{path}: duplicate column(s) {', '.join(dup)}")
+    data = np.empty((len(lines) - 1, len(header)))
+    for k, row in enumerate(lines[1:]):
+        if len(row) != len(header):
+            raise UserError(f"{path}: line {k + 2} has {len(row)} values, the header {len(header)}")
+        for j, cell in enumerate(row):
+            try:
+                data[k, j] = float(cell)
+            except ValueError:
+                raise UserError(
+                    f"{path}: line {k + 2}, column {header[j]!r}: {cell.strip()!r} is not a number"
+                ) from None
+    return {name: data[:, j] for j, name in enumerate(header)}
+
+
+def read_measurements(path, params: RobotParams, rows="actuator") -> Measurements:
+    """Read a CSV data file for :func:`identify`: columns ``t, x, y, phi`` (s, m, rad), optional
+    :data:`RATE_COLUMNS` (else from :func:`~prr3jax.motion.motion_from_samples`), measured
+    ``f10_A, f10_B, f10_C`` and, with
+    ``rows="all"``, ``f10y_L, m10_L, f21x_L, f21y_L, f32x_L, f32y_L`` for L = A, B, C in the
+    paper's local frames (the columns of ``prr3jax simulate``'s ``loads.csv``), converted to world
+    components with the frames of :func:`~prr3jax.paper_components`. Raises
+    :class:`~prr3jax.fileio.UserError` naming the file, the column and the line; NaN measurements
+    are kept (``identify`` drops those samples with a warning)."""
+    from ..core.checks import WorkspaceError, check_motion
+    from ..core.errors import UserError
+
+    if rows not in ("actuator", "all"):
+        raise UserError(f"rows: expected 'actuator' or 'all', got {rows!r}")
+    table = _read_table(path)
+    needed = ["t", "x", "y", "phi"] + [f"f10_{leg}" for leg in _LEGS]
+    if rows == "all":
+        needed += [f"{name}_{leg}" for name in PAPER_LOAD_COLUMNS for leg in _LEGS]
+    missing = [c for c in needed if c not in table]
+    if missing:
+        raise UserError(f"{path}: missing column(s) {', '.join(missing)} (rows={rows})")
+    rates = [c for c in RATE_COLUMNS if c in table]
+    if rates and len(rates) != len(RATE_COLUMNS):
+        absent = [c for c in RATE_COLUMNS if c not in table]
+        raise UserError(f"{path}: rate columns must all be given or none; missing {', '.join(absent)}")
+    t = table["t"]
+    kinematic = ["t", "x", "y", "phi"] + rates
+    for c in kinematic:
+        bad = np.flatnonzero(~np.isfinite(table[c]))
+        if bad.size:
+            raise UserError(f"{path}: column {c!r} is not finite at line {int(bad[0]) + 2}")
+    if t.size < 4:
+        raise UserError(f"{path}: {t.size} samples; identification needs at least 4")
+    step = np.diff(t)
+    if np.any(step <= 0):
+        k = int(np.flatnonzero(step <= 0)[0])
+        raise UserError(f"{path}: times must increase strictly; line {k + 3} (t = {t[k + 1]:g}) does not")
+    pose = np.column_stack([table["x"], table["y"], table["phi"]])
+    if rates:
+        vel = np.column_stack([table[c] for c in RATE_COLUMNS[:3]])
+        acc = np.column_stack([table[c] for c in RATE_COLUMNS[3:]])
+    else:
+        spline = motion_from_samples(t, pose)
+        vel, acc = np.asarray(spline.vel), np.asarray(spline.acc)
+    motion = PlatformMotion(pose, vel, acc)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            check_motion(params, pose)
+    except WorkspaceError as exc:
+        k = exc.sample[0]
+        raise UserError(
+            f"{path}: the motion leaves the workspace at line {k + 2} (t = {t[k]:g} s): leg {exc.leg} is "
+            f"{exc.reason}"
+        ) from exc
+    measured = [np.column_stack([table[f"f10_{leg}"] for leg in _LEGS])]
+    if rows == "all":
+        geo = kin.leg_geometry(params, jnp.asarray(pose))
+        col = {n: np.column_stack([table[f"{n}_{leg}"] for leg in _LEGS]) for n in PAPER_LOAD_COLUMNS}
+        ux, uy, ex, ey = (
+            np.column_stack([np.asarray(getattr(g, f)) for g in geo]) for f in ("ux", "uy", "ex", "ey")
+        )
+        f21 = (col["f21x"] * ux - col["f21y"] * uy, col["f21x"] * uy + col["f21y"] * ux)
+        f32 = (col["f32x"] * ex - col["f32y"] * ey, col["f32x"] * ey + col["f32y"] * ex)
+        measured += [col["f10y"], col["m10"]]
+        measured.append(np.stack(f21, axis=-1).reshape(-1, 6))  # A x, A y, B x, ...
+        measured.append(np.stack(f32, axis=-1).reshape(-1, 6))
+    return Measurements(t, motion, np.concatenate(measured, axis=1), row_indices(rows), bool(rates))
+
+
+def result_table(result: Identification) -> dict:
+    """The JSON content of ``identified.json``."""
+    from .regressor import INERTIAL_PARAMETER_NAMES
+
+    return {
+        "rows": [LOAD_NAMES[i] for i in result.rows],
+        "names": list(result.names),
+        "values": [float(v) for v in result.base],
+        "std": [float(v) for v in result.std],
+        "condition": result.condition,
+        "residual_rms": result.residual_rms,
+        "sigma": result.sigma,
+        "samples": result.n_samples,
+        "dropped": result.dropped,
+        "parameters": list(INERTIAL_PARAMETER_NAMES),
+        "matrix": [[float(v) for v in row] for row in result.basis.matrix],
+    }
+
+
+def fit_figure(t, measured, predicted, rows):
+    """Measured against predicted actuator forces per leg (top) and every row's residual per leg
+    (bottom)."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(12, 6), layout="constrained")
+    axes = fig.subplots(2, 3, sharex=True)
+    names = [LOAD_NAMES[i] for i in rows]
+    for j, leg in enumerate(_LEGS):
+        ax = axes[0, j]
+        k = names.index(f"actuator_{leg}")
+        ax.plot(t, measured[:, k], ".", ms=2, color="0.5", label="measured")
+        ax.plot(t, predicted[:, k], "-", color="C0", label="identified model")
+        ax.set_title(f"leg {leg}: actuator force $f_{{10}}$ [N]")
+        ax.legend(fontsize="small")
+        for k, name in enumerate(names):
+            if name.endswith(f"_{leg}") or name[:-1].endswith(f"_{leg}"):
+                axes[1, j].plot(t, measured[:, k] - predicted[:, k], lw=0.8, label=name)
+        axes[1, j].set_title(f"leg {leg}: residuals (measured - predicted)")
+        axes[1, j].set_xlabel("t [s]")
+        axes[1, j].legend(fontsize="x-small", ncols=2)
+    return fig

@@ -1,0 +1,595 @@
+"""Kinematics of the 3-PRR robot: the paper's eqs. (1)-(9).
+
+All routines are pure and elementwise: a pose has shape ``(..., 3)`` = (x, y, phi) and per-leg
+results have the legs A, B, C on the last axis, shape ``(..., 3)``. They compose with
+``jax.jit``, ``jax.vmap`` and ``jax.grad``.
+
+The per-leg stages (``leg_geometry``, ``leg_rates``, ``leg_accelerations``, ``platform_adjugate``,
+``geometry_diagnostics``) take a :class:`LegGeometry` and are what the dynamics builds on.
+
+Planar vectors are kept as separate x and y arrays (struct of arrays); world-frame components are
+used throughout, so the paper's transformations ``a_{k,k-1}^T`` (eqs. 1-2) are identities on the
+world components and appear explicitly only in :func:`rotation_matrices`.
+
+Working mode (docs/conventions.md, Working mode): with ``d = A3 - A0``,
+``l1 + lam = d.u - m sqrt((d.u)^2 - |d|^2 + l2^2)``, so that ``u . e = m sqrt(...)/l2``, with
+``m = params.working_modes[i]`` in {+1, -1} (+1, the paper's branch: ``u . e > 0``). ``u . e`` keeps
+its sign everywhere; the serial margin is ``|u . e|``.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .compiled import entry
+from .model import RobotParams
+from .planar import cross, dot, keep_where
+
+__all__ = [
+    "Geometry",
+    "LegGeometry",
+    "stack_legs",
+    "stack_masked",
+    "check_vector3",
+    "check_params",
+    "check_batch_shapes",
+    "LegCoordinates",
+    "RelativeRates",
+    "RelativeAccelerations",
+    "Diagnostics",
+    "FLAG_UNREACHABLE",
+    "FLAG_SERIAL",
+    "FLAG_PARALLEL",
+    "FLAG_NONFINITE",
+    "FLAG_OVERFLOW",
+    "SERIAL_TOL_FACTOR",
+    "PARALLEL_TOL_FACTOR",
+    "default_tolerances",
+    "resolve_tolerances",
+    "MARGIN",
+    "margin_tolerances",
+    "describe_flags",
+    "leg_geometry",
+    "leg_rates",
+    "leg_accelerations",
+    "platform_adjugate",
+    "jacobian_from_geometry",
+    "geometry_diagnostics",
+    "inverse_kinematics",
+    "rotation_matrices",
+    "relative_velocities",
+    "relative_accelerations",
+    "platform_jacobian",
+    "inverse_jacobian",
+    "diagnostics",
+    "forward_kinematics",
+]
+
+#: Bit flags per leg (combine with ``|``): why the loads of a pose are NaN.
+FLAG_UNREACHABLE = 1  # no real root of the inverse kinematics for this leg
+FLAG_SERIAL = 2  # rod (nearly) perpendicular to its guide: u . e <= serial_tol
+FLAG_PARALLEL = 4  # platform Jacobian (nearly) singular: set on every leg
+FLAG_NONFINITE = 8  # a pose, velocity, acceleration or wrench component is NaN or infinite
+FLAG_OVERFLOW = 16  # finite inputs, but a computed load is NaN or infinite: set on every leg
+
+#: Defaults of every ``serial_tol`` / ``parallel_tol`` argument: None, the dtype rule of
+#: :func:`default_tolerances`.
+SERIAL_TOL = None
+PARALLEL_TOL = None
+#: ``serial_tol = SERIAL_TOL_FACTOR * sqrt(eps)``, ``parallel_tol = PARALLEL_TOL_FACTOR * sqrt(eps)``.
+SERIAL_TOL_FACTOR = 64.0
+PARALLEL_TOL_FACTOR = 1.0
+
+
+def default_tolerances(dtype) -> tuple[float, float]:
+    """``(serial_tol, parallel_tol)`` for a computation in ``dtype``: below them the loads are
+    rounding noise (float64: 9.5e-7 and 1.5e-8; float32: 0.022 and 3.5e-4).
+
+    Serial: ``u.e = sqrt(disc) / l2`` with ``disc = (d.u)^2 - |d|^2 + l2^2`` (eq. 5), a difference
+    of squares of size ``S^2`` (``S = max(|d|, l2)``, ``S / l2`` about 2), so rounding (of the pose
+    too) leaves ``disc`` uncertain by ``k eps S^2`` (``k`` a few units): ``u.e`` is uncertain by
+    about ``sqrt(k eps) S / l2`` at the singularity, and the loads, which grow like ``(u.e)^-3``
+    through the accelerations (eqs. 6 and 9), by ``1.5 k eps (S / l2)^2 / (u.e)^2`` relative.
+    ``u.e <= 64 sqrt(eps)`` bounds that at about 1 %; a margin within a few ``sqrt(eps)`` of zero
+    is noise whose sign and size change between ``jit`` and eager calls.
+
+    Parallel: the loads are the adjugate of ``J_p`` over ``det J_p`` (eq. 7 by Cramer's rule);
+    rounding leaves the normalised determinant (the parallel margin) uncertain by ``k eps``, so
+    the loads by ``k eps / margin`` relative: ``margin <= sqrt(eps)`` keeps at least about half
+    of their digits.
+    """
+    root = math.sqrt(float(jnp.finfo(dtype).eps))
+    return SERIAL_TOL_FACTOR * root, PARALLEL_TOL_FACTOR * root
+
+
+def resolve_tolerances(dtype, serial_tol=None, parallel_tol=None):
+    """``serial_tol``, ``parallel_tol`` with each None replaced by :func:`default_tolerances`."""
+    serial, parallel = default_tolerances(dtype)
+    return (serial if serial_tol is None else serial_tol), (
+        parallel if parallel_tol is None else parallel_tol
+    )
+
+
+#: Default ``margin`` of the workspace maps (``load_map``, ``peak_map``, ``dynamic_envelope``,
+#: ``orientation_range``, ``dexterity_map``) and of ``prr3jax loadmap --margin``: a pose is usable
+#: where every ``|u_i.e_i| > MARGIN`` and the parallel margin ``> MARGIN`` (docs/conventions.md,
+#: Usable poses). Next to a singularity the loads grow like ``1 / margin``; at 0.05 a rod is within
+#: 3 degrees of perpendicular to its guide.
+MARGIN = 0.05
+
+
+def margin_tolerances(dtype, margin=MARGIN, serial_tol=None, parallel_tol=None) -> tuple[float, float]:
+    """The ``(serial_tol, parallel_tol)`` a workspace map flags with: ``max(margin, rounding floor)``
+    for each (the floor is :func:`default_tolerances` of ``dtype``, so ``margin = 0`` is the
+    rounding-noise rule of :func:`~prr3jax.inverse_dynamics`); a ``serial_tol`` or
+    ``parallel_tol`` that is not None overrides its measure (the low-level arguments, kept for
+    backwards compatibility). Raises ``ValueError`` naming a value outside ``[0, 1)``."""
+    for name, value in (("margin", margin), ("serial_tol", serial_tol), ("parallel_tol", parallel_tol)):
+        if value is None and name != "margin":
+            continue
+        ok = not isinstance(value, bool | str | bytes) and np.ndim(value) == 0
+        if not (ok and np.issubdtype(np.asarray(value).dtype, np.number) and 0 <= float(value) < 1):
+            raise ValueError(f"{name}: expected a margin in [0, 1), got {value!r}")
+    floor_s, floor_p = default_tolerances(dtype)
+    serial = max(float(margin), floor_s) if serial_tol is None else float(serial_tol)
+    parallel = max(float(margin), floor_p) if parallel_tol is None else float(parallel_tol)
+    return serial, parallel
+
+
+def describe_flags(flag) -> str:
+    """Words for a flag value: one leg's (an integer), or each leg of an array of flags such as
+    a pose's ``loads.flags[k]`` (one line per leg, ``leg A: ...``; leading axes are indexed)."""
+    arr = np.asarray(flag)
+    if arr.dtype == bool or not np.issubdtype(arr.dtype, np.integer):
+        raise TypeError(f"describe_flags: expected integer flags (prr3jax.FLAG_*), got {flag!r}")
+    if arr.ndim == 0:
+        return _describe_flag(int(arr))
+    lines = []
+    for index in np.ndindex(arr.shape):
+        *lead, leg = index
+        where = f"[{', '.join(map(str, lead))}] " if lead else ""
+        name = f"leg {'ABC'[leg]}" if arr.shape[-1] == 3 else f"[{leg}]"
+        lines.append(f"{where}{name}: {_describe_flag(int(arr[index]))}")
+    return "\n".join(lines)
+
+
+def _describe_flag(flag: int) -> str:
+    words = []
+    if flag & FLAG_UNREACHABLE:
+        words.append("out of reach (no real inverse-kinematics root)")
+    if flag & FLAG_SERIAL:
+        words.append("serial singularity (rod perpendicular to its guide)")
+    if flag & FLAG_PARALLEL:
+        words.append("parallel singularity (platform Jacobian singular)")
+    if flag & FLAG_NONFINITE:
+        words.append("non-finite input (NaN or inf in the pose, velocity, acceleration or wrench)")
+    if flag & FLAG_OVERFLOW:
+        words.append("non-finite result (overflow: velocity, acceleration or wrench too large)")
+    return "; ".join(words) if words else "ok"
+
+
+# -- input checks -------------------------------------------------------------------------------
+
+
+def check_vector3(name: str, value) -> jax.Array:
+    """``value`` as a float array of shape ``(..., 3)``, or a clear error naming ``name``."""
+    if value is None or isinstance(value, str | bytes):
+        raise TypeError(f"{name}: expected a real float array of shape (..., 3), got {value!r}")
+    try:
+        arr = jnp.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(
+            f"{name}: expected a real float array of shape (..., 3), got {type(value).__name__} ({exc})"
+        ) from None
+    if not (jnp.issubdtype(arr.dtype, jnp.floating) or jnp.issubdtype(arr.dtype, jnp.integer)):
+        raise TypeError(f"{name}: expected a real float array of shape (..., 3), got dtype {arr.dtype}")
+    if arr.ndim == 0 or arr.shape[-1] != 3:
+        raise ValueError(f"{name}: expected shape (..., 3) = (x, y, phi), got shape {arr.shape}")
+    if jnp.issubdtype(arr.dtype, jnp.integer):
+        arr = arr.astype(jnp.zeros(()).dtype)
+    return arr
+
+
+def check_batch_shapes(name: str, shape, other: str, other_shape) -> tuple[int, ...]:
+    """The broadcast of two batch shapes, or a ``ValueError`` naming both and the rule."""
+    try:
+        return tuple(np.broadcast_shapes(tuple(shape), tuple(other_shape)))
+    except ValueError:
+        example = (
+            f"; e.g. {shape[0]} designs at each of {other_shape[0]} poses: designs ({shape[0]}, 1) with "
+            f"poses ({other_shape[0]}, 3), or map over the designs with jax.vmap"
+            if "design" in name and len(shape) == 1 and len(other_shape) == 1
+            else ""
+        )
+        raise ValueError(
+            f"{name} has batch shape {tuple(shape)} and {other} has batch shape {tuple(other_shape)}: "
+            "they must be equal or broadcast together (NumPy rules, aligned at the right; a 1 or a "
+            f"missing axis repeats){example}"
+        ) from None
+
+
+def check_params(params) -> RobotParams:
+    if not isinstance(params, RobotParams):
+        raise TypeError(f"params: expected prr3jax.RobotParams, got {type(params).__name__}")
+    return params
+
+
+#: Boundary checks of the public routines (see prr3jax._entry): each names its argument.
+_POSE = dict(params=check_params, pose=functools.partial(check_vector3, "pose"))
+_VEL = dict(_POSE, vel=functools.partial(check_vector3, "vel"))
+_ACC = dict(_VEL, acc=functools.partial(check_vector3, "acc"))
+_TOLS = ("serial_tol", "parallel_tol")
+
+
+def _check_lam(lam) -> jax.Array:
+    lam = jnp.asarray(lam)
+    if lam.shape != (3,):
+        raise ValueError(f"forward_kinematics: lam must have shape (3,), got {lam.shape}")
+    return lam
+
+
+def _check_initial_pose(pose):
+    return None if pose is None else check_vector3("initial_pose", pose)
+
+
+# -- geometry and inverse kinematics (eqs. 4-5) --------------------------------------------------
+
+
+class LegGeometry(NamedTuple):
+    """Positions and directions of one leg at a pose; each field has the batch shape ``(...)``."""
+
+    ux: jax.Array  # guide direction u
+    uy: jax.Array
+    ex: jax.Array  # rod direction e (A2 -> A3)
+    ey: jax.Array
+    sx: jax.Array  # sigma = A3 - G (platform vertex from the centre)
+    sy: jax.Array
+    a1x: jax.Array  # slider frame origin A1
+    a1y: jax.Array
+    lam: jax.Array  # actuated displacement lambda_10
+    l1: jax.Array
+    l2: jax.Array
+    ue: jax.Array  # u . e (its sign is the leg's working mode; 0 at a serial singularity)
+    reachable: jax.Array  # bool: the leg's inverse kinematics has a real root
+
+
+Geometry = tuple[LegGeometry, LegGeometry, LegGeometry]
+
+
+def stack_legs(values) -> jax.Array:
+    """Three per-leg arrays ``(...)`` as one ``(..., 3)`` array (legs A, B, C last)."""
+    return jnp.stack(jnp.broadcast_arrays(*values), axis=-1)
+
+
+def _platform_vertices(params: RobotParams, phi):
+    """``sigma_i = A3_i - G = R(phi) r (cos gamma_i, sin gamma_i)`` for the three legs, as
+    ``[(sx, sy)] * 3``, from one cosine and one sine of ``phi`` (eq. 5, angle addition).
+
+    ``(cos phi, sin phi)`` is divided by its norm (1 up to rounding). XLA:CPU counts ``cos`` and
+    ``sin`` as cheap and, having no multi-output fusion, repeats them in every kernel that reads a
+    vertex (twelve calls per pose, seventy with a closed-over design); it never duplicates a
+    division, so the normalised pair is computed once per pose and kept.
+    """
+    c, s = jnp.cos(phi), jnp.sin(phi)
+    norm = jnp.sqrt(c * c + s * s)
+    c, s = c / norm, s / norm
+    r, gamma = params.platform_radius, params.platform_angles
+    rcg, rsg = r[..., None] * jnp.cos(gamma), r[..., None] * jnp.sin(gamma)
+    return [(c * rcg[..., i] - s * rsg[..., i], s * rcg[..., i] + c * rsg[..., i]) for i in range(3)]
+
+
+def leg_geometry(params: RobotParams, pose) -> Geometry:
+    """Eq. (5) solved in closed form for each leg, with the points and directions dynamics needs.
+
+    Leg i takes the root of ``params.working_modes[i]`` (+1: ``l1 + lam = d.u - sqrt(...)``, the
+    paper's, ``u.e > 0``; -1: ``d.u + sqrt(...)``, ``u.e < 0``). The legs are unrolled (one array
+    per leg quantity) and the platform vertices use one sine and cosine of phi per pose (angle
+    addition, :func:`_platform_vertices`). Unreachable legs get placeholder finite values and
+    ``reachable = False``; callers mask them.
+    """
+    pose = check_vector3("pose", pose)
+    check_batch_shapes("params (a stack of designs)", jnp.shape(params.base_radius), "pose", pose.shape[:-1])
+    x, y = pose[..., 0], pose[..., 1]
+    vertices = _platform_vertices(params, pose[..., 2])
+    l0 = params.base_radius
+    legs = []
+    for i in range(3):
+        alpha, psi = (a[..., i] for a in (params.guide_angles, params.base_angles))
+        l1, l2 = params.slider_length[..., i], params.rod_length[..., i]
+        ux, uy = jnp.cos(alpha), jnp.sin(alpha)
+        sx, sy = vertices[i]
+        a0x, a0y = l0 * jnp.cos(psi), l0 * jnp.sin(psi)
+        dx, dy = x + sx - a0x, y + sy - a0y  # d = A3 - A0
+        du = dot(dx, dy, ux, uy)
+        disc = du * du - (dx * dx + dy * dy) + l2 * l2
+        reachable = disc > 0
+        root = jnp.sqrt(keep_where(reachable, disc))
+        mode = params.working_modes[i]  # static: +1 the paper's root, -1 the other
+        s = du - root if mode > 0 else du + root  # l1 + lambda
+        ue = root / l2 if mode > 0 else -root / l2  # u . e = (du - s) / l2
+        ex, ey = (dx - s * ux) / l2, (dy - s * uy) / l2
+        lam = s - l1
+        ux, uy, l1, l2 = (jnp.broadcast_to(v, s.shape) for v in (ux, uy, l1, l2))
+        legs.append(
+            LegGeometry(ux, uy, ex, ey, sx, sy, a0x + lam * ux, a0y + lam * uy, lam, l1, l2, ue, reachable)
+        )
+    return tuple(legs)
+
+
+class LegCoordinates(NamedTuple):
+    """Joint coordinates of the three legs, each ``(..., 3)``; NaN where a leg is out of reach."""
+
+    lam: jax.Array  # lambda_10: actuated slider displacement (m)
+    phi21: jax.Array  # rod angle relative to the slider frame rotated by pi/6 (rad)
+    phi32: jax.Array  # platform angle relative to the rod: phi - phi21 (rad), eq. (4)
+    reachable: jax.Array  # bool
+
+
+@entry(**_POSE)
+def inverse_kinematics(params: RobotParams, pose) -> LegCoordinates:
+    """Eqs. (4)-(5): ``lambda_10``, ``phi21``, ``phi32`` of each leg for a platform pose."""
+    params = check_params(params)
+    pose = check_vector3("pose", pose)
+    geo = leg_geometry(params, pose)
+    phi21 = []
+    for i, g in enumerate(geo):
+        c0 = params.guide_angles[..., i] + math.pi / 6
+        cx, cy = jnp.cos(c0), jnp.sin(c0)
+        phi21.append(jnp.arctan2(cross(cx, cy, g.ex, g.ey), dot(cx, cy, g.ex, g.ey)))
+    phi21 = stack_legs(phi21)
+    ok = stack_legs([g.reachable for g in geo])
+    return LegCoordinates(
+        lam=jnp.where(ok, stack_legs([g.lam for g in geo]), jnp.nan),
+        phi21=jnp.where(ok, phi21, jnp.nan),
+        phi32=jnp.where(ok, pose[..., 2:3] - phi21, jnp.nan),
+        reachable=ok,
+    )
+
+
+def _rot_z(angle):
+    c, s = jnp.cos(angle), jnp.sin(angle)
+    z, o = jnp.zeros_like(angle), jnp.ones_like(angle)
+    return jnp.stack([jnp.stack([c, s, z], -1), jnp.stack([-s, c, z], -1), jnp.stack([z, z, o], -1)], -2)
+
+
+@entry(params=check_params)
+def rotation_matrices(params: RobotParams, legs: LegCoordinates):
+    """Eqs. (1)-(2): ``a10 = theta_alpha``, ``a21 = a21^phi theta``, ``a32 = a32^phi theta``.
+
+    Each is ``(..., 3, 3, 3)`` (legs, then the 3x3 matrix) and maps components in frame k-1 to
+    frame k (``v_k = a_{k,k-1} v_{k-1}``), so ``a_{k0}^T`` maps body-frame components to the base.
+    """
+    theta = math.pi / 6
+    a10 = _rot_z(jnp.broadcast_to(params.guide_angles, legs.phi21.shape))
+    a21 = _rot_z(legs.phi21 + theta)
+    a32 = _rot_z(legs.phi32 + theta)
+    return a10, a21, a32
+
+
+# -- velocities and accelerations (eqs. 6 and 9) ------------------------------------------------
+
+
+class RelativeRates(NamedTuple):
+    """Eq. (6): slider speed ``v10``, rod rate ``omega21``, platform-rod rate ``omega32``."""
+
+    v10: jax.Array
+    omega21: jax.Array
+    omega32: jax.Array
+
+
+class RelativeAccelerations(NamedTuple):
+    """Eq. (9): ``gamma10``, ``eps21``, ``eps32`` (``eps21 + eps32 = phi''``)."""
+
+    gamma10: jax.Array
+    eps21: jax.Array
+    eps32: jax.Array
+
+
+def _solve_leg(g: LegGeometry, rhs_x, rhs_y):
+    """Solve ``a u + b l2 e_perp = rhs`` for one leg (the 2x2 block of eqs. 6, 7 and 9): ``e .``
+    of both sides gives ``a (u . e) = e . rhs``, then ``e x`` of the rest gives ``b``."""
+    a = dot(g.ex, g.ey, rhs_x, rhs_y) / keep_where(g.ue != 0, g.ue)  # either working mode
+    b = cross(g.ex, g.ey, rhs_x - a * g.ux, rhs_y - a * g.uy) / g.l2
+    return a, b
+
+
+def leg_rates(g: LegGeometry, vel) -> RelativeRates:
+    """Eq. (6) for one leg: the vertex A3 moves as a platform point, vG + phi' k x sigma."""
+    vx, vy, w = vel[..., 0], vel[..., 1], vel[..., 2]
+    v10, omega21 = _solve_leg(g, vx - w * g.sy, vy + w * g.sx)
+    return RelativeRates(v10, omega21, w - omega21)
+
+
+def leg_accelerations(g: LegGeometry, acc, rates: RelativeRates) -> RelativeAccelerations:
+    """Eq. (9) for one leg, with its misprints corrected (gamma10 multiplies u1, and
+    eps21 + eps32 = phi''); p = G - A2 = l2 e - sigma, q = G - A3 = -sigma."""
+    ax, ay, wd = acc[..., 0], acc[..., 1], acc[..., 2]
+    w21, w32 = rates.omega21, rates.omega32
+    px, py = g.l2 * g.ex - g.sx, g.l2 * g.ey - g.sy
+    cq = w32 * w32 + 2 * w21 * w32
+    rx = ax + w21 * w21 * px - cq * g.sx - wd * g.sy
+    ry = ay + w21 * w21 * py - cq * g.sy + wd * g.sx
+    gamma10, eps21 = _solve_leg(g, rx, ry)
+    return RelativeAccelerations(gamma10, eps21, wd - eps21)
+
+
+def stack_masked(geo: Geometry, per_leg):
+    """Per-leg tuples of arrays as stacked ``(..., 3)`` arrays, NaN for legs out of reach."""
+    ok = stack_legs([g.reachable for g in geo])
+    return [jnp.where(ok, stack_legs(v), jnp.nan) for v in zip(*per_leg, strict=True)]
+
+
+@entry(**_VEL)
+def relative_velocities(params: RobotParams, pose, vel) -> RelativeRates:
+    """Eq. (6), solved per leg in closed form for ``v10``, ``omega21``, ``omega32``; NaN for legs
+    out of reach."""
+    geo = leg_geometry(check_params(params), pose)
+    vel = check_vector3("vel", vel)
+    check_batch_shapes("vel", vel.shape[:-1], "pose", jnp.shape(pose)[:-1])
+    return RelativeRates(*stack_masked(geo, [leg_rates(g, vel) for g in geo]))
+
+
+@entry(**_ACC)
+def relative_accelerations(params: RobotParams, pose, vel, acc) -> RelativeAccelerations:
+    """Eq. (9), per leg: ``gamma10``, ``eps21``, ``eps32`` (misprints corrected, docs/conventions.md); NaN
+    for legs out of reach."""
+    geo = leg_geometry(check_params(params), pose)
+    vel, acc = check_vector3("vel", vel), check_vector3("acc", acc)
+    for name, a in (("vel", vel), ("acc", acc)):
+        check_batch_shapes(name, a.shape[:-1], "pose", jnp.shape(pose)[:-1])
+    per_leg = [leg_accelerations(g, acc, leg_rates(g, vel)) for g in geo]
+    return RelativeAccelerations(*stack_masked(geo, per_leg))
+
+
+# -- Jacobians and virtual motions (eqs. 7-8) ---------------------------------------------------
+
+
+def _platform_row(g: LegGeometry):
+    """Row ``(e_x, e_y, sigma x e)`` of the platform Jacobian for one leg."""
+    return g.ex, g.ey, cross(g.sx, g.sy, g.ex, g.ey)
+
+
+def platform_adjugate(geo: Geometry):
+    """Columns of the adjugate of ``J_p`` (closed form) and ``det J_p``.
+
+    Column j divided by ``det J_p``, ``(kx, ky, kw)``, is the platform twist ``(vG, omega)``
+    produced by a unit value of ``e_j . b_j`` in leg j and zero in the others (eq. 7 with the
+    rods eliminated, by Cramer's rule).
+    """
+    rows = [_platform_row(g) for g in geo]
+    cols = []
+    for j in range(3):
+        (ax, ay, aw), (bx, by, bw) = rows[(j + 1) % 3], rows[(j + 2) % 3]
+        cols.append((ay * bw - aw * by, aw * bx - ax * bw, ax * by - ay * bx))
+    det = sum(r * c for r, c in zip(rows[0], cols[0], strict=True))
+    return cols, det
+
+
+@entry(**_POSE)
+def platform_jacobian(params: RobotParams, pose):
+    """``(J_p, d)``: the platform twist maps to slider rates by ``d * lam' = J_p (x', y', phi')``.
+
+    ``J_p`` is ``(..., 3, 3)`` with rows ``(e_i, sigma_i x e_i)``; ``d = u_i . e_i`` is ``(..., 3)``.
+    Parallel singularity: ``det J_p = 0``; serial singularity: ``d_i = 0``.
+    """
+    geo = leg_geometry(check_params(params), pose)
+    jp, d = jacobian_from_geometry(geo)
+    ok = stack_legs([g.reachable for g in geo])
+    return jnp.where(ok[..., None], jp, jnp.nan), jnp.where(ok, d, jnp.nan)
+
+
+def jacobian_from_geometry(geo: Geometry):
+    rows = [stack_legs(_platform_row(g)) for g in geo]
+    return jnp.stack(rows, axis=-2), stack_legs([g.ue for g in geo])
+
+
+@entry(**_POSE)
+def inverse_jacobian(params: RobotParams, pose):
+    """``d lam / d pose`` (``(..., 3, 3)``): rows ``(e_i, sigma_i x e_i) / (u_i . e_i)``; NaN rows
+    for legs out of reach."""
+    jp, d = platform_jacobian(params, pose)
+    return jp / d[..., None]
+
+
+class Diagnostics(NamedTuple):
+    """Per-pose reach and singularity measures."""
+
+    reachable: jax.Array  # (..., 3) bool
+    serial_margin: jax.Array  # (..., 3): |u_i . e_i| = |cos| of the angle rod-guide; 0 is singular
+    parallel_margin: jax.Array  # (...,): |det J_p D| / prod |rows|, in [0, 1]; 0 is singular
+    flags: jax.Array  # (..., 3) int32 bit flags (FLAG_*)
+
+
+def geometry_diagnostics(params: RobotParams, geo: Geometry, det, serial_tol, parallel_tol) -> Diagnostics:
+    """Reach, margins and flags; ``det`` is ``det J_p`` from :func:`platform_adjugate`.
+
+    The parallel margin is ``|det J_p D|`` over the product of the row norms of ``J_p D``, with
+    ``D = diag(1, 1, 1/r)`` making the moment column dimensionless (Hadamard: within [0, 1]).
+    A leg is flagged serial where ``|u.e| <= serial_tol``, every leg parallel where the margin is
+    ``<= parallel_tol``; None is the rule of :func:`default_tolerances` for the dtype of ``geo``.
+    """
+    serial_tol, parallel_tol = resolve_tolerances(geo[0].ue.dtype, serial_tol, parallel_tol)
+    r = params.platform_radius
+    norms = 1.0
+    for g in geo:
+        c = cross(g.sx, g.sy, g.ex, g.ey) / r
+        norms = norms * jnp.sqrt(1.0 + c * c)  # |e| = 1
+    parallel = jnp.abs(det / r) / norms
+    reach = stack_legs([g.reachable for g in geo])
+    ue = jnp.abs(stack_legs([g.ue for g in geo]))  # |u . e|: either working mode
+    all_reach = jnp.all(reach, axis=-1)
+    flags = jnp.where(reach, 0, FLAG_UNREACHABLE)
+    flags = flags | jnp.where(reach & (ue <= serial_tol), FLAG_SERIAL, 0)
+    flags = flags | jnp.where((all_reach & (parallel <= parallel_tol))[..., None], FLAG_PARALLEL, 0)
+    return Diagnostics(
+        reachable=reach,
+        serial_margin=jnp.where(reach, ue, jnp.nan),
+        parallel_margin=jnp.where(all_reach, parallel, jnp.nan),
+        flags=flags.astype(jnp.int32),
+    )
+
+
+@entry(static_argnames=_TOLS, **_POSE)
+def diagnostics(params: RobotParams, pose, *, serial_tol=SERIAL_TOL, parallel_tol=PARALLEL_TOL):
+    """Each leg's reach, the serial margin ``|u . e|`` and the parallel margin of a pose; flags
+    where they are at or below the tolerances (None: :func:`default_tolerances` of the dtype)."""
+    params = check_params(params)
+    geo = leg_geometry(params, pose)
+    return geometry_diagnostics(params, geo, platform_adjugate(geo)[1], serial_tol, parallel_tol)
+
+
+# -- forward kinematics -------------------------------------------------------------------------
+
+
+@entry(static_argnames=("iterations",), params=check_params, lam=_check_lam, initial_pose=_check_initial_pose)
+def forward_kinematics(params: RobotParams, lam, initial_pose=None, *, iterations: int = 30):
+    """Pose ``(x, y, phi)`` with slider displacements ``lam`` (``(3,)``), in the working mode.
+
+    Newton iterations on ``inverse_kinematics(pose).lam = lam`` from ``initial_pose``, so the
+    solution is in ``params.working_modes`` (the residual is that of the inverse kinematics' root)
+    and ``converged`` tests the same root. Default start: the central configuration, or, where
+    that pose is flagged in the params' working modes (e.g. every leg of the paper's robot in mode
+    -1 makes it a parallel singularity), the central position turned by ``phi = 0.1`` rad.
+    Several platform poses (assembly modes) may close the legs in the same working modes; Newton
+    may reach another one than expected (more often with legs in mode -1): pass an
+    ``initial_pose`` near the one meant, or find them all.
+    Differentiable by the implicit function theorem (``jax.lax.custom_root``). Returns
+    ``(pose, converged)``; single pose only (``jax.vmap`` for batches).
+    """
+    params = check_params(params)
+    lam = jnp.asarray(lam)
+    if lam.shape != (3,):
+        raise ValueError(f"forward_kinematics: lam must have shape (3,), got {lam.shape}")
+    dtype = jnp.result_type(lam, params.rod_length)
+    if initial_pose is None:
+        central = jnp.zeros(3, dtype)
+        flagged = jnp.any(diagnostics(params, central, parallel_tol=1e-6).flags != 0)
+        initial_pose = jnp.where(flagged, jnp.array([0.0, 0.0, 0.1], dtype), central)
+    initial_pose = check_vector3("initial_pose", initial_pose).astype(dtype)
+
+    def residual(pose):
+        return stack_legs([g.lam for g in leg_geometry(params, pose)]) - lam
+
+    def solve(f, x0):
+        def step(_, x):
+            jp, d = jacobian_from_geometry(leg_geometry(params, x))  # unmasked: iterates may stray
+            jac = jp / d[..., None]
+            dx = jnp.linalg.solve(jac, f(x))
+            return x - jnp.where(jnp.all(jnp.isfinite(dx)), dx, 0.0)
+
+        return jax.lax.fori_loop(0, iterations, step, x0)
+
+    def tangent_solve(g, y):
+        return jnp.linalg.solve(jax.jacfwd(g)(y), y)
+
+    pose = jax.lax.custom_root(residual, initial_pose, solve, tangent_solve)
+    legs = inverse_kinematics(params, pose)
+    tol = (1e-10 if dtype == jnp.float64 else 1e-5) * jnp.max(params.rod_length)
+    converged = jnp.all(legs.reachable) & (jnp.max(jnp.abs(legs.lam - lam)) <= tol)
+    return pose, converged
