@@ -365,27 +365,28 @@ def _optimize_overrides(args) -> dict:
 
 def run_optimize(args) -> int:
     from ..analysis import design
+    from . import design_files
 
     overrides = _optimize_overrides(args)
     limits = {"force_limit": overrides.pop("force_limit")} if "force_limit" in overrides else {}
     steps = 200
     if args.config:
-        problem = design.load_problem(args.config, constraint_overrides=limits, **overrides)
-        steps = design.config_steps(args.config, steps)
+        problem = design_files.load_problem(args.config, constraint_overrides=limits, **overrides)
+        steps = design_files.config_steps(args.config, steps)
     else:
         problem = design.make_problem(constraints=design.Constraints(**limits), **overrides)
     steps = args.steps if args.steps is not None else steps
     result = design.optimize(problem, steps)
     front = design.pareto_front(problem, args.pareto, steps) if args.pareto else None
     record = _optimize_record(args, result)
-    paths = design.write_result(result, args.out, extra_files={"run.json": record}, pareto=front)
+    paths = design_files.write_result(result, args.out, extra_files={"run.json": record}, pareto=front)
     init, best = result.initial, result.optimized
     unit = design.OBJECTIVES[problem.objective][0]
     print(f"prr3jax optimize: {args.config or 'default problem'}, {problem.objective}, float64")
     print(design.describe_requirement(problem))
     print(f"initial   {init['objective']:.6g} {unit} (peak |f10| {init['peak_actuator_force']:.6g} N)")
     print(f"optimized {best['objective']:.6g} {unit} (peak |f10| {best['peak_actuator_force']:.6g} N)")
-    ends = design.result_json(result)["optimized"]["at_bounds"]
+    ends = design_files.result_json(result)["optimized"]["at_bounds"]
     print(
         "variables: "
         + ", ".join(f"{n} {v:.4g} ({ends[n]})" for n, v in zip(problem.variables, best["x"], strict=True))

@@ -25,6 +25,7 @@ import pytest
 
 import prr3jax as pj
 from prr3jax.analysis import design
+from prr3jax.cli import design_files
 from prr3jax.cli import files as fileio
 from prr3jax.cli import main as cli
 from prr3jax.cli import simulate as sim
@@ -68,7 +69,7 @@ def test_command_line_samples_override_the_config_file(tmp_path):
     result = json.loads((tmp_path / "o" / "result.json").read_text())
     assert result["task"]["samples"] == 7 and result["steps"] == 0
     # and the library: keyword overrides win over the file
-    assert design.load_problem(config, samples=6).task.t.shape == (6,)
+    assert design_files.load_problem(config, samples=6).task.t.shape == (6,)
 
 
 @pytest.mark.parametrize(
