@@ -25,10 +25,9 @@ from ..analysis.design import (
     Payload,
     Problem,
     Workspace,
-    _as_record,
-    _is_number,
     make_problem,
 )
+from ..analysis.design.problem import _as_record, _is_number
 from ..core.model import RobotParams
 from .files import read_toml, write_atomically
 

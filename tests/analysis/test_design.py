@@ -19,6 +19,7 @@ import pytest
 
 import prr3jax as pj
 from prr3jax.analysis import design
+from prr3jax.analysis.design import optimisers
 from prr3jax.cli.main import main
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -346,8 +347,8 @@ def test_optimize_waits_for_its_compile_thread_when_the_steps_raise(problem, mon
         assert _compile_threads(), "the dense check should be compiling (the test would be vacuous)"
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(design, "_evaluate_jit", lambda *args: time.sleep(0.5))  # a slow compile
-    monkeypatch.setattr(design, "_descend", interrupted)
+    monkeypatch.setattr(optimisers, "_evaluate_jit", lambda *args: time.sleep(0.5))  # a slow compile
+    monkeypatch.setattr(optimisers, "_descend", interrupted)
     with pytest.raises(KeyboardInterrupt):
         design.optimize(problem, steps=3, show_progress=False)
     assert not _compile_threads()

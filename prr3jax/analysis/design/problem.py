@@ -1,22 +1,8 @@
-"""Gradient-based design sizing of the 3-PRR robot with optax (issue 5).
-
-A *design* is a dict of scalars (:data:`DESIGN_FIELDS`): geometry shared by the three legs,
-the rods' cross-section and material, the platform plate and the slider mass. :func:`design_params`
-maps it, differentiably, to :class:`~prr3jax.RobotParams` (the mass model). A :class:`Problem`
-picks some fields as variables with bounds, a task (platform motions sampled in time), an
-objective (:data:`OBJECTIVES`) and :class:`Constraints`; :func:`optimize` runs optax's Adam on the
-variables scaled to [0, 1] by their bounds; :func:`differential_evolution` is the gradient-free
-baseline and :func:`sweep` evaluates thousands of designs at once (``jax.vmap``).
-
-Constraint handling: the bounds by projection (clip to [0, 1] after each step), the reach,
-serial, parallel, buckling and stress constraints by a smooth quadratic penalty on normalised
-violations, summed over the task samples. Iterates may leave the feasible set; the reported
-optimum is the best *feasible* iterate (never an infeasible or singular one), so the result of
-:func:`optimize` is feasible whenever the start is, which :func:`make_problem` requires.
-
-Evaluations are counted as objective evaluations over the whole task: a forward pass is one, a
-gradient step (one forward and one reverse pass) is two.
-"""
+"""The design problem: the design fields and the mass model that maps them to
+:class:`~prr3jax.RobotParams` (:func:`paper_design`, :func:`design_params`,
+:func:`design_from_params`, :func:`moving_mass`), the requirement (:class:`Workspace`,
+:class:`Payload`) and the task (:class:`Task`), the :class:`Problem` (:func:`make_problem`) and
+its :func:`evaluate`, which scores a design by :mod:`.objectives`."""
 
 from __future__ import annotations
 
@@ -24,55 +10,17 @@ import dataclasses
 import difflib
 import functools
 import math
-import threading
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 
-from ..core.dynamics import inverse_dynamics
-from ..core.errors import UserError
-from ..core.kinematics import diagnostics, leg_geometry, relative_velocities, stack_legs
-from ..core.model import RobotParams, paper_params, with_payload
-from ..core.motion import PAPER_DURATION, PAPER_EXAMPLES, PlatformMotion, paper_motion
-from ..core.progress import progress
-from .distributed import gather_shares, process_share
-
-__all__ = [
-    "DesignError",
-    "DESIGN_FIELDS",
-    "OBJECTIVES",
-    "paper_design",
-    "rod_section",
-    "design_params",
-    "Task",
-    "paper_task",
-    "Constraints",
-    "Problem",
-    "make_problem",
-    "evaluate",
-    "sweep",
-    "optimize",
-    "OptimizationResult",
-    "differential_evolution",
-    "Workspace",
-    "Payload",
-    "DEFAULT_WORKSPACE",
-    "DEFAULT_PAYLOAD",
-    "DEFAULT_FORCE_LIMIT",
-    "WORKSPACE_SAMPLING",
-    "DENSE_GRID",
-    "OBJECTIVE_FORMULAS",
-    "design_from_params",
-    "moving_mass",
-    "verify_design",
-    "describe_verification",
-    "describe_requirement",
-    "pareto_front",
-]
+from ...core.errors import UserError
+from ...core.model import RobotParams, paper_params, with_payload
+from ...core.motion import PAPER_DURATION, PAPER_EXAMPLES, PlatformMotion, paper_motion
+from .objectives import OBJECTIVES, Constraints, _energy, _Evaluation, _footprint, _quantities
 
 STEEL_DENSITY = 7850.0  # kg/m^3
 STEEL_MODULUS = 210e9  # Pa
@@ -209,7 +157,7 @@ def moving_mass(params: RobotParams) -> jax.Array:
     return jnp.sum(params.slider_mass, -1) + jnp.sum(params.rod_mass, -1) + params.platform_mass
 
 
-# -- task, requirement, loads and objectives ----------------------------------------------------
+# -- requirement and task ----------------------------------------------------------------------
 
 
 def _traced(*values) -> bool:
@@ -302,10 +250,10 @@ for _record in (Workspace, Payload):
 WORKSPACE_SAMPLING = {"rings": 2, "points": 24, "phis": 5}
 
 #: The default requirement of ``prr3jax optimize``: a disc of 5 cm radius about the centre over
-#: +-15 degrees, a 2 kg payload 2 cm off G, every actuator force within 100 N.
+#: +-15 degrees, a 2 kg payload 2 cm off G, every actuator force within 100 N
+#: (:data:`~prr3jax.analysis.design.objectives.DEFAULT_FORCE_LIMIT`).
 DEFAULT_WORKSPACE = Workspace()
 DEFAULT_PAYLOAD = Payload(2.0, (0.02, 0.0), 0.005)
-DEFAULT_FORCE_LIMIT = 100.0
 
 
 class Task(NamedTuple):
@@ -341,63 +289,7 @@ def paper_task(
     return Task(t, PlatformMotion(*(jnp.stack(parts) for parts in zip(*motions, strict=True))), still)
 
 
-class _Quantities(NamedTuple):
-    """Per-sample loads of a design over motions (K, N) or still poses (M,), zero where a pose is
-    invalid (NaN-free)."""
-
-    valid: jax.Array  # the loads exist (reachable, not singular)
-    f10: jax.Array  # (..., 3) actuator forces
-    v10: jax.Array  # (..., 3) slider speeds
-    f21: jax.Array  # (..., 3) |f21|, joint A2 (slider - rod)
-    f32: jax.Array  # (..., 3) |f32|, joint A3 (rod - platform)
-    guide: jax.Array  # (..., 3) max(|N1|, |N2|): the guide's bearings at A1 and A2
-    axial: jax.Array  # (..., 3) rod compression f32 . e (N; negative in tension)
-    reach: jax.Array  # (..., 3) 1 - (dist(A3, guide line) / l2)^2: (u.e)^2 when reachable, < 0 if not
-    parallel: jax.Array  # (...) parallel margin, 1 where not every leg reaches
-    condition: jax.Array  # (...) condition number of the scaled inverse Jacobian, 1 where invalid
-    extent: jax.Array  # (..., 3) max(|A1|, |A2|): the slider's distance from O
-
-
-def _norm(v):
-    sq = jnp.sum(v * v, axis=-1)
-    return jnp.where(sq > 0, jnp.sqrt(jnp.where(sq > 0, sq, 1.0)), 0.0)
-
-
-def _quantities(params: RobotParams, motion: PlatformMotion) -> _Quantities:
-    pose, vel = motion.pose, motion.vel
-    loads = inverse_dynamics(params, motion)
-    ok = loads.valid
-    geo = leg_geometry(params, pose)
-    f32 = jnp.where(ok[..., None, None], loads.rod_platform, 0.0)
-    e = jnp.stack([stack_legs([g.ex for g in geo]), stack_legs([g.ey for g in geo])], -1)
-    # A1 - A0 is along u, so the distance of A3 = G + sigma from the guide line is |(A3 - A1) x u|
-    h = stack_legs(
-        [((pose[..., 0] + g.sx - g.a1x) * g.uy - (pose[..., 1] + g.sy - g.a1y) * g.ux) / g.l2 for g in geo]
-    )
-    pm = diagnostics(params, pose).parallel_margin
-    n2 = loads.guide_moment / params.slider_length  # guide bearing at A2; at A1: f10y - N2
-    guide = jnp.maximum(jnp.abs(loads.guide_normal - n2), jnp.abs(n2))
-    # K = diag(1/(u.e)) J_p diag(1, 1, 1/r): slider rates per (x', y', r phi')
-    r = params.platform_radius
-    rows = [jnp.stack([g.ex, g.ey, (g.sx * g.ey - g.sy * g.ex) / r], -1) / g.ue[..., None] for g in geo]
-    k = jnp.where(ok[..., None, None], jnp.stack(rows, -2), jnp.eye(3))
-    s = jnp.linalg.svd(k, compute_uv=False)
-    a1 = [jnp.stack([g.a1x, g.a1y], -1) for g in geo]
-    a2 = [a + g.l1[..., None] * jnp.stack([g.ux, g.uy], -1) for a, g in zip(a1, geo, strict=True)]
-    extent = stack_legs([jnp.maximum(_norm(a), _norm(b)) for a, b in zip(a1, a2, strict=True)])
-    return _Quantities(
-        valid=ok,
-        f10=jnp.where(ok[..., None], loads.actuator, 0.0),
-        v10=jnp.where(ok[..., None], relative_velocities(params, pose, vel).v10, 0.0),
-        f21=_norm(jnp.where(ok[..., None, None], loads.slider_rod, 0.0)),
-        f32=_norm(f32),
-        guide=jnp.where(ok[..., None], guide, 0.0),
-        axial=jnp.sum(jnp.where(ok[..., None, None], f32 * e, 0.0), -1),
-        reach=1 - h * h,
-        parallel=jnp.where(jnp.isnan(pm), 1.0, pm),
-        condition=jnp.where(ok, s[..., 0] / s[..., -1], 1.0),
-        extent=jnp.where(ok[..., None], extent, 0.0),
-    )
+# -- the problem ----------------------------------------------------------------------------------
 
 
 def _task_quantities(params: RobotParams, task: Task):
@@ -413,147 +305,6 @@ def _task_quantities(params: RobotParams, task: Task):
     n = math.prod(shape)
     q = jax.tree.map(lambda a: a[:n].reshape(shape + a.shape[1:]), both)
     return q, jax.tree.map(lambda a: a[n:], both)
-
-
-class _Evaluation(NamedTuple):
-    """What objectives and constraints read: the loads along the task's motions (``q``) and at its
-    still workspace poses (``w``, None without a workspace), with the design's own numbers."""
-
-    t: jax.Array
-    q: _Quantities
-    w: _Quantities | None
-    moving_mass: jax.Array
-    base_radius: jax.Array
-    area: jax.Array  # rod section
-    p_cr: jax.Array  # Euler buckling load pi^2 E I / l2^2 (pinned-pinned)
-
-    def both(self, name):
-        """Field ``name`` of ``q`` and (when present) ``w``, flattened into one vector."""
-        parts = [self.q] if self.w is None else [self.q, self.w]
-        return jnp.concatenate([jnp.ravel(getattr(p, name)) for p in parts])
-
-
-def _peak(x, tau):
-    """``max(x)``, or its smooth upper bound ``tau logsumexp(x / tau)`` (within ``tau log x.size``)."""
-    x = jnp.ravel(x)
-    return jnp.max(x) if tau is None else tau * jax.nn.logsumexp(x / tau)
-
-
-def _energy(e: _Evaluation):
-    """``sum_k sum_i int |f10_i v10_i| dt`` over the task's motions (trapezoid rule)."""
-    return jnp.sum(jnp.trapezoid(jnp.abs(e.q.f10 * e.q.v10), e.t, axis=-2))
-
-
-def _footprint(e: _Evaluation, tau):
-    """``max(l0, max |A1_i|, |A2_i|)`` over every sample: the circle about O holding the guides'
-    anchors and the sliders' travel."""
-    return _peak(jnp.concatenate([jnp.ravel(e.base_radius), e.both("extent")]), tau)
-
-
-#: name -> (unit, f(evaluation, tau), formula); ``tau`` is the smooth-maximum temperature, None
-#: for exact. Peaks over "the task" are over every motion sample (``q``); ``_workspace`` ones
-#: include the still workspace poses.
-OBJECTIVES: dict[str, tuple[str, Callable]] = {
-    "peak_actuator_force": ("N", lambda e, tau: _peak(jnp.abs(e.q.f10), tau)),
-    "rms_actuator_force": ("N", lambda e, tau: jnp.sqrt(jnp.mean(e.q.f10**2))),
-    "actuator_energy": ("J", lambda e, tau: _energy(e)),
-    "peak_rod_stress": ("Pa", lambda e, tau: _peak(jnp.abs(e.q.axial) / e.area, tau)),
-    "buckling_ratio": ("1", lambda e, tau: _peak(e.q.axial / e.p_cr, tau)),
-    "peak_bearing_force": ("N", lambda e, tau: _peak(jnp.concatenate([e.q.f21, e.q.f32]), tau)),
-    "moving_mass": ("kg", lambda e, tau: e.moving_mass),
-    "footprint": ("m", _footprint),
-    "peak_condition_number": ("1", lambda e, tau: _peak(e.both("condition"), tau)),
-}
-
-#: The formula of each objective (README and ``prr3jax optimize --help`` quote it).
-OBJECTIVE_FORMULAS = {
-    "peak_actuator_force": "max_{k,n,i} |f10_i| along the task's motions (log-sum-exp while optimising)",
-    "rms_actuator_force": "sqrt(mean_{k,n,i} f10_i^2) along the task's motions",
-    "actuator_energy": "sum_{k,i} int_0^T |f10_i v10_i| dt (trapezoid) along the task's motions",
-    "peak_rod_stress": "max |f32 . e| / A, A the rod tube's section",
-    "buckling_ratio": "max (f32 . e) / P_cr, P_cr = pi^2 E I / l2^2 (pinned-pinned Euler)",
-    "peak_bearing_force": "max(|f21|, |f32|) along the task's motions",
-    "moving_mass": "sum_i (m1_i + m2_i) + m3, the payload not included",
-    "footprint": "max(l0, |A1_i|, |A2_i|) over motions and workspace: radius about O of the installation",
-    "peak_condition_number": "max cond_2(diag(1/(u_i.e_i)) J_p diag(1, 1, 1/r)) over motions and workspace",
-}
-
-
-@dataclasses.dataclass(frozen=True)
-class Constraints:
-    """Bounds on the margins and loads over every task sample, leg and (where the problem has one)
-    workspace pose; None: not imposed, except ``serial_margin``, which is always imposed because
-    it also demands reach. A pytree: which fields are None is its structure, the values are data,
-    so problems that differ only in values share compiled code.
-
-    ``serial_margin``: ``|u_i . e_i| >=`` (the smooth measure is ``1 - (dist(A3, guide)/l2)^2``,
-    equal to ``(u.e)^2`` in reach and negative beyond); ``parallel_margin``:
-    :func:`~prr3jax.diagnostics`' normalised parallel margin ``>=``; ``buckling_factor``: ``P_cr
-    >= factor x`` the rod compression; ``max_rod_stress``: ``|f32 . e| / A <=`` [Pa];
-    ``force_limit``: ``|f10_i| <=`` [N] along the motions and at the still workspace poses (the
-    payload included); ``max_actuator_speed``: ``|v10_i| = |lambda_i'| <=`` [m/s] along the
-    motions; ``max_slider_rod_force``, ``max_rod_platform_force``: ``|f21_i|``, ``|f32_i| <=``
-    [N] (joints A2 and A3); ``max_guide_force``: ``max(|N1|, |N2|) <=`` [N], the guide's
-    bearings at A1 and A2 (``N2 = m10 / l1``, ``N1 = f10y - N2``); ``max_condition``: the
-    condition number of ``diag(1/(u.e)) J_p diag(1, 1, 1/r)`` ``<=``; ``max_footprint``: the
-    footprint (see ``OBJECTIVE_FORMULAS``) ``<=`` [m]; ``max_moving_mass``: ``sum (m1 + m2) + m3
-    <=`` [kg]; ``max_energy``: the actuator energy over the task ``<=`` [J].
-    """
-
-    serial_margin: float = 0.3
-    parallel_margin: float | None = 0.2
-    buckling_factor: float | None = None
-    max_rod_stress: float | None = None
-    force_limit: float | None = DEFAULT_FORCE_LIMIT
-    max_actuator_speed: float | None = None
-    max_slider_rod_force: float | None = None
-    max_rod_platform_force: float | None = None
-    max_guide_force: float | None = None
-    max_condition: float | None = None
-    max_footprint: float | None = None
-    max_moving_mass: float | None = None
-    max_energy: float | None = None
-
-    def violations(self, e: _Evaluation) -> jax.Array:
-        """Normalised violations, >= 0, one per sample and constraint (0 where satisfied)."""
-
-        def above(value, limit):  # value <= limit, normalised
-            return jnp.maximum(jnp.ravel(value) / limit - 1, 0.0)
-
-        v = [jnp.maximum(1 - e.both("reach") / self.serial_margin**2, 0.0)]
-        if self.parallel_margin is not None:
-            v.append(jnp.maximum(1 - e.both("parallel") / self.parallel_margin, 0.0))
-        if self.buckling_factor is not None:
-            v.append(jnp.maximum(self.buckling_factor * e.both("axial") / e.p_cr - 1, 0.0))
-        if self.max_rod_stress is not None:
-            v.append(above(jnp.abs(e.both("axial")) / e.area, self.max_rod_stress))
-        for name, field in (
-            ("force_limit", "f10"),
-            ("max_slider_rod_force", "f21"),
-            ("max_rod_platform_force", "f32"),
-            ("max_guide_force", "guide"),
-            ("max_condition", "condition"),
-        ):
-            limit = getattr(self, name)
-            if limit is not None:
-                v.append(above(jnp.abs(e.both(field)), limit))
-        if self.max_actuator_speed is not None:
-            v.append(above(jnp.abs(e.q.v10), self.max_actuator_speed))
-        if self.max_footprint is not None:
-            v.append(above(jnp.concatenate([jnp.ravel(e.base_radius), e.both("extent")]), self.max_footprint))
-        if self.max_moving_mass is not None:
-            v.append(above(e.moving_mass, self.max_moving_mass))
-        if self.max_energy is not None:
-            v.append(above(_energy(e), self.max_energy))
-        return jnp.concatenate(v)
-
-
-jax.tree_util.register_dataclass(
-    Constraints, data_fields=[f.name for f in dataclasses.fields(Constraints)], meta_fields=[]
-)
-
-
-# -- the problem ----------------------------------------------------------------------------------
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -681,16 +432,6 @@ def evaluate(problem: Problem, x) -> dict[str, jax.Array]:
     }
 
 
-def _evaluate_unit(problem: Problem, z):
-    return evaluate(problem, problem.from_unit(z))
-
-
-def _loss(problem: Problem, z):
-    """Smooth objective / scale + penalty, and the metrics, at scaled variables ``z``."""
-    m = _evaluate_unit(problem, z)
-    return m["smooth_objective"] / problem.scale + problem.penalty * m["penalty"], m
-
-
 #: XLA's quick settings (as ``JAX_DISABLE_MOST_OPTIMIZATIONS``) for the evaluations run once per
 #: problem (:func:`make_problem`'s, the last iterate's, :func:`verify_design`'s).
 _RUN_ONCE = {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
@@ -700,58 +441,6 @@ _evaluate_jit = jax.jit(evaluate, compiler_options=_RUN_ONCE)
 @functools.partial(jax.jit, static_argnames="batch_size")
 def _evaluate_many(problem: Problem, xs, batch_size: int = 512):
     return jax.lax.map(lambda x: evaluate(problem, x), xs, batch_size=min(batch_size, xs.shape[0]))
-
-
-def sweep(
-    problem: Problem, designs, batch_size: int = 512, *, all_processes: bool | None = None
-) -> dict[str, np.ndarray]:
-    """:func:`evaluate` at each row of ``designs`` ((M, n), physical values), vmapped in batches
-    of ``batch_size`` designs; returns NumPy arrays (M,) by metric name.
-
-    ``all_processes`` (``None``: when ``jax.process_count() > 1``, i.e. under
-    ``jax.distributed``): every process, called with the same arguments, evaluates a contiguous
-    share of the batches and every process returns all M rows, bit-identical to one process
-    (:mod:`prr3jax.distributed`); ``False`` evaluates every design on the calling process."""
-    if isinstance(batch_size, bool) or not isinstance(batch_size, int | np.integer) or batch_size < 1:
-        raise DesignError(f"sweep: batch_size must be a whole number >= 1, got {batch_size!r}")
-    designs = jnp.atleast_2d(jnp.asarray(designs, dtype=jnp.zeros(()).dtype))
-    if designs.shape[-1] != len(problem.variables):
-        raise DesignError(
-            f"sweep: designs must have shape (M, {len(problem.variables)}), got {designs.shape}"
-        )
-    bad = ~(np.isfinite(np.asarray(designs)) & (np.asarray(designs) > 0))
-    if bad.any():
-        row, col = (int(i) for i in np.argwhere(bad)[0])
-        raise DesignError(
-            f"sweep: design {row}: {problem.variables[col]} = {float(designs[row, col])!r} is not physical "
-            "(every design field must be finite and > 0)"
-        )
-    if all_processes is None:
-        all_processes = jax.process_count() > 1
-    if all_processes:
-        out = _sweep_shared(problem, designs, min(batch_size, designs.shape[0]))
-    else:
-        out = {k: np.asarray(v) for k, v in _evaluate_many(problem, designs, batch_size=batch_size).items()}
-    for key in ("objective", "smooth_objective", "peak_actuator_force"):  # no number for a design
-        out[key] = np.where(out["valid"], out[key], np.nan)  # that cannot follow its whole task
-    return out
-
-
-def _sweep_shared(problem: Problem, designs, batch: int) -> dict[str, np.ndarray]:
-    """:func:`sweep` split among the processes in whole batches of the one-process layout (so
-    each design is evaluated by the same program as on one process), gathered on every process."""
-    m = designs.shape[0]
-    rows = [
-        (min(s.start * batch, m), min(s.stop * batch, m))
-        for s in (process_share(-(-m // batch), p) for p in range(jax.process_count()))
-    ]
-    lo, hi = rows[jax.process_index()]
-    if hi > lo:
-        mine = jax.device_get(_evaluate_many(problem, designs[lo:hi], batch_size=batch))
-    else:  # an empty share still takes part in the gather
-        shapes = jax.eval_shape(lambda x: evaluate(problem, x), designs[0])
-        mine = {k: np.empty((0,) + s.shape, s.dtype) for k, s in shapes.items()}
-    return gather_shares(mine, [b - a for a, b in rows])
 
 
 def _check_bounds(variables: Mapping) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
@@ -784,7 +473,7 @@ def make_problem(
     ),
     *,
     objective: str = "peak_actuator_force",
-    constraints: Constraints = Constraints(),
+    constraints: Constraints = Constraints(),  # noqa: B008 (a frozen dataclass: immutable)
     design: Mapping[str, float] | None = None,
     samples: int = 61,
     examples: Sequence[str] = ("translation", "rotation"),
@@ -962,58 +651,6 @@ _LIMITS = (
 )
 
 
-# -- verification on a dense grid ---------------------------------------------------------------
-
-#: The dense grid :func:`verify_design` checks a design on: 20 rings (radius steps of R/20) with 6 k
-#: points on ring k (arc steps <= 2 pi R / 120), 21 orientations, 301 time samples per motion.
-DENSE_GRID = {"rings": 20, "points": 120, "phis": 21, "samples": 301}
-
-
-def _dense_problem(problem: Problem, grid: dict) -> Problem:
-    """``problem`` with its task sampled on ``grid`` (all keys of :data:`DENSE_GRID`)."""
-    sampling = {k: grid[k] for k in ("rings", "points", "phis")}
-    task = paper_task(grid["samples"], dict(problem.task_spec)["examples"], problem.workspace, **sampling)
-    return dataclasses.replace(problem, task=task)
-
-
-def verify_design(problem: Problem, x, **grid) -> dict:
-    """Check every constraint of ``problem`` at variables ``x`` on a dense grid (``grid``: keys of
-    :data:`DENSE_GRID`), not only at the optimiser's samples: the task's motions at ``samples``
-    instants and the workspace at :meth:`Workspace.poses` of ``rings``, ``points``, ``phis``.
-    Returns plain numbers: ``satisfied`` (every pose valid and every constraint met), the largest
-    normalised ``violation``, the margins' minima and the loads' maxima over that grid."""
-    unknown = set(grid) - set(DENSE_GRID)
-    if unknown:
-        raise DesignError(
-            f"verify_design: unknown grid key(s) {sorted(unknown)}; expected {', '.join(DENSE_GRID)}"
-        )
-    grid = {**DENSE_GRID, **grid}
-    return _verify_dense(_dense_problem(problem, grid), x, grid)
-
-
-def _verify_dense(dense: Problem, x, grid: dict) -> dict:
-    """:func:`verify_design` on ``dense``, the problem already sampled on ``grid``."""
-    task = dense.task
-    m = jax.device_get(_evaluate_jit(dense, jnp.asarray(x)))
-    keys = (
-        "violation",
-        "min_serial_margin",
-        "min_parallel_margin",
-        "peak_actuator_force",
-        "peak_workspace_force",
-        "max_condition_number",
-        "footprint",
-    )
-    return {
-        "grid": {
-            **grid,
-            "workspace_poses": 0 if task.workspace is None else int(task.workspace.pose.shape[0]),
-        },
-        "satisfied": bool(m["feasible"]),
-        **{k: float(m[k]) for k in keys},
-    }
-
-
 def describe_requirement(problem: Problem) -> str:
     """One line: the problem's workspace, payload and force limit."""
     c, ws, pl = problem.constraints, problem.workspace, problem.payload
@@ -1030,228 +667,3 @@ def describe_requirement(problem: Problem) -> str:
     if c.force_limit is not None:
         parts.append(f"|f10| <= {c.force_limit:g} N")
     return "requirement: " + ("; ".join(parts) or "none beyond the task's margins")
-
-
-def describe_verification(v: dict) -> str:
-    """One line: what :func:`verify_design` checked and found."""
-    g = v["grid"]
-    where = f"{g['workspace_poses']} workspace poses and {g['samples']} samples per motion"
-    verdict = "requirement met" if v["satisfied"] else f"requirement VIOLATED (by {v['violation']:.3g})"
-    return (
-        f"dense check on {where}: {verdict}; min |u.e| {v['min_serial_margin']:.4g}, min parallel margin "
-        f"{v['min_parallel_margin']:.4g}, peak |f10| {v['peak_actuator_force']:.4g} N along the motions, "
-        f"{v['peak_workspace_force']:.4g} N held still"
-    )
-
-
-# -- optimiser and baseline ---------------------------------------------------------------------
-
-
-class OptimizationResult(NamedTuple):
-    """``history``: per step (of the iterate before the step) the exact and smooth objective,
-    peak actuator force, constraint violation, feasibility and evaluations spent; ``initial`` and
-    ``optimized`` (the best feasible iterate): variable values ``x`` and :func:`evaluate` metrics;
-    ``verification``: :func:`verify_design` of the optimum on the dense grid (None when not asked)."""
-
-    problem: Problem
-    history: dict[str, np.ndarray]
-    initial: dict
-    optimized: dict
-    verification: dict | None = None
-
-
-def _optimizer(learning_rate):
-    """Adam after clipping the gradient's norm to 1 (a penalty spike would otherwise inflate Adam's
-    second moment and stall the following steps)."""
-    return optax.chain(optax.clip_by_global_norm(1.0), optax.adam(learning_rate))
-
-
-_value_and_grad = jax.jit(jax.value_and_grad(_loss, argnums=1, has_aux=True))
-
-
-@jax.jit
-def _update(z, g, state, learning_rate):
-    """One Adam step projected onto the bounds (``z`` clipped to [0, 1])."""
-    updates, state = _optimizer(learning_rate).update(g, state, z)
-    return jnp.clip(optax.apply_updates(z, updates), 0.0, 1.0), state
-
-
-def _compile_ahead(fn, *args) -> threading.Thread:
-    """Call ``fn(*args)`` in a daemon thread, for its compiled program only (result and errors
-    dropped: the real call raises them); XLA compiles without the GIL, so on two or more cores
-    this overlaps the compile with the caller's work. ``join()`` the thread before the real call."""
-
-    def run():
-        try:
-            jax.block_until_ready(fn(*args))
-        except Exception:  # the real call reports it
-            pass
-
-    thread = threading.Thread(target=run, name="prr3jax-compile-ahead", daemon=True)
-    thread.start()
-    return thread
-
-
-def optimize(
-    problem: Problem,
-    steps: int = 200,
-    learning_rate: float = 0.05,
-    *,
-    show_progress: bool | None = None,
-    dense_check: bool = True,
-) -> OptimizationResult:
-    """Adam on the variables scaled to [0, 1], projected onto the bounds after each step; keeps the
-    best feasible iterate and (``dense_check``) verifies it on :data:`DENSE_GRID` (:func:`verify_design`).
-    The value-and-gradient and the update are jit-compiled once per problem structure (a second
-    run, or another problem with the same names, does not recompile); the dense check's program
-    compiles in another thread while the steps run, and that thread ends before this returns or
-    raises."""
-    if not isinstance(steps, int | np.integer) or isinstance(steps, bool) or steps < 0:
-        raise DesignError(f"steps must be a whole number >= 0, got {steps!r}")
-    if not (_is_number(learning_rate) and np.isfinite(learning_rate) and learning_rate > 0):
-        raise DesignError(f"learning_rate: expected a finite number > 0, got {learning_rate!r}")
-    dense = _dense_problem(problem, DENSE_GRID) if dense_check else None
-    ahead = None if dense is None else _compile_ahead(_evaluate_jit, dense, jnp.asarray(problem.initial))
-    try:
-        history, start, best = _descend(problem, steps, learning_rate, show_progress)
-    finally:  # no thread outlives the call
-        if ahead is not None:
-            ahead.join()
-    check = None if dense is None else _verify_dense(dense, best["x"], DENSE_GRID)
-    return OptimizationResult(problem, history, start, best, check)
-
-
-def _descend(problem: Problem, steps: int, learning_rate: float, show_progress):
-    """The steps of :func:`optimize`: the history, the start and the best feasible iterate."""
-    z = jnp.asarray(problem.to_unit(problem.initial))
-    state = _optimizer(learning_rate).init(z)
-    records, best = [], None
-    for k in progress(range(steps + 1), total=steps, desc="optimize", enable=show_progress):
-        if k < steps:
-            (_, m), g = _value_and_grad(problem, z)
-            z_next, state = _update(z, g, state, learning_rate)
-        else:  # the last iterate: one forward evaluation
-            m = _evaluate_jit(problem, problem.from_unit(z))
-        m = {key: np.asarray(v) for key, v in jax.device_get(m).items()}
-        m["evaluations"] = 2 * k + 1
-        records.append(m)
-        if m["feasible"] and (best is None or m["objective"] < best[1]["objective"]):
-            best = (np.asarray(problem.from_unit(z)), m)
-        if k < steps:
-            z = z_next
-    history = {key: np.array([r[key] for r in records]) for key in records[0]}
-    history["best_objective"] = np.fmin.accumulate(
-        np.where(history["feasible"], history["objective"], np.nan)
-    )
-    start = {"x": problem.initial, **records[0]}
-    if best is None:
-        raise DesignError(
-            f"optimize: no feasible iterate in {steps} steps (the start violates: "
-            f"{_describe_infeasible(problem, records[0])})"
-        )
-    return history, start, {"x": best[0], **best[1]}
-
-
-def pareto_front(
-    problem: Problem,
-    count: int,
-    steps: int = 200,
-    learning_rate: float = 0.05,
-    *,
-    show_progress: bool | None = None,
-) -> dict:
-    """``count`` feasible designs trading the moving mass against ``problem.objective`` (e.g.
-    the peak actuator force), by the epsilon-constraint method: the lightest design (the moving
-    mass minimised), the best one (the objective minimised), and between them the objective
-    minimised under ``max_moving_mass`` bounds equally spaced between their masses, each run
-    started from the previous (lighter) optimum, which satisfies the next, looser bound. Every
-    design is the best feasible iterate of its run and is verified on the dense grid.
-
-    Returns, per design in order of increasing mass, ``mass_bound`` (None at the two ends),
-    ``moving_mass``, ``objective``, ``peak_actuator_force``, ``x`` ((count, n)), ``feasible``,
-    ``verified``, ``dominated`` (another design is no heavier and better; only after runs too
-    short to converge) and ``evaluations``, and ``results`` (the :class:`OptimizationResult` of
-    each run)."""
-    if isinstance(count, bool) or not isinstance(count, int | np.integer) or count < 2:
-        raise DesignError(f"pareto: count must be a whole number >= 2, got {count!r}")
-    if problem.objective == "moving_mass":
-        raise DesignError("pareto: the front is moving_mass against another objective; choose one")
-    if problem.constraints.max_moving_mass is not None:
-        raise DesignError("pareto: drop the max_moving_mass constraint (the front sets it)")
-    run = functools.partial(optimize, steps=steps, learning_rate=learning_rate, show_progress=show_progress)
-    mass0 = float(_evaluate_jit(problem, jnp.asarray(problem.initial))["moving_mass"])
-    light = run(dataclasses.replace(problem, objective="moving_mass", scale=mass0))
-    best = run(problem)
-    lo, hi = float(light.optimized["moving_mass"]), float(best.optimized["moving_mass"])
-    results, bounds, start = [light], [None], light.optimized["x"]
-    for bound in np.linspace(lo, hi, count)[1:-1]:
-        bounded = dataclasses.replace(
-            problem,
-            design={k: float(v) for k, v in problem.full_design(np.asarray(start)).items()},
-            constraints=dataclasses.replace(problem.constraints, max_moving_mass=float(bound)),
-        )
-        res = run(bounded)
-        results.append(res)
-        bounds.append(float(bound))
-        start = res.optimized["x"]
-    results.append(best)
-    bounds.append(None)
-    # the objective of each design under the problem's own scoring (the light end minimised mass)
-    scored = [jax.device_get(_evaluate_jit(problem, jnp.asarray(r.optimized["x"]))) for r in results]
-    mass = np.array([float(s["moving_mass"]) for s in scored])
-    obj = np.array([float(s["objective"]) for s in scored])
-    order = np.argsort(mass, kind="stable")  # short runs may not order the ends themselves
-    dominated = np.array(
-        [np.any((mass <= mass[i]) & (obj < obj[i]) | (mass < mass[i]) & (obj <= obj[i])) for i in order]
-    )
-    return {
-        "mass_bound": [bounds[i] for i in order],
-        "moving_mass": mass[order],
-        "objective": obj[order],
-        "peak_actuator_force": np.array([float(s["peak_actuator_force"]) for s in scored])[order],
-        "x": np.array([r.optimized["x"] for r in results])[order],
-        "feasible": np.array([bool(r.optimized["feasible"]) for r in results])[order],
-        "verified": np.array([bool(r.verification["satisfied"]) for r in results])[order],
-        "dominated": dominated,
-        "evaluations": np.array([int(r.history["evaluations"][-1]) for r in results])[order],
-        "results": [results[i] for i in order],
-    }
-
-
-def differential_evolution(
-    problem: Problem, budget: int, population: int = 16, *, seed: int = 0, mutation=0.7, crossover=0.9
-) -> dict[str, np.ndarray]:
-    """DE/rand/1/bin on the scaled variables, the start in the first population; a feasible design
-    beats an infeasible one, feasible ones compare by the exact objective, infeasible ones by
-    violation. One evaluation per design; stops before exceeding ``budget``. Returns
-    ``evaluations``, ``best_objective`` (best feasible so far, NaN before one is found), ``x``."""
-    rng = np.random.default_rng(seed)
-    n = len(problem.variables)
-
-    def score(z):
-        m = jax.device_get(_evaluate_many(problem, problem.from_unit(jnp.asarray(z))))
-        return np.where(m["feasible"], m["objective"] / problem.scale, 1e6 + m["violation"])
-
-    pop = rng.uniform(size=(population, n))
-    pop[0] = problem.to_unit(problem.initial)
-    fit = score(pop)
-    evals, best = [population], [np.min(fit)]
-    while evals[-1] + population <= budget:
-        idx = np.array(
-            [rng.choice(np.delete(np.arange(population), i), 3, replace=False) for i in range(population)]
-        )
-        mutant = np.clip(pop[idx[:, 0]] + mutation * (pop[idx[:, 1]] - pop[idx[:, 2]]), 0, 1)
-        cross = rng.uniform(size=(population, n)) < crossover
-        cross[np.arange(population), rng.integers(n, size=population)] = True
-        trial = np.where(cross, mutant, pop)
-        trial_fit = score(trial)
-        better = trial_fit <= fit
-        pop[better], fit[better] = trial[better], trial_fit[better]
-        evals.append(evals[-1] + population)
-        best.append(np.min(fit))
-    best = np.array(best)
-    return {
-        "evaluations": np.array(evals),
-        "best_objective": np.where(best < 1e6, best * problem.scale, np.nan),
-        "x": problem.from_unit(pop[np.argmin(fit)]),
-    }
