@@ -27,7 +27,7 @@ from ..analysis.design import (
     Workspace,
     make_problem,
 )
-from ..analysis.design.problem import _as_record, _is_number
+from ..analysis.design.problem import as_record, is_number
 from ..core.model import RobotParams
 from .files import read_toml, write_atomically
 
@@ -93,7 +93,7 @@ def _problem_arguments(table: Mapping) -> dict:
         if key in table:  # a table of the record's fields, or false: none
             value = table[key]
             try:
-                kwargs_value = None if value is False else _as_record(kind, value, f"[{key}]")
+                kwargs_value = None if value is False else as_record(kind, value, f"[{key}]")
             except (TypeError, ValueError) as exc:
                 raise DesignError(f"[{key}]: {exc}") from exc
             table = {**table, key: kwargs_value}
@@ -105,7 +105,7 @@ def _problem_arguments(table: Mapping) -> dict:
     for key in ("temperature", "penalty"):
         if key in table:
             value = table[key]
-            if not (_is_number(value) and np.isfinite(value) and value > 0):
+            if not (is_number(value) and np.isfinite(value) and value > 0):
                 raise DesignError(f"{key}: expected a finite number > 0, got {key} = {value!r}")
             kwargs[key] = value
     if "steps" in table:
@@ -130,7 +130,7 @@ def _problem_arguments(table: Mapping) -> dict:
             raise DesignError(
                 f"[constraints]: unknown constraint {key!r}; expected one of {', '.join(names)}"
             )
-        if value is not False and not (_is_number(value) and np.isfinite(value) and value > 0):
+        if value is not False and not (is_number(value) and np.isfinite(value) and value > 0):
             raise DesignError(f"[constraints] {key}: expected a number > 0 or false, got {key} = {value!r}")
         cons[key] = None if value is False else value
     kwargs["constraints"] = Constraints(**cons)
@@ -139,7 +139,7 @@ def _problem_arguments(table: Mapping) -> dict:
         for name, b in table["variables"].items():
             if b == "default":
                 variables[name] = None
-            elif isinstance(b, list) and len(b) == 2 and all(_is_number(v) for v in b):
+            elif isinstance(b, list) and len(b) == 2 and all(is_number(v) for v in b):
                 variables[name] = b
             else:
                 raise DesignError(
@@ -151,7 +151,7 @@ def _problem_arguments(table: Mapping) -> dict:
             kwargs[key] = table[key]
     if "design" in table:
         for name, value in table["design"].items():
-            if not (_is_number(value) and np.isfinite(value) and value > 0):
+            if not (is_number(value) and np.isfinite(value) and value > 0):
                 raise DesignError(f"[design] {name}: expected a finite number > 0, got {name} = {value!r}")
         kwargs["design"] = table["design"]
     return kwargs

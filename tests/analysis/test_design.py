@@ -95,10 +95,10 @@ def test_mass_model_bar_and_plate_formulas():
 
 def test_loss_gradient_matches_central_differences(problem):
     def loss(z, p):  # the optimiser's own compiled value-and-gradient
-        return design._value_and_grad(p, jnp.asarray(z))[0][0]
+        return design.value_and_grad(p, jnp.asarray(z))[0][0]
 
     def grad(z, p):
-        return design._value_and_grad(p, jnp.asarray(z))[1]
+        return design.value_and_grad(p, jnp.asarray(z))[1]
 
     z0 = problem.to_unit(problem.initial)
     # the start, a point with an active penalty (serial margin violated) and one beyond reach
@@ -108,13 +108,13 @@ def test_loss_gradient_matches_central_differences(problem):
         h = 1e-6
         fd = [(loss(z + h * e, problem) - loss(z - h * e, problem)) / (2 * h) for e in np.eye(len(z))]
         np.testing.assert_allclose(g, fd, rtol=1e-5, atol=1e-8 * np.max(np.abs(g)))
-    m = design._evaluate_jit(problem, problem.from_unit(jnp.array([1.0, 0.0, 0.5, 0.0, 0.5])))
+    m = design.evaluate_jit(problem, problem.from_unit(jnp.array([1.0, 0.0, 0.5, 0.0, 0.5])))
     assert not m["feasible"] and m["min_serial_margin"] < 0  # out of reach, and still finite
     assert all(np.isfinite(np.asarray(v)) for v in m.values())
 
 
 def test_smooth_peak_bounds_the_exact_peak(problem):
-    m = design._evaluate_jit(problem, jnp.asarray(problem.initial))
+    m = design.evaluate_jit(problem, jnp.asarray(problem.initial))
     n = 2 * 61 * 3
     tau = problem.temperature * problem.scale
     assert m["objective"] <= m["smooth_objective"] <= m["objective"] + tau * math.log(n) + 1e-12
@@ -150,7 +150,7 @@ def test_sweep_matches_evaluate_and_de_respects_budget(problem):
     xs = problem.from_unit(rng.uniform(size=(16, 5)))
     s = pj.sweep(problem, xs)
     k = int(np.flatnonzero(s["valid"])[0])
-    one = design._evaluate_jit(problem, jnp.asarray(xs[k]))
+    one = design.evaluate_jit(problem, jnp.asarray(xs[k]))
     np.testing.assert_allclose(s["objective"][k], one["objective"], rtol=1e-12)
     assert np.all(np.isnan(s["objective"][~s["valid"]]))  # no number for a design that cannot follow the task
     de = design.differential_evolution(problem, budget=70, population=16)
@@ -347,8 +347,8 @@ def test_optimize_waits_for_its_compile_thread_when_the_steps_raise(problem, mon
         assert _compile_threads(), "the dense check should be compiling (the test would be vacuous)"
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(optimisers, "_evaluate_jit", lambda *args: time.sleep(0.5))  # a slow compile
-    monkeypatch.setattr(optimisers, "_descend", interrupted)
+    monkeypatch.setattr(optimisers, "evaluate_jit", lambda *args: time.sleep(0.5))  # a slow compile
+    monkeypatch.setattr(optimisers, "descend", interrupted)
     with pytest.raises(KeyboardInterrupt):
         design.optimize(problem, steps=3, show_progress=False)
     assert not _compile_threads()
@@ -364,7 +364,7 @@ def test_designs_keep_the_base_robot_and_carry_the_payload(problem):
     np.testing.assert_array_equal(robot.gravity, base.gravity)
     np.testing.assert_allclose(robot.rod_mass, pj.paper_params().rod_mass, rtol=1e-12)
     on_base = pj.make_problem(params=base)  # same structure as the default: no recompilation
-    m = design._evaluate_jit(on_base, jnp.asarray(on_base.initial))
+    m = design.evaluate_jit(on_base, jnp.asarray(on_base.initial))
     np.testing.assert_allclose(m["peak_actuator_force"], task_peak(with_default_payload(robot)), rtol=1e-12)
     np.testing.assert_allclose(m["moving_mass"], 3 * 1.0 + 3 * 1.5 + 3.0, rtol=1e-12)
     unequal = pj.paper_params().replace(rod_length=np.array([0.2, 0.21, 0.2]))
@@ -376,7 +376,7 @@ def test_toolbox_measures_match_their_formulas(problem):
     """Guide bearings, condition number, footprint, speed and energy against the public API, and
     each limit's normalised violation (evaluated eagerly: no new program to compile)."""
     x = jnp.asarray(problem.initial)
-    m = design._evaluate_jit(problem, x)
+    m = design.evaluate_jit(problem, x)
     params = with_default_payload(pj.paper_params())
     t = np.linspace(0, 3, 61)
     guide, cond, extent, speed, energy = [], [], [], [], 0.0

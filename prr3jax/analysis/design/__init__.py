@@ -26,8 +26,7 @@ command line's (:mod:`prr3jax.cli.design_files`).
 """
 
 from .objectives import DEFAULT_FORCE_LIMIT, OBJECTIVE_FORMULAS, OBJECTIVES, Constraints
-from .optimisers import OptimizationResult, differential_evolution, optimize
-from .optimisers import _value_and_grad as _value_and_grad  # for the tests
+from .optimisers import OptimizationResult, differential_evolution, optimize, value_and_grad
 from .pareto import pareto_front, sweep
 from .problem import (
     DEFAULT_PAYLOAD,
@@ -43,13 +42,13 @@ from .problem import (
     design_from_params,
     design_params,
     evaluate,
+    evaluate_jit,
     make_problem,
     moving_mass,
     paper_design,
     paper_task,
     rod_section,
 )
-from .problem import _evaluate_jit as _evaluate_jit  # for the tests
 from .verification import DENSE_GRID, describe_verification, verify_design
 
 __all__ = [
@@ -65,8 +64,10 @@ __all__ = [
     "Problem",
     "make_problem",
     "evaluate",
+    "evaluate_jit",
     "sweep",
     "optimize",
+    "value_and_grad",
     "OptimizationResult",
     "differential_evolution",
     "Workspace",

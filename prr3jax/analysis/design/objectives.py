@@ -1,4 +1,4 @@
-"""What a design is scored by: the loads along a task (:func:`_quantities`), the objectives
+"""What a design is scored by: the loads along a task (:func:`quantities`), the objectives
 (:data:`OBJECTIVES`, :data:`OBJECTIVE_FORMULAS`) and the :class:`Constraints` on them, all read
 from one evaluation record. Imports only the core; :mod:`.problem` evaluates a problem with them."""
 
@@ -42,7 +42,8 @@ def _norm(v):
     return jnp.where(sq > 0, jnp.sqrt(jnp.where(sq > 0, sq, 1.0)), 0.0)
 
 
-def _quantities(params: RobotParams, motion: PlatformMotion) -> _Quantities:
+def quantities(params: RobotParams, motion: PlatformMotion) -> _Quantities:
+    """The :class:`_Quantities` of the robot ``params`` at every sample of ``motion``."""
     pose, vel = motion.pose, motion.vel
     loads = inverse_dynamics(params, motion)
     ok = loads.valid
@@ -79,7 +80,7 @@ def _quantities(params: RobotParams, motion: PlatformMotion) -> _Quantities:
     )
 
 
-class _Evaluation(NamedTuple):
+class Evaluation(NamedTuple):
     """What objectives and constraints read: the loads along the task's motions (``q``) and at its
     still workspace poses (``w``, None without a workspace), with the design's own numbers."""
 
@@ -103,12 +104,12 @@ def _peak(x, tau):
     return jnp.max(x) if tau is None else tau * jax.nn.logsumexp(x / tau)
 
 
-def _energy(e: _Evaluation):
+def energy(e: Evaluation):
     """``sum_k sum_i int |f10_i v10_i| dt`` over the task's motions (trapezoid rule)."""
     return jnp.sum(jnp.trapezoid(jnp.abs(e.q.f10 * e.q.v10), e.t, axis=-2))
 
 
-def _footprint(e: _Evaluation, tau):
+def footprint(e: Evaluation, tau):
     """``max(l0, max |A1_i|, |A2_i|)`` over every sample: the circle about O holding the guides'
     anchors and the sliders' travel."""
     return _peak(jnp.concatenate([jnp.ravel(e.base_radius), e.both("extent")]), tau)
@@ -120,12 +121,12 @@ def _footprint(e: _Evaluation, tau):
 OBJECTIVES: dict[str, tuple[str, Callable]] = {
     "peak_actuator_force": ("N", lambda e, tau: _peak(jnp.abs(e.q.f10), tau)),
     "rms_actuator_force": ("N", lambda e, tau: jnp.sqrt(jnp.mean(e.q.f10**2))),
-    "actuator_energy": ("J", lambda e, tau: _energy(e)),
+    "actuator_energy": ("J", lambda e, tau: energy(e)),
     "peak_rod_stress": ("Pa", lambda e, tau: _peak(jnp.abs(e.q.axial) / e.area, tau)),
     "buckling_ratio": ("1", lambda e, tau: _peak(e.q.axial / e.p_cr, tau)),
     "peak_bearing_force": ("N", lambda e, tau: _peak(jnp.concatenate([e.q.f21, e.q.f32]), tau)),
     "moving_mass": ("kg", lambda e, tau: e.moving_mass),
-    "footprint": ("m", _footprint),
+    "footprint": ("m", footprint),
     "peak_condition_number": ("1", lambda e, tau: _peak(e.both("condition"), tau)),
 }
 
@@ -178,7 +179,7 @@ class Constraints:
     max_moving_mass: float | None = None
     max_energy: float | None = None
 
-    def violations(self, e: _Evaluation) -> jax.Array:
+    def violations(self, e: Evaluation) -> jax.Array:
         """Normalised violations, >= 0, one per sample and constraint (0 where satisfied)."""
 
         def above(value, limit):  # value <= limit, normalised
@@ -208,7 +209,7 @@ class Constraints:
         if self.max_moving_mass is not None:
             v.append(above(e.moving_mass, self.max_moving_mass))
         if self.max_energy is not None:
-            v.append(above(_energy(e), self.max_energy))
+            v.append(above(energy(e), self.max_energy))
         return jnp.concatenate(v)
 
 

@@ -16,13 +16,13 @@ from ...core.progress import progress
 from .problem import (
     DesignError,
     Problem,
-    _describe_infeasible,
-    _evaluate_jit,
-    _evaluate_many,
-    _is_number,
+    describe_infeasible,
     evaluate,
+    evaluate_jit,
+    evaluate_many,
+    is_number,
 )
-from .verification import DENSE_GRID, _dense_problem, _verify_dense
+from .verification import DENSE_GRID, dense_problem, verify_dense
 
 
 class OptimizationResult(NamedTuple):
@@ -54,7 +54,8 @@ def _optimizer(learning_rate):
     return optax.chain(optax.clip_by_global_norm(1.0), optax.adam(learning_rate))
 
 
-_value_and_grad = jax.jit(jax.value_and_grad(_loss, argnums=1, has_aux=True))
+#: The loss (smooth objective / scale + penalty) and its gradient at scaled variables ``z``, and the metrics.
+value_and_grad = jax.jit(jax.value_and_grad(_loss, argnums=1, has_aux=True))
 
 
 @jax.jit
@@ -96,30 +97,30 @@ def optimize(
     raises."""
     if not isinstance(steps, int | np.integer) or isinstance(steps, bool) or steps < 0:
         raise DesignError(f"steps must be a whole number >= 0, got {steps!r}")
-    if not (_is_number(learning_rate) and np.isfinite(learning_rate) and learning_rate > 0):
+    if not (is_number(learning_rate) and np.isfinite(learning_rate) and learning_rate > 0):
         raise DesignError(f"learning_rate: expected a finite number > 0, got {learning_rate!r}")
-    dense = _dense_problem(problem, DENSE_GRID) if dense_check else None
-    ahead = None if dense is None else _compile_ahead(_evaluate_jit, dense, jnp.asarray(problem.initial))
+    dense = dense_problem(problem, DENSE_GRID) if dense_check else None
+    ahead = None if dense is None else _compile_ahead(evaluate_jit, dense, jnp.asarray(problem.initial))
     try:
-        history, start, best = _descend(problem, steps, learning_rate, show_progress)
+        history, start, best = descend(problem, steps, learning_rate, show_progress)
     finally:  # no thread outlives the call
         if ahead is not None:
             ahead.join()
-    check = None if dense is None else _verify_dense(dense, best["x"], DENSE_GRID)
+    check = None if dense is None else verify_dense(dense, best["x"], DENSE_GRID)
     return OptimizationResult(problem, history, start, best, check)
 
 
-def _descend(problem: Problem, steps: int, learning_rate: float, show_progress):
+def descend(problem: Problem, steps: int, learning_rate: float, show_progress):
     """The steps of :func:`optimize`: the history, the start and the best feasible iterate."""
     z = jnp.asarray(problem.to_unit(problem.initial))
     state = _optimizer(learning_rate).init(z)
     records, best = [], None
     for k in progress(range(steps + 1), total=steps, desc="optimize", enable=show_progress):
         if k < steps:
-            (_, m), g = _value_and_grad(problem, z)
+            (_, m), g = value_and_grad(problem, z)
             z_next, state = _update(z, g, state, learning_rate)
         else:  # the last iterate: one forward evaluation
-            m = _evaluate_jit(problem, problem.from_unit(z))
+            m = evaluate_jit(problem, problem.from_unit(z))
         m = {key: np.asarray(v) for key, v in jax.device_get(m).items()}
         m["evaluations"] = 2 * k + 1
         records.append(m)
@@ -135,7 +136,7 @@ def _descend(problem: Problem, steps: int, learning_rate: float, show_progress):
     if best is None:
         raise DesignError(
             f"optimize: no feasible iterate in {steps} steps (the start violates: "
-            f"{_describe_infeasible(problem, records[0])})"
+            f"{describe_infeasible(problem, records[0])})"
         )
     return history, start, {"x": best[0], **best[1]}
 
@@ -151,7 +152,7 @@ def differential_evolution(
     n = len(problem.variables)
 
     def score(z):
-        m = jax.device_get(_evaluate_many(problem, problem.from_unit(jnp.asarray(z))))
+        m = jax.device_get(evaluate_many(problem, problem.from_unit(jnp.asarray(z))))
         return np.where(m["feasible"], m["objective"] / problem.scale, 1e6 + m["violation"])
 
     pop = rng.uniform(size=(population, n))

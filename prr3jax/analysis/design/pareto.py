@@ -14,7 +14,7 @@ import numpy as np
 
 from ..distributed import gather_shares, process_share
 from .optimisers import optimize
-from .problem import DesignError, Problem, _evaluate_jit, _evaluate_many, evaluate
+from .problem import DesignError, Problem, evaluate, evaluate_jit, evaluate_many
 
 
 def sweep(
@@ -46,7 +46,7 @@ def sweep(
     if all_processes:
         out = _sweep_shared(problem, designs, min(batch_size, designs.shape[0]))
     else:
-        out = {k: np.asarray(v) for k, v in _evaluate_many(problem, designs, batch_size=batch_size).items()}
+        out = {k: np.asarray(v) for k, v in evaluate_many(problem, designs, batch_size=batch_size).items()}
     for key in ("objective", "smooth_objective", "peak_actuator_force"):  # no number for a design
         out[key] = np.where(out["valid"], out[key], np.nan)  # that cannot follow its whole task
     return out
@@ -62,7 +62,7 @@ def _sweep_shared(problem: Problem, designs, batch: int) -> dict[str, np.ndarray
     ]
     lo, hi = rows[jax.process_index()]
     if hi > lo:
-        mine = jax.device_get(_evaluate_many(problem, designs[lo:hi], batch_size=batch))
+        mine = jax.device_get(evaluate_many(problem, designs[lo:hi], batch_size=batch))
     else:  # an empty share still takes part in the gather
         shapes = jax.eval_shape(lambda x: evaluate(problem, x), designs[0])
         mine = {k: np.empty((0,) + s.shape, s.dtype) for k, s in shapes.items()}
@@ -96,7 +96,7 @@ def pareto_front(
     if problem.constraints.max_moving_mass is not None:
         raise DesignError("pareto: drop the max_moving_mass constraint (the front sets it)")
     run = functools.partial(optimize, steps=steps, learning_rate=learning_rate, show_progress=show_progress)
-    mass0 = float(_evaluate_jit(problem, jnp.asarray(problem.initial))["moving_mass"])
+    mass0 = float(evaluate_jit(problem, jnp.asarray(problem.initial))["moving_mass"])
     light = run(dataclasses.replace(problem, objective="moving_mass", scale=mass0))
     best = run(problem)
     lo, hi = float(light.optimized["moving_mass"]), float(best.optimized["moving_mass"])
@@ -114,7 +114,7 @@ def pareto_front(
     results.append(best)
     bounds.append(None)
     # the objective of each design under the problem's own scoring (the light end minimised mass)
-    scored = [jax.device_get(_evaluate_jit(problem, jnp.asarray(r.optimized["x"]))) for r in results]
+    scored = [jax.device_get(evaluate_jit(problem, jnp.asarray(r.optimized["x"]))) for r in results]
     mass = np.array([float(s["moving_mass"]) for s in scored])
     obj = np.array([float(s["objective"]) for s in scored])
     order = np.argsort(mass, kind="stable")  # short runs may not order the ends themselves

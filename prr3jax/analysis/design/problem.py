@@ -20,7 +20,7 @@ import numpy as np
 from ...core.errors import UserError
 from ...core.model import RobotParams, paper_params, with_payload
 from ...core.motion import PAPER_DURATION, PAPER_EXAMPLES, PlatformMotion, paper_motion
-from .objectives import OBJECTIVES, Constraints, _energy, _Evaluation, _footprint, _quantities
+from .objectives import OBJECTIVES, Constraints, Evaluation, energy, footprint, quantities
 
 STEEL_DENSITY = 7850.0  # kg/m^3
 STEEL_MODULUS = 210e9  # Pa
@@ -31,14 +31,15 @@ class DesignError(UserError, ValueError):
     """A bad design problem (unknown name, empty bounds, infeasible start); the message names it."""
 
 
-def _is_number(value) -> bool:
+def is_number(value) -> bool:
+    """Whether ``value`` is a real number (int, float or NumPy scalar; not a bool)."""
     return isinstance(value, int | float | np.number) and not isinstance(value, bool)
 
 
 def _config_numbers(what: str, values, count: int) -> list[float]:
     """``values`` as ``count`` floats, or a :class:`DesignError` naming ``what``."""
     values = list(values) if isinstance(values, list | tuple | np.ndarray) else [values]
-    if len(values) != count or not all(_is_number(v) for v in values):
+    if len(values) != count or not all(is_number(v) for v in values):
         raise DesignError(f"{what}: expected {count} number(s), got {values!r}")
     return [float(v) for v in values]
 
@@ -293,15 +294,15 @@ def paper_task(
 
 
 def _task_quantities(params: RobotParams, task: Task):
-    """:func:`_quantities` along the motions ``(K, N)`` and at the still poses ``(M,)``, from one
+    """:func:`quantities` along the motions ``(K, N)`` and at the still poses ``(M,)``, from one
     batch of ``K N + M`` poses (one program to compile, not two)."""
     shape = task.motion.pose.shape[:-1]
     if task.workspace is None:
-        return _quantities(params, task.motion), None
+        return quantities(params, task.motion), None
     flat = PlatformMotion(
         *(jnp.concatenate([a.reshape(-1, 3), b]) for a, b in zip(task.motion, task.workspace, strict=True))
     )
-    both = _quantities(params, flat)
+    both = quantities(params, flat)
     n = math.prod(shape)
     q = jax.tree.map(lambda a: a[:n].reshape(shape + a.shape[1:]), both)
     return q, jax.tree.map(lambda a: a[n:], both)
@@ -392,7 +393,7 @@ def evaluate(problem: Problem, x) -> dict[str, jax.Array]:
     task = problem.task
     area, inertia = rod_section(design)
     q, w = _task_quantities(loaded, task)
-    e = _Evaluation(
+    e = Evaluation(
         t=task.t,
         q=q,
         w=w,
@@ -422,24 +423,26 @@ def evaluate(problem: Problem, x) -> dict[str, jax.Array]:
         "peak_rod_stress": jnp.max(jnp.abs(e.both("axial")) / e.area),
         "rod_mass": robot.rod_mass[0],
         "moving_mass": e.moving_mass,
-        "actuator_energy": _energy(e),
+        "actuator_energy": energy(e),
         "peak_actuator_speed": jnp.max(jnp.abs(e.q.v10)),
         "peak_slider_rod_force": jnp.max(e.both("f21")),
         "peak_rod_platform_force": jnp.max(e.both("f32")),
         "peak_guide_force": jnp.max(e.both("guide")),
         "max_condition_number": jnp.max(e.both("condition")),
-        "footprint": _footprint(e, None),
+        "footprint": footprint(e, None),
     }
 
 
 #: XLA's quick settings (as ``JAX_DISABLE_MOST_OPTIMIZATIONS``) for the evaluations run once per
 #: problem (:func:`make_problem`'s, the last iterate's, :func:`verify_design`'s).
 _RUN_ONCE = {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
-_evaluate_jit = jax.jit(evaluate, compiler_options=_RUN_ONCE)
+#: :func:`evaluate` compiled with those settings.
+evaluate_jit = jax.jit(evaluate, compiler_options=_RUN_ONCE)
 
 
 @functools.partial(jax.jit, static_argnames="batch_size")
-def _evaluate_many(problem: Problem, xs, batch_size: int = 512):
+def evaluate_many(problem: Problem, xs, batch_size: int = 512):
+    """:func:`evaluate` at each row of ``xs`` ((M, n)), ``batch_size`` rows at a time (``jax.lax.map``)."""
     return jax.lax.map(lambda x: evaluate(problem, x), xs, batch_size=min(batch_size, xs.shape[0]))
 
 
@@ -493,8 +496,8 @@ def make_problem(
     (its margins and ``force_limit``); ``workspace_sampling``: :meth:`Workspace.poses`' arguments.
     Raises :class:`DesignError` (a ``ValueError``) naming an unknown variable or objective, empty
     bounds, or the constraint an infeasible start violates."""
-    workspace = _as_record(Workspace, workspace, "workspace")
-    payload = _as_record(Payload, payload, "payload")
+    workspace = as_record(Workspace, workspace, "workspace")
+    payload = as_record(Payload, payload, "payload")
     if params is not None and not isinstance(params, RobotParams):
         raise DesignError(f"params: expected prr3jax.RobotParams, got {type(params).__name__}")
     robot = paper_params() if params is None else params
@@ -511,7 +514,7 @@ def make_problem(
                 f"modulus or mass), got {value!r}"
             )
     for name, value in (("temperature", temperature), ("penalty", penalty)):
-        if not (_is_number(value) and np.isfinite(value) and value > 0):
+        if not (is_number(value) and np.isfinite(value) and value > 0):
             raise DesignError(f"{name}: expected a finite number > 0, got {value!r}")
     if isinstance(examples, str) or not isinstance(examples, Sequence):
         raise DesignError(
@@ -544,7 +547,7 @@ def make_problem(
             raise DesignError(
                 "constraint serial_margin is always imposed (it also demands reach): give a number > 0"
             )
-        if value is not None and not (_is_number(value) and np.isfinite(value) and value > 0):
+        if value is not None and not (is_number(value) and np.isfinite(value) and value > 0):
             raise DesignError(f"constraint {field.name} must be a positive number, got {value!r}")
     sampling = dict(workspace_sampling or {})
     unknown = set(sampling) - {"rings", "points", "phis"}
@@ -571,13 +574,13 @@ def make_problem(
     outside = [n for n, v, lo, hi in zip(names, x0, lower, upper, strict=True) if not lo <= v <= hi]
     if outside:
         raise DesignError(f"the initial design lies outside the bounds of {', '.join(outside)}")
-    m = jax.device_get(_evaluate_jit(problem, jnp.asarray(x0)))
+    m = jax.device_get(evaluate_jit(problem, jnp.asarray(x0)))
     if not m["feasible"]:
-        raise DesignError(f"the initial design is infeasible: {_describe_infeasible(problem, m)}")
+        raise DesignError(f"the initial design is infeasible: {describe_infeasible(problem, m)}")
     return dataclasses.replace(problem, scale=float(m["objective"]))
 
 
-def _as_record(kind, value, what):
+def as_record(kind, value, what):
     """``value`` as a :class:`Workspace` / :class:`Payload` (given one, a mapping of its fields, or None)."""
     if value is None or isinstance(value, kind):
         return value
@@ -612,7 +615,8 @@ def _as_constraints(constraints) -> Constraints:
     return Constraints(**constraints)
 
 
-def _describe_infeasible(problem: Problem, m) -> str:
+def describe_infeasible(problem: Problem, m) -> str:
+    """Which constraints the metrics ``m`` of :func:`evaluate` violate, in words."""
     c = problem.constraints
     why = []
     if m["min_serial_margin"] <= 0:

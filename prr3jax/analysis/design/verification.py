@@ -9,14 +9,14 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from .problem import DesignError, Problem, _evaluate_jit, paper_task
+from .problem import DesignError, Problem, evaluate_jit, paper_task
 
 #: The dense grid :func:`verify_design` checks a design on: 20 rings (radius steps of R/20) with 6 k
 #: points on ring k (arc steps <= 2 pi R / 120), 21 orientations, 301 time samples per motion.
 DENSE_GRID = {"rings": 20, "points": 120, "phis": 21, "samples": 301}
 
 
-def _dense_problem(problem: Problem, grid: dict) -> Problem:
+def dense_problem(problem: Problem, grid: dict) -> Problem:
     """``problem`` with its task sampled on ``grid`` (all keys of :data:`DENSE_GRID`)."""
     sampling = {k: grid[k] for k in ("rings", "points", "phis")}
     task = paper_task(grid["samples"], dict(problem.task_spec)["examples"], problem.workspace, **sampling)
@@ -35,13 +35,13 @@ def verify_design(problem: Problem, x, **grid) -> dict:
             f"verify_design: unknown grid key(s) {sorted(unknown)}; expected {', '.join(DENSE_GRID)}"
         )
     grid = {**DENSE_GRID, **grid}
-    return _verify_dense(_dense_problem(problem, grid), x, grid)
+    return verify_dense(dense_problem(problem, grid), x, grid)
 
 
-def _verify_dense(dense: Problem, x, grid: dict) -> dict:
+def verify_dense(dense: Problem, x, grid: dict) -> dict:
     """:func:`verify_design` on ``dense``, the problem already sampled on ``grid``."""
     task = dense.task
-    m = jax.device_get(_evaluate_jit(dense, jnp.asarray(x)))
+    m = jax.device_get(evaluate_jit(dense, jnp.asarray(x)))
     keys = (
         "violation",
         "min_serial_margin",
