@@ -14,6 +14,7 @@ import jax
 import numpy as np
 
 from . import kinematics as kin
+from .dynamics import inverse_dynamics_with_diagnostics
 from .model import LEG_NAMES, RobotParams
 from .motion import PlatformMotion
 
@@ -52,8 +53,6 @@ _diagnostics_jit = jax.jit(kin.diagnostics)
 @jax.jit
 def _motion_diagnostics(params, motion, serial_tol, parallel_tol):
     """Diagnostics of a motion with the flags of its loads (``FLAG_OVERFLOW`` included)."""
-    from .dynamics import inverse_dynamics_with_diagnostics
-
     return inverse_dynamics_with_diagnostics(
         params, motion, serial_tol=serial_tol, parallel_tol=parallel_tol
     )[1]

@@ -33,11 +33,15 @@ import jax
 import jax.numpy as jnp
 
 from . import kinematics as kin
+from .arguments import check_platform_motion, check_wrench, wrench_or_zeros
 from .compiled import entry
 from .friction import add_guide_friction, check_friction
+from .leg import Leg
 from .model import RobotParams
 from .motion import PlatformMotion
+from .newton_euler import newton_euler_loads
 from .planar import cross, dot, keep_where
+from .prr import PRR
 from .results import JointLoads, PaperLoads
 
 __all__ = [
@@ -69,41 +73,6 @@ class BodyWrenches(NamedTuple):
     platform_m: jax.Array
 
 
-def _check_wrench(wrench, like):
-    if wrench is None:
-        return jnp.zeros((3,), like.dtype)
-    wrench = jnp.asarray(wrench)
-    if not (jnp.issubdtype(wrench.dtype, jnp.floating) or jnp.issubdtype(wrench.dtype, jnp.integer)):
-        raise TypeError(f"wrench: expected real floats (Fx, Fy, Mz), got dtype {wrench.dtype}")
-    if wrench.ndim == 0 or wrench.shape[-1] != 3:
-        raise ValueError(f"wrench: expected shape (..., 3) = (Fx, Fy, Mz about G), got {wrench.shape}")
-    kin.check_batch_shapes("wrench", wrench.shape[:-1], "motion.pose", like.shape[:-1])
-    return wrench.astype(like.dtype)
-
-
-def _check_motion(motion) -> PlatformMotion:
-    if not isinstance(motion, tuple) or len(motion) != 3:
-        raise TypeError(
-            f"motion: expected prr3jax.PlatformMotion(pose, vel, acc), got {type(motion).__name__}"
-        )
-    pose, vel, acc = (
-        kin.check_vector3(n, v)
-        for n, v in zip(("motion.pose", "motion.vel", "motion.acc"), motion, strict=True)
-    )
-    if not (pose.shape == vel.shape == acc.shape):
-        raise ValueError(
-            f"motion: pose, vel and acc must have the same shape, got {pose.shape}, {vel.shape}, {acc.shape}"
-        )
-    dtype = jnp.result_type(pose, vel, acc)
-    return PlatformMotion(pose.astype(dtype), vel.astype(dtype), acc.astype(dtype))
-
-
-def check_wrench(wrench):
-    """A wrench ``(..., 3)`` ``(Fx, Fy, Mz about G)`` at the Python boundary, or None; a clear
-    error naming ``wrench`` otherwise (the dtype follows the motion's inside)."""
-    return None if wrench is None else _check_wrench(wrench, jnp.asarray(wrench))
-
-
 def _check_method(method):
     if method not in METHODS:
         raise ValueError(f"inverse_dynamics: unknown method {method!r}; expected one of {METHODS}")
@@ -111,41 +80,13 @@ def _check_method(method):
 
 
 #: The eager checks of the public routines; their non-array options are static under ``jit``.
-_LOADS_CHECKS = dict(params=kin.check_params, motion=_check_motion, wrench=check_wrench)
+_LOADS_CHECKS = dict(params=kin.check_params, motion=check_platform_motion, wrench=check_wrench)
 _LOADS_OPTIONS = ("method", "serial_tol", "parallel_tol")
 
 
-class _LegWrench(NamedTuple):
-    slider_fx: jax.Array
-    slider_fy: jax.Array
-    slider_m: jax.Array  # about A1
-    rod_fx: jax.Array
-    rod_fy: jax.Array
-    rod_m: jax.Array  # about A2
-
-
-def _leg_wrench(params: RobotParams, i: int, g: kin.LegGeometry, motion: PlatformMotion) -> _LegWrench:
-    """Eq. (10)'s ``F_k0``, ``M_k0`` of slider i (about A1) and rod i (about A2)."""
-    rates = kin.leg_rates(g, motion.vel)
-    accs = kin.leg_accelerations(g, motion.acc, rates)
-    gx, gy = params.gravity[..., 0], params.gravity[..., 1]
-    # slider: translation gamma10 along u; centre of mass c1 u from A1
-    m1, c1 = params.slider_mass[..., i], params.slider_com[..., i]
-    f1x = m1 * (accs.gamma10 * g.ux - gx)
-    f1y = m1 * (accs.gamma10 * g.uy - gy)
-    # rod: rotation omega21, eps21 (the slider does not turn); centre of mass c2 e from A2
-    m2, c2, j2 = params.rod_mass[..., i], params.rod_com[..., i], params.rod_inertia[..., i]
-    w2, e2 = rates.omega21, accs.eps21
-    f2x = m2 * (accs.gamma10 * g.ux - c2 * (e2 * g.ey + w2 * w2 * g.ex) - gx)
-    f2y = m2 * (accs.gamma10 * g.uy + c2 * (e2 * g.ex - w2 * w2 * g.ey) - gy)
-    return _LegWrench(
-        f1x,
-        f1y,
-        c1 * cross(g.ux, g.uy, f1x, f1y),
-        f2x,
-        f2y,
-        j2 * e2 + c2 * cross(g.ex, g.ey, f2x, f2y),
-    )
+def _leg_wrenches(params: RobotParams, geo: kin.Geometry, motion: PlatformMotion) -> list:
+    """Eq. (10)'s ``F_k0``, ``M_k0`` of each leg's bodies, by the leg type (``params.leg``)."""
+    return [params.leg.body_wrenches(params, i, g, motion.vel, motion.acc) for i, g in enumerate(geo)]
 
 
 def _platform_com_offset(params: RobotParams, phi):
@@ -175,13 +116,15 @@ def _platform_wrench(params: RobotParams, motion: PlatformMotion, wrench):
 def body_wrenches(params: RobotParams, motion: PlatformMotion, wrench=None) -> BodyWrenches:
     """Eq. (10)'s ``F_k0 = -f_in - f*``, ``M_k0 = -m_in - m*`` of every body (world components)."""
     params = kin.check_params(params)
-    motion = _check_motion(motion)
+    motion = check_platform_motion(motion)
     geo = kin.leg_geometry(params, motion.pose)
-    legs = kin.stack_masked(geo, [_leg_wrench(params, i, g, motion) for i, g in enumerate(geo)])
-    return BodyWrenches(*legs, *_platform_wrench(params, motion, _check_wrench(wrench, motion.pose)))
+    legs = kin.stack_masked(
+        geo, [params.leg.body_wrenches(params, i, g, *motion[1:]) for i, g in enumerate(geo)]
+    )
+    return BodyWrenches(*legs, *_platform_wrench(params, motion, wrench_or_zeros(wrench, motion.pose)))
 
 
-def _virtual_work_loads(geo: kin.Geometry, legs: list[_LegWrench], platform, cols, det) -> JointLoads:
+def _virtual_work_loads(leg: Leg, geo: kin.Geometry, legs: list, platform, cols, det) -> JointLoads:
     """Eqs. (11)-(17) for every leg j; ``cols`` are the columns of the adjugate of ``J_p`` and
     ``det`` its determinant (eq. 7 by Cramer's rule; ``det`` is 1 at flagged poses).
 
@@ -203,8 +146,6 @@ def _virtual_work_loads(geo: kin.Geometry, legs: list[_LegWrench], platform, col
         M3 = p3m - cross(g.sx, g.sy, p3x, p3y)  # platform, about A3
         F2x, F2y = w.rod_fx + p3x, w.rod_fy + p3y  # rod + platform, about A2
         M2 = w.rod_m + M3 + g.l2 * cross(g.ex, g.ey, p3x, p3y)
-        F1x, F1y = w.slider_fx + F2x, w.slider_fy + F2y  # slider + rod + platform, about A1
-        M1 = w.slider_m + M2 + g.l1 * cross(g.ux, g.uy, F2x, F2y)
         # Eq. (7) per unit e_j . b: platform twist = column j of J_p^-1 = cols[j] / det; rod i
         # turns at omega_i = e_i_perp . (vG + w3 k x sigma_i) / l2_i about its still A2 (i != j).
         # The terms in cols[j] are summed first and divided by det once (alpha, below): XLA does
@@ -220,13 +161,8 @@ def _virtual_work_loads(geo: kin.Geometry, legs: list[_LegWrench], platform, col
         alpha = (omega[j] * (M2 - M3) + kw * M3 + others) / det
         beta = (M2 - M3) / g.l2
         wx, wy = alpha * g.ex + beta * g.ey, alpha * g.ey - beta * g.ex
-        loads["actuator"].append(dot(g.ux, g.uy, wx + F1x, wy + F1y))
-        loads["guide_normal"].append(cross(g.ux, g.uy, wx + F1x, wy + F1y))
-        loads["guide_moment"].append(g.l1 * cross(g.ux, g.uy, wx, wy) + M1 - M2)
-        loads["f21x"].append(wx + F2x)
-        loads["f21y"].append(wy + F2y)
-        loads["f32x"].append(wx + p3x)
-        loads["f32y"].append(wy + p3y)
+        for name, value in zip(loads, leg.loads(g, w, (F2x, F2y, M2), (wx, wy), (p3x, p3y)), strict=True):
+            loads[name].append(value)
     st = kin.stack_legs
     return JointLoads(
         actuator=st(loads["actuator"]),
@@ -250,20 +186,10 @@ def _balance_residual(params: RobotParams, motion: PlatformMotion, wrench, loads
     p3x, p3y, p3m = _platform_wrench(params, motion, wrench)
     legs = []
     for i, g in enumerate(geo):
-        w = _leg_wrench(params, i, g, motion)
-        f10, f10y, m10 = loads.actuator[..., i], loads.guide_normal[..., i], loads.guide_moment[..., i]
-        f21x, f21y = loads.slider_rod[..., i, 0], loads.slider_rod[..., i, 1]
-        f32x, f32y = loads.rod_platform[..., i, 0], loads.rod_platform[..., i, 1]
-        legs.append(
-            _LegWrench(
-                w.slider_fx - (f10 * g.ux - f10y * g.uy - f21x),
-                w.slider_fy - (f10 * g.uy + f10y * g.ux - f21y),
-                w.slider_m - (m10 - g.l1 * cross(g.ux, g.uy, f21x, f21y)),
-                w.rod_fx - (f21x - f32x),
-                w.rod_fy - (f21y - f32y),
-                w.rod_m + g.l2 * cross(g.ex, g.ey, f32x, f32y),
-            )
+        balance, (f32x, f32y) = params.leg.residual(
+            g, params.leg.body_wrenches(params, i, g, *motion[1:]), loads, i
         )
+        legs.append(balance)
         p3x, p3y, p3m = p3x - f32x, p3y - f32y, p3m - cross(g.sx, g.sy, f32x, f32y)
     return legs, (p3x, p3y, p3m)
 
@@ -272,8 +198,9 @@ def _solve_virtual_work(params: RobotParams, motion: PlatformMotion, wrench, val
     geo = kin.leg_geometry(params, motion.pose)
     cols, det = kin.platform_adjugate(geo)
     det = keep_where(valid, det)  # flagged poses: no huge values, finite derivatives
-    legs = [_leg_wrench(params, i, g, motion) for i, g in enumerate(geo)]
-    return geo, cols, det, _virtual_work_loads(geo, legs, _platform_wrench(params, motion, wrench), cols, det)
+    legs = _leg_wrenches(params, geo, motion)
+    platform = _platform_wrench(params, motion, wrench)
+    return geo, cols, det, _virtual_work_loads(params.leg, geo, legs, platform, cols, det)
 
 
 @jax.custom_jvp
@@ -299,7 +226,7 @@ def _virtual_work_jvp(primals, tangents):
     _, (legs_dot, platform_dot) = jax.jvp(
         lambda p, m, w: _balance_residual(p, m, w, safe), (params, motion, wrench), tangents[:3]
     )
-    return loads, _keep_finite(fits, _virtual_work_loads(geo, legs_dot, platform_dot, cols, det))
+    return loads, _keep_finite(fits, _virtual_work_loads(params.leg, geo, legs_dot, platform_dot, cols, det))
 
 
 def _finite_loads(loads: JointLoads) -> jax.Array:
@@ -323,10 +250,8 @@ def _newton_euler(params: RobotParams, motion: PlatformMotion, wrench, valid):
     """The Newton-Euler loads and where they are finite, by the safe-solve pattern: a first solve
     without derivatives finds the poses whose loads overflow; the solve that is differentiated
     gets, at those and at the flagged poses, zero velocity, acceleration and wrench and the
-    identity for its 21x21 matrix (:func:`~prr3jax.newton_euler.newton_euler_loads`' ``valid``),
+    identity for its 21x21 matrix (:func:`~prr3jax.core.newton_euler.newton_euler_loads`' ``valid``),
     so that its derivative stays finite there."""
-    from .newton_euler import newton_euler_loads
-
     trial = newton_euler_loads(*jax.lax.stop_gradient((params, motion, wrench)), valid=valid)
     fits = _finite_loads(trial)
     ok = valid & fits
@@ -396,11 +321,16 @@ def inverse_dynamics_with_diagnostics(
     A non-finite pose gets the diagnostics of the zero pose; the diagnostics' ``flags`` are those
     of the loads (with ``FLAG_NONFINITE`` and ``FLAG_OVERFLOW``)."""
     params = kin.check_params(params)
-    motion = _check_motion(motion)
-    wrench = _check_wrench(wrench, motion.pose)
+    motion = check_platform_motion(motion)
+    wrench = wrench_or_zeros(wrench, motion.pose)
     friction = check_friction(friction)
     if method not in METHODS:
         raise ValueError(f"inverse_dynamics: unknown method {method!r}; expected one of {METHODS}")
+    if method == "newton_euler" and params.leg != PRR:
+        raise ValueError(
+            f"inverse_dynamics: method='newton_euler' is the independent check of the PRR leg; "
+            f"params.leg is {params.leg!r}, whose loads only method='virtual_work' computes"
+        )
     # non-finite inputs are flagged, and replaced by zeros so that no NaN reaches a gradient; the
     # pose is masked by its own finiteness only, so the geometry does not depend on vel, acc or
     # the wrench (one geometry for many accelerations under vmap, as in dynamic_envelope)
@@ -418,7 +348,7 @@ def inverse_dynamics_with_diagnostics(
         loads = _virtual_work(params, motion, wrench, valid)
         fits = _finite_loads(loads)
     if friction is not None:
-        v10 = kin.stack_legs([kin.leg_rates(g, motion.vel).v10 for g in geo])
+        v10 = kin.stack_legs([params.leg.rates(g, motion.vel).v10 for g in geo])
         loads = add_guide_friction(params, loads, v10, friction)
     # finite inputs, non-finite loads: an overflow (e.g. the v^2 terms of eqs. 9-10 for huge rates)
     flags = flags | jnp.where(valid & ~fits, kin.FLAG_OVERFLOW, 0)[..., None]

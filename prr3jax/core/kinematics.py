@@ -4,8 +4,10 @@ All routines are pure and elementwise: a pose has shape ``(..., 3)`` = (x, y, ph
 results have the legs A, B, C on the last axis, shape ``(..., 3)``. They compose with
 ``jax.jit``, ``jax.vmap`` and ``jax.grad``.
 
-The per-leg stages (``leg_geometry``, ``leg_rates``, ``leg_accelerations``, ``platform_adjugate``,
-``geometry_diagnostics``) take a :class:`LegGeometry` and are what the dynamics builds on.
+This module is the platform closure: what is specific to a leg (its inverse kinematics, joint
+rates and accelerations) is the leg type's, ``params.leg`` (:mod:`prr3jax.core.leg`; the PRR leg
+is :mod:`prr3jax.core.prr`). ``leg_geometry``, ``platform_adjugate`` and ``geometry_diagnostics``
+are the stages the dynamics builds on.
 
 Planar vectors are kept as separate x and y arrays (struct of arrays); world-frame components are
 used throughout, so the paper's transformations ``a_{k,k-1}^T`` (eqs. 1-2) are identities on the
@@ -27,9 +29,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .arguments import check_batch_shapes, check_params, check_vector3
 from .compiled import entry
 from .model import RobotParams
-from .planar import cross, dot, keep_where
+from .planar import cross
+from .prr import LegGeometry, RelativeAccelerations, RelativeRates
 
 __all__ = [
     "Geometry",
@@ -56,8 +60,6 @@ __all__ = [
     "margin_tolerances",
     "describe_flags",
     "leg_geometry",
-    "leg_rates",
-    "leg_accelerations",
     "platform_adjugate",
     "jacobian_from_geometry",
     "geometry_diagnostics",
@@ -177,50 +179,7 @@ def _describe_flag(flag: int) -> str:
 # -- input checks -------------------------------------------------------------------------------
 
 
-def check_vector3(name: str, value) -> jax.Array:
-    """``value`` as a float array of shape ``(..., 3)``, or a clear error naming ``name``."""
-    if value is None or isinstance(value, str | bytes):
-        raise TypeError(f"{name}: expected a real float array of shape (..., 3), got {value!r}")
-    try:
-        arr = jnp.asarray(value)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(
-            f"{name}: expected a real float array of shape (..., 3), got {type(value).__name__} ({exc})"
-        ) from None
-    if not (jnp.issubdtype(arr.dtype, jnp.floating) or jnp.issubdtype(arr.dtype, jnp.integer)):
-        raise TypeError(f"{name}: expected a real float array of shape (..., 3), got dtype {arr.dtype}")
-    if arr.ndim == 0 or arr.shape[-1] != 3:
-        raise ValueError(f"{name}: expected shape (..., 3) = (x, y, phi), got shape {arr.shape}")
-    if jnp.issubdtype(arr.dtype, jnp.integer):
-        arr = arr.astype(jnp.zeros(()).dtype)
-    return arr
-
-
-def check_batch_shapes(name: str, shape, other: str, other_shape) -> tuple[int, ...]:
-    """The broadcast of two batch shapes, or a ``ValueError`` naming both and the rule."""
-    try:
-        return tuple(np.broadcast_shapes(tuple(shape), tuple(other_shape)))
-    except ValueError:
-        example = (
-            f"; e.g. {shape[0]} designs at each of {other_shape[0]} poses: designs ({shape[0]}, 1) with "
-            f"poses ({other_shape[0]}, 3), or map over the designs with jax.vmap"
-            if "design" in name and len(shape) == 1 and len(other_shape) == 1
-            else ""
-        )
-        raise ValueError(
-            f"{name} has batch shape {tuple(shape)} and {other} has batch shape {tuple(other_shape)}: "
-            "they must be equal or broadcast together (NumPy rules, aligned at the right; a 1 or a "
-            f"missing axis repeats){example}"
-        ) from None
-
-
-def check_params(params) -> RobotParams:
-    if not isinstance(params, RobotParams):
-        raise TypeError(f"params: expected prr3jax.RobotParams, got {type(params).__name__}")
-    return params
-
-
-#: Boundary checks of the public routines (see prr3jax._entry): each names its argument.
+#: Boundary checks of the public routines (see prr3jax.core.compiled): each names its argument.
 _POSE = dict(params=check_params, pose=functools.partial(check_vector3, "pose"))
 _VEL = dict(_POSE, vel=functools.partial(check_vector3, "vel"))
 _ACC = dict(_VEL, acc=functools.partial(check_vector3, "acc"))
@@ -239,24 +198,6 @@ def _check_initial_pose(pose):
 
 
 # -- geometry and inverse kinematics (eqs. 4-5) --------------------------------------------------
-
-
-class LegGeometry(NamedTuple):
-    """Positions and directions of one leg at a pose; each field has the batch shape ``(...)``."""
-
-    ux: jax.Array  # guide direction u
-    uy: jax.Array
-    ex: jax.Array  # rod direction e (A2 -> A3)
-    ey: jax.Array
-    sx: jax.Array  # sigma = A3 - G (platform vertex from the centre)
-    sy: jax.Array
-    a1x: jax.Array  # slider frame origin A1
-    a1y: jax.Array
-    lam: jax.Array  # actuated displacement lambda_10
-    l1: jax.Array
-    l2: jax.Array
-    ue: jax.Array  # u . e (its sign is the leg's working mode; 0 at a serial singularity)
-    reachable: jax.Array  # bool: the leg's inverse kinematics has a real root
 
 
 Geometry = tuple[LegGeometry, LegGeometry, LegGeometry]
@@ -285,41 +226,17 @@ def _platform_vertices(params: RobotParams, phi):
 
 
 def leg_geometry(params: RobotParams, pose) -> Geometry:
-    """Eq. (5) solved in closed form for each leg, with the points and directions dynamics needs.
-
-    Leg i takes the root of ``params.working_modes[i]`` (+1: ``l1 + lam = d.u - sqrt(...)``, the
-    paper's, ``u.e > 0``; -1: ``d.u + sqrt(...)``, ``u.e < 0``). The legs are unrolled (one array
-    per leg quantity) and the platform vertices use one sine and cosine of phi per pose (angle
-    addition, :func:`_platform_vertices`). Unreachable legs get placeholder finite values and
-    ``reachable = False``; callers mask them.
+    """Eq. (5) for each leg, by its leg type (``params.leg``, :mod:`prr3jax.core.leg`), with the
+    points and directions dynamics needs; the platform vertices use one sine and cosine of phi per
+    pose (angle addition, :func:`_platform_vertices`). The legs are unrolled (one array per leg
+    quantity). Unreachable legs get placeholder finite values and ``reachable = False``; callers
+    mask them.
     """
     pose = check_vector3("pose", pose)
     check_batch_shapes("params (a stack of designs)", jnp.shape(params.base_radius), "pose", pose.shape[:-1])
     x, y = pose[..., 0], pose[..., 1]
     vertices = _platform_vertices(params, pose[..., 2])
-    l0 = params.base_radius
-    legs = []
-    for i in range(3):
-        alpha, psi = (a[..., i] for a in (params.guide_angles, params.base_angles))
-        l1, l2 = params.slider_length[..., i], params.rod_length[..., i]
-        ux, uy = jnp.cos(alpha), jnp.sin(alpha)
-        sx, sy = vertices[i]
-        a0x, a0y = l0 * jnp.cos(psi), l0 * jnp.sin(psi)
-        dx, dy = x + sx - a0x, y + sy - a0y  # d = A3 - A0
-        du = dot(dx, dy, ux, uy)
-        disc = du * du - (dx * dx + dy * dy) + l2 * l2
-        reachable = disc > 0
-        root = jnp.sqrt(keep_where(reachable, disc))
-        mode = params.working_modes[i]  # static: +1 the paper's root, -1 the other
-        s = du - root if mode > 0 else du + root  # l1 + lambda
-        ue = root / l2 if mode > 0 else -root / l2  # u . e = (du - s) / l2
-        ex, ey = (dx - s * ux) / l2, (dy - s * uy) / l2
-        lam = s - l1
-        ux, uy, l1, l2 = (jnp.broadcast_to(v, s.shape) for v in (ux, uy, l1, l2))
-        legs.append(
-            LegGeometry(ux, uy, ex, ey, sx, sy, a0x + lam * ux, a0y + lam * uy, lam, l1, l2, ue, reachable)
-        )
-    return tuple(legs)
+    return tuple(params.leg.geometry(params, i, x, y, *vertices[i]) for i in range(3))
 
 
 class LegCoordinates(NamedTuple):
@@ -337,15 +254,11 @@ def inverse_kinematics(params: RobotParams, pose) -> LegCoordinates:
     params = check_params(params)
     pose = check_vector3("pose", pose)
     geo = leg_geometry(params, pose)
-    phi21 = []
-    for i, g in enumerate(geo):
-        c0 = params.guide_angles[..., i] + math.pi / 6
-        cx, cy = jnp.cos(c0), jnp.sin(c0)
-        phi21.append(jnp.arctan2(cross(cx, cy, g.ex, g.ey), dot(cx, cy, g.ex, g.ey)))
-    phi21 = stack_legs(phi21)
+    per_leg = [params.leg.coordinates(params, i, g) for i, g in enumerate(geo)]
+    lam, phi21 = (stack_legs(c) for c in zip(*per_leg, strict=True))
     ok = stack_legs([g.reachable for g in geo])
     return LegCoordinates(
-        lam=jnp.where(ok, stack_legs([g.lam for g in geo]), jnp.nan),
+        lam=jnp.where(ok, lam, jnp.nan),
         phi21=jnp.where(ok, phi21, jnp.nan),
         phi32=jnp.where(ok, pose[..., 2:3] - phi21, jnp.nan),
         reachable=ok,
@@ -375,50 +288,6 @@ def rotation_matrices(params: RobotParams, legs: LegCoordinates):
 # -- velocities and accelerations (eqs. 6 and 9) ------------------------------------------------
 
 
-class RelativeRates(NamedTuple):
-    """Eq. (6): slider speed ``v10``, rod rate ``omega21``, platform-rod rate ``omega32``."""
-
-    v10: jax.Array
-    omega21: jax.Array
-    omega32: jax.Array
-
-
-class RelativeAccelerations(NamedTuple):
-    """Eq. (9): ``gamma10``, ``eps21``, ``eps32`` (``eps21 + eps32 = phi''``)."""
-
-    gamma10: jax.Array
-    eps21: jax.Array
-    eps32: jax.Array
-
-
-def _solve_leg(g: LegGeometry, rhs_x, rhs_y):
-    """Solve ``a u + b l2 e_perp = rhs`` for one leg (the 2x2 block of eqs. 6, 7 and 9): ``e .``
-    of both sides gives ``a (u . e) = e . rhs``, then ``e x`` of the rest gives ``b``."""
-    a = dot(g.ex, g.ey, rhs_x, rhs_y) / keep_where(g.ue != 0, g.ue)  # either working mode
-    b = cross(g.ex, g.ey, rhs_x - a * g.ux, rhs_y - a * g.uy) / g.l2
-    return a, b
-
-
-def leg_rates(g: LegGeometry, vel) -> RelativeRates:
-    """Eq. (6) for one leg: the vertex A3 moves as a platform point, vG + phi' k x sigma."""
-    vx, vy, w = vel[..., 0], vel[..., 1], vel[..., 2]
-    v10, omega21 = _solve_leg(g, vx - w * g.sy, vy + w * g.sx)
-    return RelativeRates(v10, omega21, w - omega21)
-
-
-def leg_accelerations(g: LegGeometry, acc, rates: RelativeRates) -> RelativeAccelerations:
-    """Eq. (9) for one leg, with its misprints corrected (gamma10 multiplies u1, and
-    eps21 + eps32 = phi''); p = G - A2 = l2 e - sigma, q = G - A3 = -sigma."""
-    ax, ay, wd = acc[..., 0], acc[..., 1], acc[..., 2]
-    w21, w32 = rates.omega21, rates.omega32
-    px, py = g.l2 * g.ex - g.sx, g.l2 * g.ey - g.sy
-    cq = w32 * w32 + 2 * w21 * w32
-    rx = ax + w21 * w21 * px - cq * g.sx - wd * g.sy
-    ry = ay + w21 * w21 * py - cq * g.sy + wd * g.sx
-    gamma10, eps21 = _solve_leg(g, rx, ry)
-    return RelativeAccelerations(gamma10, eps21, wd - eps21)
-
-
 def stack_masked(geo: Geometry, per_leg):
     """Per-leg tuples of arrays as stacked ``(..., 3)`` arrays, NaN for legs out of reach."""
     ok = stack_legs([g.reachable for g in geo])
@@ -432,7 +301,7 @@ def relative_velocities(params: RobotParams, pose, vel) -> RelativeRates:
     geo = leg_geometry(check_params(params), pose)
     vel = check_vector3("vel", vel)
     check_batch_shapes("vel", vel.shape[:-1], "pose", jnp.shape(pose)[:-1])
-    return RelativeRates(*stack_masked(geo, [leg_rates(g, vel) for g in geo]))
+    return RelativeRates(*stack_masked(geo, [params.leg.rates(g, vel) for g in geo]))
 
 
 @entry(**_ACC)
@@ -443,7 +312,7 @@ def relative_accelerations(params: RobotParams, pose, vel, acc) -> RelativeAccel
     vel, acc = check_vector3("vel", vel), check_vector3("acc", acc)
     for name, a in (("vel", vel), ("acc", acc)):
         check_batch_shapes(name, a.shape[:-1], "pose", jnp.shape(pose)[:-1])
-    per_leg = [leg_accelerations(g, acc, leg_rates(g, vel)) for g in geo]
+    per_leg = [params.leg.accelerations(g, acc, params.leg.rates(g, vel)) for g in geo]
     return RelativeAccelerations(*stack_masked(geo, per_leg))
 
 

@@ -27,6 +27,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .leg import Leg
+from .prr import PRR
+
 __all__ = ["RobotParams", "paper_params", "with_payload", "LEG_NAMES", "PARAM_FIELDS", "STATIC_FIELDS"]
 
 LEG_NAMES = ("A", "B", "C")
@@ -135,6 +138,9 @@ class RobotParams:
     fields a file does not give. A centre of mass outside its body (``slider_com`` outside
     ``[0, slider_length]`` or ``rod_com`` outside ``[0, rod_length]``) is refused unless
     ``allow_outside_com=True`` (static too; kept by :meth:`replace`).
+
+    ``leg``: the leg type of all three legs (static; :mod:`prr3jax.core.leg`), the PRR leg by
+    default. The kinematics and the loads reach the leg only through it.
     """
 
     base_radius: jax.Array
@@ -155,6 +161,7 @@ class RobotParams:
     platform_com: jax.Array = None  # type: ignore[assignment]  # None: zeros of the design shape
     working_modes: tuple[int, int, int] = (1, 1, 1)
     allow_outside_com: bool = False
+    leg: Leg = PRR  # the leg type, static (core/leg.py); not a field of params files
 
     def __post_init__(self) -> None:
         if self.platform_com is None:
@@ -175,7 +182,7 @@ class RobotParams:
 
     def replace(self, **changes: Any) -> RobotParams:
         """A copy with some fields changed (checked like a new ``RobotParams``)."""
-        unknown = set(changes) - set(PARAM_FIELDS) - set(STATIC_FIELDS)
+        unknown = set(changes) - set(PARAM_FIELDS) - set(STATIC_FIELDS) - {"leg"}
         if unknown:
             raise TypeError(
                 f"RobotParams has no field(s) {sorted(unknown)}; fields: {PARAM_FIELDS + STATIC_FIELDS}"
@@ -251,7 +258,7 @@ def _check_design_axes(p: RobotParams) -> None:
 
 
 def _aux(p: RobotParams):
-    return tuple(getattr(p, n) for n in STATIC_FIELDS)
+    return (*(getattr(p, n) for n in STATIC_FIELDS), p.leg)
 
 
 def _flatten(p: RobotParams):
@@ -267,7 +274,7 @@ def _unflatten(aux, children) -> RobotParams:
     obj = object.__new__(RobotParams)
     for name, child in zip(PARAM_FIELDS, children, strict=True):
         object.__setattr__(obj, name, child)
-    for name, value in zip(STATIC_FIELDS, aux, strict=True):
+    for name, value in zip((*STATIC_FIELDS, "leg"), aux, strict=True):
         object.__setattr__(obj, name, value)
     return obj
 

@@ -15,6 +15,7 @@ import jax
 import jax.numpy as jnp
 
 from . import kinematics as kin
+from .arguments import check_platform_motion
 from .compiled import entry
 from .model import RobotParams
 from .motion import PlatformMotion
@@ -181,12 +182,6 @@ def newton_euler_loads(params: RobotParams, motion: PlatformMotion, wrench, vali
     )
 
 
-def _check_motion(motion) -> PlatformMotion:
-    from .dynamics import _check_motion  # the same check and message as inverse_dynamics'
-
-    return _check_motion(motion)
-
-
 @entry(
     params=kin.check_params,
     pose=functools.partial(kin.check_vector3, "pose"),
@@ -220,7 +215,7 @@ def mechanical_energy(params: RobotParams, pose, vel):
     return jnp.where(ok, jnp.sum(legs, axis=-1) + platform, jnp.nan)
 
 
-@entry(params=kin.check_params, motion=_check_motion)
+@entry(params=kin.check_params, motion=check_platform_motion)
 def energy_rate(params: RobotParams, motion: PlatformMotion):
     """``d/dt`` of :func:`mechanical_energy` along the motion (forward-mode AD)."""
     p, v, a = motion
