@@ -84,19 +84,20 @@ def simulate_phases(out: str) -> dict:
     import jax
 
     from prr3jax import paper_params
+    from prr3jax.cli import formats
     from prr3jax.cli import main as cli
     from prr3jax.cli import simulate as sim
 
     t1 = time.perf_counter()
     jax.config.update("jax_enable_x64", True)
-    cli._use_compilation_cache()  # the command's own cache set-up
+    cli.use_compilation_cache()  # the command's own cache set-up
     from pathlib import Path
 
     from prr3jax.cli import plots
     from prr3jax.cli.figure_worker import FigureWorker, save_figures
 
     # the command's compiler settings, and its figure worker started before the loads
-    with cli._quick_compilation(), FigureWorker() as worker:
+    with sim.quick_compilation(), FigureWorker() as worker:
         params = paper_params()
         runs = [sim.simulate(params, example) for example in sim.DEFAULT_EXAMPLES]
         t2 = time.perf_counter()
@@ -104,7 +105,7 @@ def simulate_phases(out: str) -> dict:
         for run in runs:
             directory = Path(out) / run.example
             directory.mkdir(parents=True, exist_ok=True)
-            sim.write_table(sim.load_columns(run), directory, "csv")
+            formats.write_table(sim.load_columns(run), directory, "csv")
             jobs += plots.example_figure_jobs(run, directory, "png", 150, params=params)
         t3 = time.perf_counter()
         save_figures(jobs, worker)

@@ -25,6 +25,7 @@ __all__ = [
     "write_atomically",
     "installed_outputs",
     "discard_staging",
+    "current_umask",
 ]
 
 
@@ -152,7 +153,7 @@ def _holds_working_directory(out: Path) -> bool:
 def _swap_folders(staging: Path, out: Path, names: Sequence[str]) -> None:
     """Put ``staging`` in the place of ``out`` (see :func:`write_atomically`); undone on failure."""
     if not out.exists():
-        os.chmod(staging, 0o777 & ~_umask())
+        os.chmod(staging, 0o777 & ~current_umask())
         os.rename(staging, out)
         return
     carried = []
@@ -179,7 +180,8 @@ def _swap_folders(staging: Path, out: Path, names: Sequence[str]) -> None:
     shutil.rmtree(aside, ignore_errors=True)
 
 
-def _umask() -> int:
+def current_umask() -> int:
+    """The process's file mode creation mask (read without changing it)."""
     mask = os.umask(0o022)
     os.umask(mask)
     return mask

@@ -1,36 +1,170 @@
-"""Motion files for ``prr3jax simulate --motion FILE.csv``, and the ``run.json`` record of a run.
+"""Every file format of the commands, read and written in one place.
 
-A motion file is a CSV table with a header row. Required columns ``t, x, y, phi`` (s, m, m, rad);
-optional groups, each all or none: ``vx, vy, vphi`` (m/s, rad/s) and ``ax, ay, aphi`` (m/s^2,
-rad/s^2), used as given, and ``Fx, Fy, Mz`` (N, N m), an external wrench on the platform at G in
-base-frame components per sample. Rates not given come from
-:func:`prr3jax.motion_from_samples`. Blank lines and lines starting with ``#`` are skipped.
+- Parameters files (``--params FILE.toml``): :func:`load_params`, ``paper_params()`` with the
+  fields a TOML file names replaced.
+- Motion files (``simulate --motion FILE.csv``): a CSV table with a header row. Required columns
+  ``t, x, y, phi`` (s, m, m, rad); optional groups, each all or none: ``vx, vy, vphi`` (m/s,
+  rad/s) and ``ax, ay, aphi`` (m/s^2, rad/s^2), used as given, and ``Fx, Fy, Mz`` (N, N m), an
+  external wrench on the platform at G in base-frame components per sample. Rates not given
+  come from :func:`prr3jax.motion_from_samples`. Blank lines and lines starting with ``#`` are
+  skipped. :func:`read_motion_csv`.
+- Tables: ``loads.csv`` / ``loads.npz`` (:func:`write_table`) and any CSV table of columns
+  (:func:`write_csv_table`: ``tracking.csv``).
+- Records: ``run.json``, what produced an output folder (:func:`run_record`,
+  :func:`write_run_json`),.
+
+The commands write these files inside their staging folder (:func:`prr3jax.cli.files.write_atomically`).
 """
 
 from __future__ import annotations
 
 import csv
+import datetime
 import difflib
 import hashlib
+import json
 import math
 import os
+import shlex
+import warnings
+from collections.abc import Sequence
 from pathlib import Path
 from typing import NamedTuple
 
+import jax
 import numpy as np
 
-from .files import UserError
+from .. import __version__
+from ..core.model import PARAM_FIELDS, STATIC_FIELDS, RobotParams, paper_params
+from ..core.motion import PAPER_EXAMPLES
+from .files import UserError, read_toml
 
 __all__ = [
+    "ParamsError",
+    "DerivedFieldsNote",
+    "DERIVED_FIELDS",
+    "load_params",
     "MotionFileError",
     "MotionFile",
     "MOTION_COLUMNS",
     "MOTION_GROUPS",
     "read_motion_csv",
     "sha256_of",
+    "DATA_FORMATS",
+    "write_table",
+    "write_csv_table",
     "PARAM_UNITS",
     "params_record",
+    "example_record",
+    "run_record",
+    "write_run_json",
 ]
+
+# -- parameters files (--params FILE.toml) ---------------------------------------------------------
+
+
+class ParamsError(UserError):
+    """A parameters file that cannot be read or holds invalid values."""
+
+
+class DerivedFieldsNote(UserWarning):
+    """:func:`load_params` re-derived fields that a parameters file did not give (a note: the
+    command line prints it as one line)."""
+
+
+#: Fields derived from others in the paper's defaults: name -> (inputs, formula text, formula).
+DERIVED_FIELDS = {
+    "slider_com": (("slider_length",), "slider_length / 2", lambda v: v["slider_length"] / 2),
+    "rod_com": (("rod_length",), "rod_length / 2", lambda v: v["rod_length"] / 2),
+    "rod_inertia": (
+        ("rod_mass", "rod_length"),
+        "rod_mass rod_length^2 / 12",
+        lambda v: v["rod_mass"] * v["rod_length"] ** 2 / 12,
+    ),
+    "platform_inertia": (
+        ("platform_mass", "platform_radius"),
+        "platform_mass platform_radius^2 / 4",
+        lambda v: v["platform_mass"] * v["platform_radius"] ** 2 / 4,
+    ),
+}
+
+
+def _toml_static(path: Path, name: str, value):
+    """``working_modes`` (3 ints in {+1, -1}) or ``allow_outside_com`` (true/false) from a file."""
+    if name == "allow_outside_com":
+        if not isinstance(value, bool):
+            raise ParamsError(f"{path}: field 'allow_outside_com': expected true or false, got {value!r}")
+        return value
+    if not (
+        isinstance(value, list)
+        and len(value) == 3
+        and all(isinstance(v, int) and not isinstance(v, bool) and v in (1, -1) for v in value)
+    ):
+        raise ParamsError(
+            f"{path}: field 'working_modes': expected 3 integers, each 1 or -1 (legs A, B, C), got {value!r}"
+        )
+    return tuple(value)
+
+
+def load_params(path: str | os.PathLike) -> RobotParams:
+    """``paper_params()`` with the fields named in a TOML file replaced.
+
+    Keys are :data:`~prr3jax.PARAM_FIELDS`, ``working_modes`` (``[1, -1, 1]``) and
+    ``allow_outside_com`` (``true`` to accept a centre of mass outside its body); a per-leg field
+    takes a list of 3 numbers or one number for all legs, ``gravity`` a list ``[gx, gy]``,
+    ``platform_com`` a list ``[cx, cy]`` (m, platform frame, from G), the others one number.
+
+    Derived fields (rule): the fields the paper's defaults derive from others
+    (:data:`DERIVED_FIELDS`: ``slider_com = slider_length / 2``, ``rod_com = rod_length / 2``,
+    ``rod_inertia = rod_mass rod_length^2 / 12``, ``platform_inertia = platform_mass
+    platform_radius^2 / 4``) are re-derived from the file's values when the file sets one of their
+    inputs but not the field itself; a :class:`DerivedFieldsNote` warning says which. A field
+    given in the file is used as given. Raises :class:`ParamsError` naming the file, the field
+    and the reason.
+    """
+    path = Path(path)
+    table = read_toml(path, ParamsError, "parameters file")
+    defaults = paper_params()
+    known = PARAM_FIELDS + STATIC_FIELDS
+    changes = {}
+    for name, value in table.items():
+        if name not in known:
+            close = difflib.get_close_matches(name, known, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else f"; known fields: {', '.join(known)}"
+            raise ParamsError(f"{path}: unknown field {name!r}{hint}")
+        if name in STATIC_FIELDS:
+            changes[name] = _toml_static(path, name, value)
+            continue
+        default_shape = np.shape(getattr(defaults, name))
+        allowed = {default_shape, ()} if default_shape == (3,) else {default_shape}
+        numbers = value if isinstance(value, list) else [value]
+        if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in numbers):
+            raise ParamsError(f"{path}: field {name!r}: expected numbers, got {value!r}")
+        if np.shape(value) not in allowed:
+            want = {(): "one number", (3,): "3 numbers (legs A, B, C) or one number"}
+            want[(2,)] = "a list [cx, cy]" if name == "platform_com" else "a list [gx, gy]"
+            raise ParamsError(f"{path}: field {name!r}: expected {want[default_shape]}, got {value!r}")
+        changes[name] = np.asarray(value, dtype=float)
+    values = {**defaults.as_dict(), **changes}
+    derived = []
+    for name, (inputs, text, formula) in DERIVED_FIELDS.items():
+        if name not in table and any(k in table for k in inputs):
+            changes[name] = np.asarray(formula(values), dtype=float)
+            derived.append(f"{name} = {text} = {np.array2string(changes[name], precision=6)}")
+    try:
+        params = defaults.replace(**changes)
+    except (ValueError, TypeError) as exc:
+        raise ParamsError(f"{path}: {exc}") from exc
+    if derived:
+        warnings.warn(
+            f"{path}: derived from the file's values (not given in it): {'; '.join(derived)}",
+            DerivedFieldsNote,
+            stacklevel=2,
+        )
+    return params
+
+
+# -- motion files (simulate --motion FILE.csv) -----------------------------------------------------
 
 #: Column -> unit of a motion file.
 MOTION_COLUMNS = {
@@ -172,6 +306,33 @@ def read_motion_csv(path: str | os.PathLike) -> MotionFile:
     )
 
 
+# -- tables: loads.csv / loads.npz, tracking.csv ---------------------------------------------------
+
+DATA_FORMATS = ("csv", "npz")
+
+
+def write_csv_table(columns: dict[str, np.ndarray], path: Path) -> Path:
+    """A CSV table of ``columns`` (equal lengths): a header row of their names, then one row per
+    sample, comma-separated, in round-trip precision."""
+    data = np.column_stack(list(columns.values()))
+    np.savetxt(path, data, fmt="%.17g", delimiter=",", header=",".join(columns), comments="")
+    return path
+
+
+def write_table(columns: dict[str, np.ndarray], directory: Path, data_format: str) -> Path:
+    """``loads.csv`` (:func:`write_csv_table`) or ``loads.npz`` in ``directory``."""
+    path = directory / f"loads.{data_format}"
+    if data_format == "csv":
+        write_csv_table(columns, path)
+    elif data_format == "npz":
+        np.savez(path, **columns)
+    else:
+        raise UserError(f"unknown data format {data_format!r}; expected one of {DATA_FORMATS}")
+    return path
+
+
+# -- records: run.json -----------------------------------------------------------------------------
+
 #: Unit of every :class:`~prr3jax.RobotParams` field.
 PARAM_UNITS = {
     "base_radius": "m",
@@ -202,3 +363,47 @@ def params_record(params) -> dict:
         value = np.asarray(value)
         record[name] = {"value": value.tolist(), "unit": PARAM_UNITS.get(name, "unknown")}
     return record
+
+
+def example_record(example: str, samples: int, duration: float = 3.0, scale: float = 1.0) -> dict:
+    """``run.json``'s motion entry for a paper example (eq. 3) over ``duration`` s with its
+    amplitudes multiplied by ``scale``."""
+    values = [scale * a for a in PAPER_EXAMPLES[example]]
+    amplitudes = {"x*": values[0], "y*": values[1], "phi*": values[2]}
+    return {
+        "kind": "paper example",
+        "example": example,
+        "law": "x/x* = y/y* = phi/phi* = 1 - cos(pi t / T) (eq. 3)",
+        "amplitudes": amplitudes,
+        "amplitude_units": {"x*": "m", "y*": "m", "phi*": "rad"},
+        "duration_s": duration,
+        "scale": scale,
+        "samples": samples,
+    }
+
+
+def run_record(command: Sequence[str], params: RobotParams, motion: dict | None, columns: dict, **extra):
+    """The contents of ``run.json``: what produced an output folder. ``command`` is the command
+    line (argv), ``motion`` the motion source, ``columns`` the unit of every table column;
+    ``payload`` and ``wrench`` default to None (not applied)."""
+    record = {
+        "prr3jax_version": __version__,
+        "command": shlex.join(["prr3jax", *command]),
+        "argv": list(command),
+        "created_utc": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+        "precision": "float64" if jax.config.jax_enable_x64 else "float32",
+        "params": params_record(params),
+        "motion": motion,
+        "payload": None,  # hook: the payload options (issue 15, model) record mass, com and inertia here
+        "wrench": None,
+        "columns": columns,
+    }
+    record.update(extra)
+    return record
+
+
+def write_run_json(record: dict, directory: Path) -> Path:
+    """``run.json`` of ``record`` (:func:`run_record`) in ``directory``."""
+    path = Path(directory) / "run.json"
+    path.write_text(json.dumps(record, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    return path

@@ -1,16 +1,17 @@
-"""The paper's simulations (eq. 3, Figs. 2-13) as data, tables and files.
+"""``prr3jax simulate``: the paper's simulations (eq. 3, Figs. 2-13), and any sampled motion, as
+tables, figures and a summary.
 
 :func:`simulate` computes every quantity the paper plots, for one example motion, through the
 public API; :func:`load_columns` lays it out as the columns of ``loads.csv`` / ``loads.npz``;
-:func:`write_results` writes a run atomically. The command line (:mod:`prr3jax.cli`) is a thin
-layer over these. Call them with ``jax_enable_x64`` on for float64 results.
+:func:`write_results` writes a run atomically; :func:`add_simulate_parser` and
+:func:`run_simulate` are the command. Call the functions with ``jax_enable_x64`` on for float64
+results. The file formats are :mod:`prr3jax.cli.formats`.
 """
 
 from __future__ import annotations
 
-import difflib
+import contextlib
 import os
-import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -20,142 +21,58 @@ import numpy as np
 from ..core.checks import WorkspaceError, check_motion
 from ..core.dynamics import inverse_dynamics, paper_components
 from ..core.kinematics import inverse_kinematics, relative_velocities
-from ..core.model import LEG_NAMES, PARAM_FIELDS, STATIC_FIELDS, RobotParams, paper_params
-from ..core.motion import PAPER_DURATION, PlatformMotion, paper_motion
+from ..core.model import LEG_NAMES, PARAM_FIELDS, STATIC_FIELDS, RobotParams, with_payload
+from ..core.motion import PAPER_DURATION, PlatformMotion, motion_from_samples, paper_motion
 from ..core.results import PaperLoads, Simulation
 from . import plots
 from .figure_worker import FigureWorker, save_figures
-from .files import OutputError, UserError, read_toml, write_atomically
+from .files import UserError, write_atomically
+from .formats import (
+    MOTION_COLUMNS,
+    example_record,
+    read_motion_csv,
+    run_record,
+    write_run_json,
+    write_table,
+)
+from .options import (
+    EXIT_OK,
+    add_output_options,
+    command_argv,
+    int_at_least,
+    payload_and_wrench,
+    robot_params,
+)
 
 __all__ = [
     "Simulation",
     "SimulationError",
-    "ParamsError",
-    "DerivedFieldsNote",
-    "DERIVED_FIELDS",
-    "OutputError",
-    "DATA_FORMATS",
     "DEFAULT_EXAMPLES",
-    "load_params",
+    "MAX_SAMPLES",
     "simulate",
+    "simulate_motion",
+    "example_motion",
     "load_columns",
+    "column_units",
     "peak_table",
     "write_results",
-    "write_atomically",
+    "quick_compilation",
+    "add_simulate_parser",
+    "run_simulate",
 ]
 
 #: Examples of the paper's application section, in its order (Figs. 2-7, then 8-13).
 DEFAULT_EXAMPLES = ("translation", "rotation")
-DATA_FORMATS = ("csv", "npz")
 #: Per-leg joint coordinates (eqs. 4-5) and loads (the paper's components), in column order.
 COORDINATES = ("lam", "phi21", "phi32")
 LOADS = PaperLoads._fields
+#: Upper limit of --samples (memory and time stay bounded; exit 2 beyond).
+MAX_SAMPLES = 100_000  # ~90 MB of CSV and figures of 1e5 points
 
 
 #: A user error (bad input, a motion out of the workspace, an unwritable output); the message says
-#: what and where. The same class as :class:`prr3jax.fileio.UserError`.
+#: what and where. The same class as :class:`prr3jax.cli.files.UserError`.
 SimulationError = UserError
-
-
-class ParamsError(SimulationError):
-    """A parameters file that cannot be read or holds invalid values."""
-
-
-class DerivedFieldsNote(UserWarning):
-    """:func:`load_params` re-derived fields that a parameters file did not give (a note: the
-    command line prints it as one line)."""
-
-
-#: Fields derived from others in the paper's defaults: name -> (inputs, formula text, formula).
-DERIVED_FIELDS = {
-    "slider_com": (("slider_length",), "slider_length / 2", lambda v: v["slider_length"] / 2),
-    "rod_com": (("rod_length",), "rod_length / 2", lambda v: v["rod_length"] / 2),
-    "rod_inertia": (
-        ("rod_mass", "rod_length"),
-        "rod_mass rod_length^2 / 12",
-        lambda v: v["rod_mass"] * v["rod_length"] ** 2 / 12,
-    ),
-    "platform_inertia": (
-        ("platform_mass", "platform_radius"),
-        "platform_mass platform_radius^2 / 4",
-        lambda v: v["platform_mass"] * v["platform_radius"] ** 2 / 4,
-    ),
-}
-
-
-def _toml_static(path: Path, name: str, value):
-    """``working_modes`` (3 ints in {+1, -1}) or ``allow_outside_com`` (true/false) from a file."""
-    if name == "allow_outside_com":
-        if not isinstance(value, bool):
-            raise ParamsError(f"{path}: field 'allow_outside_com': expected true or false, got {value!r}")
-        return value
-    if not (
-        isinstance(value, list)
-        and len(value) == 3
-        and all(isinstance(v, int) and not isinstance(v, bool) and v in (1, -1) for v in value)
-    ):
-        raise ParamsError(
-            f"{path}: field 'working_modes': expected 3 integers, each 1 or -1 (legs A, B, C), got {value!r}"
-        )
-    return tuple(value)
-
-
-def load_params(path: str | os.PathLike) -> RobotParams:
-    """``paper_params()`` with the fields named in a TOML file replaced.
-
-    Keys are :data:`~prr3jax.PARAM_FIELDS`, ``working_modes`` (``[1, -1, 1]``) and
-    ``allow_outside_com`` (``true`` to accept a centre of mass outside its body); a per-leg field
-    takes a list of 3 numbers or one number for all legs, ``gravity`` a list ``[gx, gy]``,
-    ``platform_com`` a list ``[cx, cy]`` (m, platform frame, from G), the others one number.
-
-    Derived fields (rule): the fields the paper's defaults derive from others
-    (:data:`DERIVED_FIELDS`: ``slider_com = slider_length / 2``, ``rod_com = rod_length / 2``,
-    ``rod_inertia = rod_mass rod_length^2 / 12``, ``platform_inertia = platform_mass
-    platform_radius^2 / 4``) are re-derived from the file's values when the file sets one of their
-    inputs but not the field itself; a :class:`DerivedFieldsNote` warning says which. A field
-    given in the file is used as given. Raises :class:`ParamsError` naming the file, the field
-    and the reason.
-    """
-    path = Path(path)
-    table = read_toml(path, ParamsError, "parameters file")
-    defaults = paper_params()
-    known = PARAM_FIELDS + STATIC_FIELDS
-    changes = {}
-    for name, value in table.items():
-        if name not in known:
-            close = difflib.get_close_matches(name, known, n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else f"; known fields: {', '.join(known)}"
-            raise ParamsError(f"{path}: unknown field {name!r}{hint}")
-        if name in STATIC_FIELDS:
-            changes[name] = _toml_static(path, name, value)
-            continue
-        default_shape = np.shape(getattr(defaults, name))
-        allowed = {default_shape, ()} if default_shape == (3,) else {default_shape}
-        numbers = value if isinstance(value, list) else [value]
-        if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in numbers):
-            raise ParamsError(f"{path}: field {name!r}: expected numbers, got {value!r}")
-        if np.shape(value) not in allowed:
-            want = {(): "one number", (3,): "3 numbers (legs A, B, C) or one number"}
-            want[(2,)] = "a list [cx, cy]" if name == "platform_com" else "a list [gx, gy]"
-            raise ParamsError(f"{path}: field {name!r}: expected {want[default_shape]}, got {value!r}")
-        changes[name] = np.asarray(value, dtype=float)
-    values = {**defaults.as_dict(), **changes}
-    derived = []
-    for name, (inputs, text, formula) in DERIVED_FIELDS.items():
-        if name not in table and any(k in table for k in inputs):
-            changes[name] = np.asarray(formula(values), dtype=float)
-            derived.append(f"{name} = {text} = {np.array2string(changes[name], precision=6)}")
-    try:
-        params = defaults.replace(**changes)
-    except (ValueError, TypeError) as exc:
-        raise ParamsError(f"{path}: {exc}") from exc
-    if derived:
-        warnings.warn(
-            f"{path}: derived from the file's values (not given in it): {'; '.join(derived)}",
-            DerivedFieldsNote,
-            stacklevel=2,
-        )
-    return params
 
 
 @jax.jit
@@ -207,19 +124,6 @@ def load_columns(sim: Simulation) -> dict[str, np.ndarray]:
     return columns
 
 
-def write_table(columns: dict[str, np.ndarray], directory: Path, data_format: str) -> Path:
-    """``loads.csv`` (header row, comma-separated, round-trip precision) or ``loads.npz``."""
-    path = directory / f"loads.{data_format}"
-    if data_format == "csv":
-        data = np.column_stack(list(columns.values()))
-        np.savetxt(path, data, fmt="%.17g", delimiter=",", header=",".join(columns), comments="")
-    elif data_format == "npz":
-        np.savez(path, **columns)
-    else:
-        raise SimulationError(f"unknown data format {data_format!r}; expected one of {DATA_FORMATS}")
-    return path
-
-
 def peak_table(sim: Simulation) -> str:
     """Peak ``|value|`` of each load and of the actuator power per leg, with its time."""
     header = f"{'load':<6}{'unit':<6}" + "".join(f"{'leg ' + leg:>21}" for leg in LEG_NAMES)
@@ -247,7 +151,7 @@ def write_results(
     """Write ``<out>/<example>/`` (table and figures) for each simulation, atomically
     (:func:`write_atomically`). ``figure_format=None`` writes no figures. With ``params``, the
     overview includes a drawing of the robot at the start pose and ``animate`` writes
-    ``motion.gif``; ``records`` (one per simulation, :func:`run_record`) are written as
+    ``motion.gif``; ``records`` (one per simulation, :func:`~prr3jax.cli.formats.run_record`) are written as
     ``run.json``. With a running ``worker`` (:class:`~prr3jax.cli.figure_worker.FigureWorker`), the
     figures are drawn in two processes. Returns the example directories."""
     if records is not None and len(records) != len(simulations):
@@ -272,7 +176,7 @@ def write_results(
     return write_atomically(out, write)
 
 
-# -- motions other than the paper's (motion files, stretched or scaled examples), run records ----
+# -- motions other than the paper's (motion files, stretched or scaled examples) -------------------
 
 
 @jax.jit
@@ -355,35 +259,249 @@ def column_units(sim: Simulation) -> dict[str, str]:
     return units
 
 
-def run_record(command: Sequence[str], params: RobotParams, motion: dict | None, columns: dict, **extra):
-    """The contents of ``run.json``: what produced an output folder. ``command`` is the command
-    line (argv), ``motion`` the motion source, ``columns`` the unit of every table column;
-    ``payload`` and ``wrench`` default to None (not applied)."""
-    import datetime
-    import shlex
+# -- the command -----------------------------------------------------------------------------------
 
-    from .. import __version__
-    from .formats import params_record
 
+def add_simulate_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "simulate",
+        help="reproduce the paper's examples: loads table, Figs. 2-13, peak summary",
+        description=(
+            "Inverse dynamics of the paper's example motions (eq. 3: x/x* = y/y* = phi/phi* = "
+            "1 - cos(pi t / 3), 0 <= t <= 3 s) by virtual work (eqs. 10-17), in float64. Writes "
+            "<out>/<example>/loads.csv (or .npz) and the paper's figures (Figs. 2-7 translation, "
+            "8-13 rotation) plus actuator forces, actuator powers and an overview, then prints "
+            "the peak |load| of each leg. Files are replaced only when the whole run succeeded."
+        ),
+        epilog=(
+            f"Fields for --params: {', '.join(PARAM_FIELDS + STATIC_FIELDS)}. Exit status: 0 done, "
+            "2 bad input (options, parameters file, a motion out of the workspace, unwritable --out; nothing "
+            "written), 130 interrupted, 1 internal error."
+        ),
+    )
+    parser.add_argument(
+        "--example",
+        choices=("translation", "rotation", "general"),
+        help="one example motion: translation (phi* = 0, Figs. 2-7), rotation (x* = y* = 0, "
+        "Figs. 8-13) or general (both; leaves the workspace with the paper's robot). "
+        "Default: translation and rotation",
+    )
+    parser.add_argument(
+        "--samples",
+        type=int_at_least(2, " (the two ends of 0..3 s)", MAX_SAMPLES, " (the limit of this command)"),
+        default=301,
+        help=f"time samples, equally spaced over 0..3 s inclusive (2 to {MAX_SAMPLES:,}; "
+        "default %(default)s)",
+    )
+    parser.add_argument(
+        "--params",
+        metavar="FILE.toml",
+        help="TOML file overriding fields of the paper's robot by RobotParams field name, e.g. "
+        "'rod_mass = [1.5, 1.5, 2.0]' (per leg A, B, C; one number means all legs), "
+        "'platform_mass = 3.5', 'gravity = [0.0, -9.81]', 'platform_com = [0.01, 0.0]', "
+        "'working_modes = [1, -1, 1]'. SI units. Fields not named keep the paper's values, except "
+        "that slider_com, rod_com, rod_inertia and platform_inertia are re-derived (l1/2, l2/2, "
+        "m2 l2^2/12, m3 r^2/4) when the file changes their inputs without giving them (a note "
+        "says so). Default: the paper's robot",
+    )
+    parser.add_argument(
+        "--payload",
+        metavar="MASS[,CX,CY[,IZZ]]",
+        help="a rigid payload on the platform: mass in kg, its centre of mass from G in the platform "
+        "frame in m (default 0,0) and its own inertia about that centre in kg m^2 (default 0), "
+        "combined with the platform by the parallel-axis theorem (prr3jax.with_payload)",
+    )
+    parser.add_argument(
+        "--wrench",
+        metavar="FX,FY,MZ",
+        help="constant external wrench on the platform at G, base frame: N, N, N m (default none)",
+    )
+    parser.add_argument(
+        "--format",
+        dest="data_format",
+        choices=("csv", "npz"),
+        default="csv",
+        help="loads table format (default %(default)s)",
+    )
+    add_output_options(parser, "prr3jax-out", figure_format=True)
+    add_motion_options(parser)
+    parser.set_defaults(func=run_simulate)
+
+
+def add_motion_options(parser) -> None:
+    """``simulate``'s motion sources other than the paper's examples, and the animation."""
+    group = parser.add_argument_group("motions of your own")
+    group.add_argument(
+        "--motion",
+        metavar="FILE.csv",
+        help="simulate a sampled motion instead of the paper's examples: a CSV file with header "
+        "t, x, y, phi (s, m, m, rad) and optional columns vx, vy, vphi and ax, ay, aphi (used as "
+        "given; missing rates come from a cubic not-a-knot spline of the samples) and Fx, Fy, Mz "
+        "(N, N m: an external wrench on the platform at G, base frame, per sample). Writes "
+        "<out>/<file stem>/ with one row of loads.csv per sample",
+    )
+    group.add_argument(
+        "--duration",
+        type=float,
+        metavar="S",
+        help="stretch the paper examples in time to last S seconds (eq. 3 with t/3 -> t/S; default 3)",
+    )
+    group.add_argument(
+        "--scale",
+        type=float,
+        metavar="K",
+        help="multiply the amplitudes x*, y*, phi* of the paper examples by K (default 1), e.g. "
+        "--example general --scale 0.5 to keep the general motion in the workspace",
+    )
+    group.add_argument(
+        "--animate",
+        action="store_true",
+        help="also write motion.gif: the robot moving, its actuator forces as arrows",
+    )
+
+
+@contextlib.contextmanager
+def quick_compilation():
+    """XLA's quick compilation (``jax_disable_most_optimizations``) while the block runs, unless
+    the environment sets ``JAX_DISABLE_MOST_OPTIMIZATIONS`` either way. For ``simulate``: its
+    programs run once, on at most ``MAX_SAMPLES`` samples, so compiling them (1-2 s less on a first
+    run) matters and running them two to three times slower (milliseconds) does not."""
+    name = "jax_disable_most_optimizations"
+    if "JAX_DISABLE_MOST_OPTIMIZATIONS" in os.environ:
+        yield
+        return
+    previous = jax.config.read(name)
+    jax.config.update(name, True)
+    try:
+        yield
+    finally:
+        jax.config.update(name, previous)
+
+
+def run_simulate(args) -> int:
+    figure_format = None if args.figure_format == "none" else args.figure_format
+    # the second process for the figures starts now: its start-up overlaps the loads' computation
+    with (
+        quick_compilation(),
+        FigureWorker() if figure_format is not None else contextlib.nullcontext() as worker,
+    ):
+        return _simulate_with(args, figure_format, worker)
+
+
+def _simulate_with(args, figure_format: str | None, worker: FigureWorker | None) -> int:
+    payload, wrench = payload_and_wrench(args)
+    params = robot_params(args.params)
+    if payload is not None:
+        params = with_payload(params, payload[0], payload[1:3], payload[3])
+    extra = _load_records(payload, wrench)
+    if args.motion is not None or args.duration is not None or args.scale is not None:
+        results, records, header = simulate_own_motion(args, params, wrench, extra)
+    else:
+        examples = (args.example,) if args.example else DEFAULT_EXAMPLES
+        results = [simulate(params, example, args.samples, wrench=wrench) for example in examples]
+        records = [
+            run_record(
+                command_argv(args), params, example_record(r.example, args.samples), column_units(r), **extra
+            )
+            for r in results
+        ]
+        header = f"{args.samples} samples over 0..3 s"
+    directories = write_results(
+        results,
+        args.out,
+        args.data_format,
+        figure_format,
+        args.dpi,
+        params=params,
+        records=records,
+        animate=args.animate,
+        worker=worker,
+    )
+    source = args.params or "paper_params()"
+    if payload is not None:
+        source += (
+            f", payload {payload[0]:g} kg at ({payload[1]:g}, {payload[2]:g}) m, J {payload[3]:g} kg m^2"
+        )
+    if wrench is not None:
+        source += f", wrench ({wrench[0]:g} N, {wrench[1]:g} N, {wrench[2]:g} N m) at G"
+    print(f"prr3jax simulate: {source}, {header}, float64")
+    for result, directory in zip(results, directories, strict=True):
+        files = sorted(p.name for p in directory.iterdir())
+        print(f"\n{result.example}: peak |value| per leg @ time of peak")
+        print(peak_table(result))
+        print(f"-> {os.path.relpath(directory)}/ ({len(files)} files: {', '.join(files)})")
+    return EXIT_OK
+
+
+def _load_records(payload, wrench) -> dict:
+    """``run.json``'s ``payload`` and ``wrench`` entries for the ``--payload``/``--wrench`` options."""
+    extra = {}
+    if payload is not None:
+        extra["payload"] = {"mass": payload[0], "com": list(payload[1:3]), "inertia": payload[3]}
+    if wrench is not None:
+        extra["wrench"] = {"source": "--wrench", "value": list(wrench), "point": "G", "frame": "base"}
+    return extra
+
+
+def simulate_own_motion(args, params, wrench=None, extra=None):
+    """``simulate --motion FILE.csv``, or the paper examples with ``--duration``/``--scale``:
+    ``(simulations, run records, summary header)``; ``wrench`` is ``--wrench`` (constant) and
+    ``extra`` the run records' payload and wrench entries."""
+    extra = {} if extra is None else extra
+    if args.motion is None:
+        examples = (args.example,) if args.example else DEFAULT_EXAMPLES
+        duration = 3.0 if args.duration is None else args.duration
+        scale = 1.0 if args.scale is None else args.scale
+        results, records = [], []
+        for example in examples:
+            t, motion = example_motion(example, args.samples, duration, scale)
+            where = f"example {example!r} (duration {duration:g} s, scale {scale:g})"
+            result = simulate_motion(params, example, t, motion, wrench, where=where)
+            record = example_record(example, args.samples, duration, scale)
+            results.append(result)
+            records.append(run_record(command_argv(args), params, record, column_units(result), **extra))
+        return results, records, f"{args.samples} samples over 0..{duration:g} s, scale {scale:g}"
+    if args.example or args.duration is not None or args.scale is not None:
+        raise UserError("--motion: give either a motion file or --example/--duration/--scale, not both")
+    data = read_motion_csv(args.motion)
+    if wrench is not None and data.wrench is not None:
+        raise UserError(f"--wrench: {args.motion} has wrench columns Fx, Fy, Mz; give one or the other")
+    try:
+        motion = motion_from_samples(data.t, data.pose, data.vel, data.acc)
+    except ValueError as exc:
+        raise UserError(f"{args.motion}: {exc}") from exc
+    name = Path(args.motion).stem
+    result = simulate_motion(
+        params,
+        name,
+        data.t,
+        motion,
+        data.wrench if wrench is None else wrench,
+        where=f"motion file {args.motion}",
+        rows=data.lines,
+    )
+    rates = (
+        "from the file"
+        if data.acc is not None and data.vel is not None
+        else ("missing rates from a cubic not-a-knot spline of the samples (prr3jax.motion_from_samples)")
+    )
     record = {
-        "prr3jax_version": __version__,
-        "command": shlex.join(["prr3jax", *command]),
-        "argv": list(command),
-        "created_utc": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
-        "precision": "float64" if jax.config.jax_enable_x64 else "float32",
-        "params": params_record(params),
-        "motion": motion,
-        "payload": None,  # hook: the payload options (issue 15, model) record mass, com and inertia here
-        "wrench": None,
-        "columns": columns,
+        "kind": "file",
+        "file": os.path.abspath(args.motion),
+        "sha256": data.sha256,
+        "samples": int(data.t.size),
+        "columns": {c: MOTION_COLUMNS[c] for c in data.columns},
+        "rates": rates,
     }
-    record.update(extra)
-    return record
-
-
-def write_run_json(record: dict, directory: Path) -> Path:
-    import json
-
-    path = Path(directory) / "run.json"
-    path.write_text(json.dumps(record, indent=2, allow_nan=False) + "\n", encoding="utf-8")
-    return path
+    if data.wrench is not None:
+        extra = extra | {
+            "wrench": {
+                "source": "motion file columns Fx, Fy, Mz, per sample",
+                "point": "G",
+                "frame": "base",
+                "units": {"Fx": "N", "Fy": "N", "Mz": "N m"},
+            }
+        }
+    run = run_record(command_argv(args), params, record, column_units(result), **extra)
+    span = f"motion file {args.motion} ({data.t.size} samples over {data.t[0]:g}..{data.t[-1]:g} s)"
+    return [result], [run], span

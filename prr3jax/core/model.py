@@ -131,7 +131,7 @@ class RobotParams:
     Every field is explicit: nothing is re-derived when another changes (``replace(rod_length=
     ...)`` keeps ``rod_com`` and ``rod_inertia``). The paper's derived values (``slider_com =
     l1/2``, ``rod_com = l2/2``, ``rod_inertia = m2 l2^2/12``, ``platform_inertia = m3 r^2/4``)
-    are re-derived only by the TOML loader (:func:`prr3jax.simulate.load_params`), for the
+    are re-derived only by the TOML loader (:func:`prr3jax.cli.formats.load_params`), for the
     fields a file does not give. A centre of mass outside its body (``slider_com`` outside
     ``[0, slider_length]`` or ``rod_com`` outside ``[0, rod_length]``) is refused unless
     ``allow_outside_com=True`` (static too; kept by :meth:`replace`).

@@ -428,7 +428,7 @@ def test_the_swap_keeps_other_entries_and_the_folder_mode(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
     new = tmp_path / "new"
     fileio.write_atomically(new, writer("x", ["a"]))
-    assert stat.S_IMODE(new.stat().st_mode) == 0o777 & ~fileio._umask()
+    assert stat.S_IMODE(new.stat().st_mode) == 0o777 & ~fileio.current_umask()
 
 
 def test_a_failed_swap_restores_every_entry(tmp_path, monkeypatch):
@@ -530,14 +530,14 @@ def test_ctrl_c_right_after_the_output_is_in_place_says_it_was_written(tmp_path)
         from prr3jax.__main__ import main
         from prr3jax.cli import main as cli
 
-        real = cli._exit
+        real = cli.exit_process
 
         def late(code, line=None):
-            cli._exit = real
+            cli.exit_process = real
             os.kill(os.getpid(), signal.SIGINT)  # handled before the next line runs
             real(code, line)
 
-        cli._exit = late
+        cli.exit_process = late
         main()
         """
     )

@@ -21,12 +21,12 @@ import numpy as np
 import pytest
 
 import prr3jax as pj
-from prr3jax.cli import main as cli
+from prr3jax.cli import track as track_command
 from prr3jax.cli.main import main
 
 DURATION, SAMPLES = 0.4, 21
 PAYLOAD = (1.5, 0.02, -0.01, 0.002)
-FRICTION = pj.Friction(0.1, 2.0, cli.TRACK_SMOOTHING)
+FRICTION = pj.Friction(0.1, 2.0, track_command.TRACK_SMOOTHING)
 KP, KD = 100.0, 20.0
 START_ERROR = (0.002, -0.001, 0.01)
 OPTIONS = [
@@ -91,7 +91,7 @@ def test_track_columns_agree_with_the_reference_and_the_control_law(tracked):
     feedforward = pj.inverse_dynamics(model, stretched).actuator
     np.testing.assert_allclose(_cols(table, ["f10ff_A", "f10ff_B", "f10ff_C"]), feedforward, rtol=1e-12)
     # the applied force is the control law of the model at the written states
-    law = pj.computed_torque(model, cli.TrackReference("rotation", DURATION), KP, KD)
+    law = pj.computed_torque(model, track_command.TrackReference("rotation", DURATION), KP, KD)
     expected = jax.vmap(law)(jnp.asarray(t), jnp.asarray(pose), jnp.asarray(vel))
     applied = _cols(table, ["f10_A", "f10_B", "f10_C"])
     np.testing.assert_allclose(applied, expected, rtol=1e-10, atol=1e-10)
@@ -122,9 +122,9 @@ def test_track_pieces_join_into_one_motion(tracked):
     """The solve runs in pieces of 2 intervals: a solve started at row 1 (it crosses the joint at
     row 2; same shape, so the compiled solve is reused) lands on rows 2 and 3."""
     _, _, table, _ = tracked
-    assert cli._track_pieces(SAMPLES) == 10
+    assert track_command.track_pieces(SAMPLES) == 10
     robot = pj.with_payload(pj.paper_params(), PAYLOAD[0], PAYLOAD[1:3], PAYLOAD[3])
-    law = pj.computed_torque(pj.paper_params(), cli.TrackReference("rotation", DURATION), KP, KD)
+    law = pj.computed_torque(pj.paper_params(), track_command.TrackReference("rotation", DURATION), KP, KD)
     pose, vel = _cols(table, ["x", "y", "phi"]), _cols(table, ["vx", "vy", "vphi"])
     sim = pj.simulate_forward(robot, pose[1], vel[1], jnp.asarray(table["t"][1:4]), law, friction=FRICTION)
     np.testing.assert_allclose(sim.motion.pose[1:], pose[2:4], atol=1e-9)

@@ -16,7 +16,7 @@ import pytest
 from jax.test_util import check_grads
 
 import prr3jax as pj
-from prr3jax.cli import plots, simulate
+from prr3jax.cli import formats, plots
 from prr3jax.cli.main import main
 from prr3jax.core import kinematics, newton_euler
 from tests.helpers import load_vector, load_vector_jnp, random_case, random_motion, well_posed
@@ -391,8 +391,8 @@ def _load(tmp_path, text):
     path.write_text(text)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        params = simulate.load_params(path)
-    notes = [str(w.message) for w in caught if issubclass(w.category, simulate.DerivedFieldsNote)]
+        params = formats.load_params(path)
+    notes = [str(w.message) for w in caught if issubclass(w.category, formats.DerivedFieldsNote)]
     return params, notes
 
 
@@ -427,7 +427,7 @@ def test_params_file_platform_com_working_modes_and_outside_com(tmp_path):
         ("rod_com = 0.3\n", ["rod_com", "outside", "allow_outside_com"]),
         ("allow_outside_com = 1\n", ["allow_outside_com", "true or false"]),
     ]:
-        with pytest.raises(simulate.ParamsError) as err:
+        with pytest.raises(formats.ParamsError) as err:
             _load(tmp_path, text)
         assert all(w in str(err.value) for w in words), (text, str(err.value))
     params, _ = _load(tmp_path, "rod_com = 0.3\nallow_outside_com = true\n")

@@ -1,0 +1,400 @@
+"""``prr3jax loadmap``: every joint load over an x-y grid of poses at given orientations, the
+peak-load heatmaps and where the peaks occur; with ``--force-limit``, the payload-capacity and
+acceleration-capability maps too.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+from ..analysis.region import HOME
+from ..core.kinematics import MARGIN
+from . import plots
+from .files import UserError, write_atomically
+from .formats import run_record, write_run_json
+from .options import EXIT_OK, add_output_options, command_argv, int_at_least, numbers_option, robot_params
+
+__all__ = ["MAX_GRID", "add_loadmap_parser", "run_loadmap", "CapabilityOutputs", "capability_maps"]
+
+#: Upper limit of the points along one axis of a load map (the map's size is checked as well).
+MAX_GRID = 100_000
+
+
+def add_loadmap_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "loadmap",
+        help="joint loads over the workspace: peak-load heatmaps and where the peaks occur",
+        description=(
+            "Every joint load (eqs. 10-17, float64) on an x-y grid at the given orientations, with "
+            "one platform acceleration at every pose (default: the static map under gravity). "
+            "Writes <out>/loadmap.npz (axes, loads, reach and singularity margins, peaks over phi) "
+            "and the heatmaps actuator_peak.png and joint_force_peak.png, then prints each peak "
+            "and the pose (x, y, phi) where it occurs. Poses within --margin of a singularity are "
+            "masked, and the peaks are over the usable region that holds --home (the connected "
+            "singularity-free poses around it, per orientation) unless --whole-grid. Files are "
+            "replaced only when the whole run succeeded."
+        ),
+        epilog=(
+            "Exit status: 0 done, 2 bad input (options, parameters file, no reachable pose, "
+            "unwritable --out; nothing written), 130 interrupted, 1 internal error."
+        ),
+    )
+    parser.add_argument(
+        "--extent",
+        nargs=4,
+        type=float,
+        default=(-0.2, 0.2, -0.2, 0.2),
+        metavar=("XMIN", "XMAX", "YMIN", "YMAX"),
+        help="grid extent in m (default: %(default)s, covering the paper's workspace)",
+    )
+    parser.add_argument(
+        "--grid",
+        nargs=2,
+        type=int_at_least(2, "", MAX_GRID, " (the limit per axis)"),
+        default=(201, 201),
+        metavar=("NX", "NY"),
+        help=f"grid points along x and y, ends included (2 to {MAX_GRID:,}; default %(default)s)",
+    )
+    parser.add_argument(
+        "--phi",
+        nargs="+",
+        type=float,
+        default=(0.0,),
+        metavar="DEG",
+        help="platform orientations in degrees, increasing; peaks are over all (default 0)",
+    )
+    parser.add_argument(
+        "--acc",
+        nargs=3,
+        type=float,
+        default=None,
+        metavar=("AX", "AY", "ALPHA"),
+        help="platform acceleration at every pose, m/s^2 and rad/s^2 (default: static, zero)",
+    )
+    parser.add_argument(
+        "--margin",
+        type=float,
+        default=MARGIN,
+        help="mask poses whose serial margin |u.e| or normalised parallel margin is at or below this, "
+        "so the loads next to singular curves do not dominate the map (0 <= M < 1; default "
+        "%(default)s, as the API's margin; docs/conventions.md, Usable poses)",
+    )
+    parser.add_argument(
+        "--home",
+        nargs=2,
+        type=float,
+        default=HOME,
+        metavar=("X", "Y"),
+        help="home position in m: the peaks are over the connected usable region that holds the grid "
+        "point nearest it, per orientation (default %(default)s, the centre)",
+    )
+    parser.add_argument(
+        "--whole-grid",
+        action="store_true",
+        help="report the peaks over every usable pose of the grid instead of the home pose's region",
+    )
+    add_capability_options(parser)
+    parser.add_argument(
+        "--params", metavar="FILE.toml", help="TOML file overriding fields of the paper's robot (as simulate)"
+    )
+    add_output_options(parser, "prr3jax-loadmap", figures="the heatmaps")
+    parser.set_defaults(func=run_loadmap)
+
+
+def _check_loadmap_args(args) -> None:
+    """Raise :class:`UserError` naming the first bad option (before anything is computed)."""
+    xmin, xmax, ymin, ymax = args.extent
+    if not all(math.isfinite(v) for v in args.extent) or not (xmin < xmax and ymin < ymax):
+        raise UserError(f"--extent: expected finite XMIN < XMAX and YMIN < YMAX, got {args.extent}")
+    if not all(math.isfinite(v) for v in args.phi) or any(
+        b <= a for a, b in zip(args.phi, args.phi[1:], strict=False)
+    ):
+        raise UserError(f"--phi: expected finite, strictly increasing angles in degrees, got {args.phi}")
+    if args.acc is not None and not all(math.isfinite(v) for v in args.acc):
+        raise UserError(f"--acc: expected finite AX AY ALPHA, got {args.acc}")
+    if not (math.isfinite(args.margin) and 0 <= args.margin < 1):
+        raise UserError(f"--margin: expected a number in [0, 1), got {args.margin}")
+    if not all(math.isfinite(v) for v in args.home):
+        raise UserError(f"--home: expected finite X Y in m, got {args.home}")
+    check_capability_options(args)
+
+
+def run_loadmap(args) -> int:
+    from ..analysis import maps as workspace  # here, not at import: keeps `prr3jax --help` quick
+
+    _check_loadmap_args(args)
+    params = robot_params(args.params)
+    xmin, xmax, ymin, ymax = args.extent
+    x, y = np.linspace(xmin, xmax, args.grid[0]), np.linspace(ymin, ymax, args.grid[1])
+    phi = np.radians(args.phi)
+    try:
+        result = workspace.load_map(params, x, y, phi, acc=args.acc, margin=args.margin)
+    except ValueError as exc:  # a grid too large for a full map
+        raise UserError(f"--grid/--phi: {exc}") from exc
+    over = "all" if args.whole_grid else "usable"
+    peaks = result.peaks(region=over, home=args.home)
+    if not np.any(np.asarray(peaks.reachable)):
+        raise UserError("--extent/--phi: no pose of the grid is reachable and away from singularities")
+    if not np.any(np.isfinite(np.asarray(peaks.actuator))):
+        raise UserError(
+            f"--home: the grid point nearest {tuple(args.home)} is not usable at any orientation "
+            "(use --whole-grid, or another --home)"
+        )
+    arrays = {"x": x, "y": y, "phi": phi, "reachable": result.reachable}
+    arrays.update(result.loads._asdict())
+    arrays.update(
+        serial_margin=result.diagnostics.serial_margin, parallel_margin=result.diagnostics.parallel_margin
+    )
+    arrays["usable_region"] = result.usable_region(args.home)
+    arrays.update(
+        {f"peak_{k}": v for k, v in peaks._asdict().items() if k not in ("x", "y", "phi") and v is not None}
+    )
+
+    capability = capability_maps(args, params, x, y, phi, peaks)
+    arrays.update(capability.arrays)
+
+    motion_record = {
+        "kind": "static" if args.acc is None else "constant platform acceleration",
+        "acc": None if args.acc is None else list(args.acc),
+        "acc_units": ["m/s^2", "m/s^2", "rad/s^2"],
+        "extent_m": list(args.extent),
+        "grid": list(args.grid),
+        "phi_deg": list(args.phi),
+        "margin": args.margin,
+        "home_m": list(args.home),
+        "peaks_over": "whole grid" if args.whole_grid else "usable region of the home pose",
+    }
+    if capability.record:
+        motion_record["capability"] = capability.record
+    units = {k: capability.units.get(k) or _loadmap_unit(k) for k in arrays}
+    record = run_record(command_argv(args), params, motion_record, units, file="loadmap.npz")
+
+    def write(staging):
+        np.savez(staging / "loadmap.npz", **{k: np.asarray(v) for k, v in arrays.items()})
+        write_run_json(record, staging)
+        figures = plots.save_load_map_figures(peaks, staging, "png", args.dpi)
+        for stem, fig in capability.figures().items():
+            fig.savefig(staging / f"{stem}.png", dpi=args.dpi, format="png")
+            figures.append(staging / f"{stem}.png")
+        return ["loadmap.npz", "run.json"] + [p.name for p in figures]
+
+    paths = write_atomically(args.out, write)
+    motion = "static" if args.acc is None else f"acc = {tuple(args.acc)}"
+    print(
+        f"prr3jax loadmap: {args.params or 'paper_params()'}, {args.grid[0]} x {args.grid[1]} x {phi.size} "
+        f"poses, {motion}, float64, margin {args.margin:g}; usable: {float(np.mean(result.loads.valid)):.1%}"
+    )
+    if args.whole_grid:
+        print("  peaks over every usable pose of the grid (--whole-grid)")
+    else:
+        share = float(np.mean(result.usable_region(args.home)))
+        print(
+            f"  peaks over the usable region of the home pose ({args.home[0]:g}, {args.home[1]:g}) m: the "
+            f"connected singularity-free poses around it, per orientation, {share:.1%} of the grid "
+            "(--whole-grid: every usable pose)"
+        )
+    rows = [
+        (f"|f10| leg {leg}", peaks.actuator[..., i], peaks.actuator_phi[..., i])
+        for i, leg in enumerate("ABC")
+    ]
+    rows.append(("max joint force", peaks.joint_force, peaks.joint_force_phi))
+    for name, values, at in rows:
+        values, at = np.asarray(values), np.asarray(at)
+        i, j = np.unravel_index(np.nanargmax(values), values.shape)
+        print(
+            f"  peak {name:<16}{values[i, j]:12.4f} N at x = {x[i]:.4f} m, y = {y[j]:.4f} m, "
+            f"phi = {np.degrees(at[i, j]):.2f} deg"
+        )
+    for line in capability.summary:
+        print(line)
+    print(f"-> {os.path.relpath(paths[0].parent)}/ ({', '.join(p.name for p in paths)})")
+    return EXIT_OK
+
+
+def _loadmap_unit(name: str) -> str:
+    """Unit of an array of ``loadmap.npz``."""
+    base = name.removeprefix("peak_")
+    if base in ("x", "y"):
+        return "m"
+    if base == "phi" or base.endswith("_phi"):
+        return "rad"
+    if base in ("guide_moment",):
+        return "N m"
+    if base in ("actuator", "guide_normal", "slider_rod", "rod_platform", "joint_force"):
+        return "N"
+    return "1"
+
+
+# -- loadmap --force-limit: the capability maps -------------------------------------------------
+
+
+def add_capability_options(parser) -> None:
+    """``loadmap``'s options of the payload-capacity and acceleration-capability maps."""
+    parser.add_argument(
+        "--force-limit",
+        metavar="N[,NB,NC]",
+        help="actuator force limit in N (one for every leg, or one per leg A, B, C): adds the maps of "
+        "the largest payload (capacity.png) and of the platform acceleration reachable in every "
+        "direction (acceleration_capability.png) within it, at the --acc of the map",
+    )
+    parser.add_argument(
+        "--joint-force-limit",
+        metavar="N",
+        help="also bound every joint-force magnitude |f21|, |f32| (N) in the payload capacity",
+    )
+    parser.add_argument(
+        "--payload-com",
+        metavar="CX,CY",
+        help="the payload's centre of mass from G in the platform frame, m (default 0,0)",
+    )
+    parser.add_argument(
+        "--payload-mass",
+        metavar="KG",
+        help="the payload carried in the acceleration-capability map, kg (default 0)",
+    )
+
+
+def check_capability_options(args) -> None:
+    """The capability options as numbers on ``args`` (``UserError`` in one line when bad)."""
+    given = [o for o in ("joint_force_limit", "payload_com", "payload_mass") if getattr(args, o) is not None]
+    if args.force_limit is None:
+        if given:
+            option = "--" + given[0].replace("_", "-")
+            raise UserError(
+                f"{option}: needs --force-limit N (the capability maps are computed only with it)"
+            )
+        return
+    limit = numbers_option("--force-limit", args.force_limit, (1, 3), "N or NA,NB,NC")
+    if min(limit) <= 0:
+        raise UserError(f"--force-limit: expected limits > 0 N, got {args.force_limit!r}")
+    args.force_limit = limit[0] if len(limit) == 1 else limit
+    if args.joint_force_limit is not None:
+        (joint,) = numbers_option("--joint-force-limit", args.joint_force_limit, (1,), "N")
+        if joint <= 0:
+            raise UserError(f"--joint-force-limit: expected a limit > 0 N, got {args.joint_force_limit!r}")
+        args.joint_force_limit = joint
+    com = args.payload_com
+    args.payload_com = [0.0, 0.0] if com is None else numbers_option("--payload-com", com, (2,), "CX,CY")
+    mass = args.payload_mass
+    args.payload_mass = 0.0 if mass is None else numbers_option("--payload-mass", mass, (1,), "KG")[0]
+    if args.payload_mass < 0:
+        raise UserError(f"--payload-mass: expected a mass >= 0 kg, got {mass!r}")
+
+
+class CapabilityOutputs:
+    """What ``loadmap --force-limit`` adds: arrays, their units, the run record, figures, lines."""
+
+    UNITS = {
+        "capacity": "kg",
+        "capacity_over_phi": "kg",
+        "capacity_binding": "1 (index in capacity_limits)",
+        "capacity_feasible": "1",
+        "acc_capability": "m/s^2",
+        "acc_capability_over_phi": "m/s^2",
+        "acc_capability_translational": "m/s^2",
+        "acc_capability_translational_over_phi": "m/s^2",
+        "acc_capability_angular": "rad/s^2",
+        "acc_capability_best": "m/s^2",
+    }
+
+    def __init__(self, arrays=None, record=None, figures=None, summary=()):
+        self.arrays = arrays or {}
+        self.record = record
+        self.units = self.UNITS if arrays else {}
+        self.figures = figures or dict
+        self.summary = list(summary)
+
+
+def capability_maps(args, params, x, y, phi, peaks) -> CapabilityOutputs:
+    """:func:`~prr3jax.capacity_map` and :func:`~prr3jax.acceleration_map` on the load map's grid."""
+    # here, not at import: keeps `prr3jax --help` quick
+    from ..analysis import maps as workspace
+    from ..analysis.capability import CAPACITY_LIMITS
+
+    if args.force_limit is None:
+        return CapabilityOutputs()
+    tols = dict(margin=args.margin, progress=False)
+    cap = workspace.capacity_map(
+        params,
+        x,
+        y,
+        phi,
+        force_limit=args.force_limit,
+        payload_com=args.payload_com,
+        acc=args.acc,
+        joint_force_limit=args.joint_force_limit,
+        **tols,
+    )
+    accel = workspace.acceleration_map(
+        params,
+        x,
+        y,
+        phi,
+        force_limit=args.force_limit,
+        payload_mass=args.payload_mass,
+        payload_com=args.payload_com,
+        **tols,
+    )
+    payload = np.asarray(cap.payload)
+    over_phi = np.asarray(cap.over_orientations())
+    # the limit that binds at the orientation where the capacity is smallest
+    k = np.argmin(np.where(np.isnan(payload), np.inf, payload), axis=-1)
+    binding = np.take_along_axis(np.asarray(cap.binding), k[..., None], -1)[..., 0]
+    arrays = {
+        "capacity": payload,
+        "capacity_over_phi": over_phi,
+        "capacity_binding": np.asarray(cap.binding),
+        "capacity_feasible": np.asarray(cap.feasible),
+        "capacity_limits": np.array(CAPACITY_LIMITS),
+        "acc_capability": np.asarray(accel.isotropic),
+        "acc_capability_over_phi": np.asarray(accel.over_orientations()),
+        "acc_capability_translational": np.asarray(accel.translational),
+        "acc_capability_translational_over_phi": np.asarray(accel.over_orientations(accel.translational)),
+        "acc_capability_angular": np.asarray(accel.angular),
+        "acc_capability_best": np.asarray(accel.best),
+    }
+    record = {
+        "force_limit_N": args.force_limit,
+        "joint_force_limit_N": args.joint_force_limit,
+        "payload_com_m": list(args.payload_com),
+        "payload_inertia_kg_m2": 0.0,
+        "capacity_at": "the map's acc" if args.acc is not None else "static (zero velocity and acceleration)",
+        "acc_capability_payload_kg": args.payload_mass,
+        "acc_capability_velocity": "rest",
+        "acc_capability_length_m": float(np.asarray(params.platform_radius)),
+        "acc_capability_space": "(x'', y'', length * phi''), m/s^2",
+    }
+
+    within = f"within $|f_{{10}}| \\leq$ {np.array2string(np.asarray(args.force_limit), separator=', ')} N"
+    if args.joint_force_limit is not None:
+        within += f", joint forces $\\leq$ {args.joint_force_limit:g} N"
+
+    def figures():
+        return {
+            "capacity": plots.capacity_map_figure(
+                peaks, over_phi, binding, limits=CAPACITY_LIMITS, title=f"Payload capacity {within}"
+            ),
+            "acceleration_capability": plots.acceleration_map_figure(
+                peaks,
+                arrays["acc_capability_over_phi"],
+                arrays["acc_capability_translational_over_phi"],
+                title=f"Acceleration capability, payload {args.payload_mass:g} kg, "
+                + within.split(", joint")[0],
+            ),
+        }
+
+    summary = []
+    for name, values, unit in (
+        ("payload capacity", over_phi, "kg"),
+        ("acc. capability", arrays["acc_capability_over_phi"], "m/s^2"),
+    ):
+        if np.any(np.isfinite(values)):
+            i, j = np.unravel_index(np.nanargmin(values), values.shape)
+            summary.append(
+                f"  min {name:<17}{values[i, j]:12.4f} {unit} at x = {x[i]:.4f} m, y = {y[j]:.4f} m "
+                f"(max {np.nanmax(values):.4f} {unit}; over the valid grid, every orientation)"
+            )
+    return CapabilityOutputs(arrays, record, figures, summary)

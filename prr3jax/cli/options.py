@@ -1,0 +1,122 @@
+"""What the commands share: exit statuses, the output options, argparse types and the parsing of
+comma-separated number options (``--payload``, ``--wrench``, ``--kp`` ...), each written once.
+
+Light on purpose: :mod:`prr3jax.cli.main` imports it, through the command modules, to build the
+parser, so ``prr3jax --help`` does not wait for it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+from ..core.model import RobotParams, paper_params
+from .files import UserError
+from .formats import load_params
+
+__all__ = [
+    "EXIT_OK",
+    "EXIT_INTERNAL",
+    "EXIT_USAGE",
+    "EXIT_INTERRUPTED",
+    "FIGURE_FORMATS",
+    "MAX_DPI",
+    "int_at_least",
+    "add_output_options",
+    "numbers_option",
+    "payload_option",
+    "payload_and_wrench",
+    "robot_params",
+    "command_argv",
+]
+
+EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+FIGURE_FORMATS = ("png", "pdf", "svg", "none")
+MAX_DPI = 1200  # a 1200 dpi figure is ~10^4 pixels wide
+
+
+def int_at_least(minimum: int, why: str = "", maximum: int | None = None, limit_why: str = ""):
+    """An argparse ``type`` for integers ``>= minimum`` (and ``<= maximum``, when given)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be >= {minimum}{why}, got {value}")
+        if maximum is not None and value > maximum:
+            raise argparse.ArgumentTypeError(f"must be <= {maximum:,}{limit_why}, got {value:,}")
+        return value
+
+    return parse
+
+
+def add_output_options(
+    parser, out: str, *, figures: str = "raster figures", figure_format: bool = False, dpi: bool = True
+) -> None:
+    """The options the commands share: ``--out DIR`` (default ``out``), ``--figure-format`` (where
+    the command writes its figures in a choice of formats), ``--dpi`` (at most ``MAX_DPI``) and
+    ``--debug``."""
+    parser.add_argument("--out", default=out, metavar="DIR", help="output directory (default %(default)s)")
+    if figure_format:
+        parser.add_argument(
+            "--figure-format",
+            choices=FIGURE_FORMATS,
+            default="png",
+            help="figure file format, or none (default %(default)s)",
+        )
+    if dpi:
+        parser.add_argument(
+            "--dpi",
+            type=int_at_least(1, "", MAX_DPI, " (the limit for figures)"),
+            default=150,
+            help=f"resolution of {figures} (1 to {MAX_DPI}; default %(default)s)",
+        )
+    parser.add_argument("--debug", action="store_true", help="show Python tracebacks on errors")
+
+
+def numbers_option(option: str, text: str, counts: tuple[int, ...], form: str) -> list[float]:
+    """Comma-separated finite numbers for ``option``, as many as one of ``counts``, or a
+    :class:`UserError` in one line."""
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = None
+    if values is None or len(values) not in counts or not all(math.isfinite(v) for v in values):
+        raise UserError(f"{option}: expected {form} (finite numbers separated by commas), got {text!r}")
+    return values
+
+
+def payload_option(option: str, text: str | None) -> list[float] | None:
+    """A payload option ``MASS[,CX,CY[,IZZ]]`` as ``[mass, cx, cy, izz]`` (centre at G and no own
+    inertia by default), or None when not given; a :class:`UserError` for a bad value."""
+    if text is None:
+        return None
+    payload = numbers_option(option, text, (1, 3, 4), "MASS[,CX,CY[,IZZ]]")
+    payload += [0.0, 0.0, 0.0, 0.0][len(payload) :]
+    if payload[0] < 0 or payload[3] < 0:
+        raise UserError(f"{option}: MASS and IZZ must be >= 0, got {text!r}")
+    return payload
+
+
+def payload_and_wrench(args) -> tuple[list[float] | None, list[float] | None]:
+    """``--payload`` as ``[mass, cx, cy, izz]`` and ``--wrench`` as ``[fx, fy, mz]`` (None when
+    not given); a :class:`UserError` for a bad value."""
+    payload = payload_option("--payload", getattr(args, "payload", None))
+    wrench = None
+    if getattr(args, "wrench", None) is not None:
+        wrench = numbers_option("--wrench", args.wrench, (3,), "FX,FY,MZ")
+    return payload, wrench
+
+
+def robot_params(path: str | None) -> RobotParams:
+    """The robot of ``--params FILE.toml`` (:func:`~prr3jax.cli.formats.load_params`), or the
+    paper's when not given."""
+    return load_params(path) if path else paper_params()
+
+
+def command_argv(args) -> list[str]:
+    """The command line of this run (for ``run.json``)."""
+    return list(getattr(args, "argv", None) or sys.argv[1:])

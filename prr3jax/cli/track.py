@@ -1,0 +1,345 @@
+"""``prr3jax track``: forward dynamics of the robot under computed-torque control tracking a paper
+example (issue 17); writes ``tracking.csv``, ``run.json`` and the figures.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import jax.numpy as jnp
+import numpy as np
+
+from ..analysis.forward import computed_torque, simulate_forward
+from ..core.dynamics import inverse_dynamics
+from ..core.friction import Friction
+from ..core.model import with_payload
+from ..core.motion import PAPER_DURATION, PlatformMotion, paper_motion
+from ..core.progress import progress
+from . import plots
+from .files import UserError, write_atomically
+from .formats import example_record, params_record, run_record, write_csv_table, write_run_json
+from .options import (
+    EXIT_OK,
+    add_output_options,
+    command_argv,
+    int_at_least,
+    numbers_option,
+    payload_option,
+    robot_params,
+)
+
+__all__ = [
+    "MAX_TRACK_SAMPLES",
+    "TRACK_CHUNKS",
+    "TRACK_SMOOTHING",
+    "TRACK_COLUMNS",
+    "TrackReference",
+    "track_pieces",
+    "track",
+    "add_track_parser",
+    "run_track",
+]
+
+#: Time samples ``track`` accepts: every sample is a saved state of the ODE solve.
+MAX_TRACK_SAMPLES = 20_000
+TRACK_CHUNKS = 10  # the solve runs in up to this many equal pieces, for the progress bar
+TRACK_SMOOTHING = 1e-3  # m/s: default Coulomb smoothing velocity of --friction
+
+
+def add_track_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "track",
+        help="simulate the robot under computed-torque control tracking a paper example",
+        description=(
+            "Forward dynamics (prr3jax.simulate_forward: diffrax Tsit5, adaptive steps, exact loop "
+            "closure) of the robot, with --payload and --friction, under computed-torque control "
+            "(prr3jax.computed_torque) built from a model of it (with --model-payload, no friction) "
+            "that tracks the paper's example motion (eq. 3). Writes <out>/tracking.csv (reference, "
+            "simulated pose, tracking error, simulated velocity, actuator forces applied, the "
+            "model's feedforward along the reference and, with --friction, the friction share "
+            "ffric_L; units in run.json), run.json and the figures tracking_error and "
+            "actuator_forces, then prints the largest tracking error. Files are replaced only when "
+            "the whole run succeeded."
+        ),
+        epilog=(
+            "Exit status: 0 done, 2 bad input (options, parameters file, a motion that meets a "
+            "singularity or leaves the workspace, unwritable --out; nothing written), 130 "
+            "interrupted, 1 internal error."
+        ),
+    )
+    parser.add_argument(
+        "--example",
+        choices=("translation", "rotation"),
+        default="rotation",
+        help="reference motion: the paper's translation or rotation example (default %(default)s)",
+    )
+    parser.add_argument(
+        "--duration",
+        type=float,
+        metavar="S",
+        help="stretch the reference in time to last S seconds (eq. 3 with t/3 -> t/S; default 3)",
+    )
+    parser.add_argument(
+        "--samples",
+        type=int_at_least(2, " (the two ends)", MAX_TRACK_SAMPLES, " (the limit of this command)"),
+        default=301,
+        help=f"time samples written, equally spaced over the motion, ends included (2 to "
+        f"{MAX_TRACK_SAMPLES:,}; default %(default)s)",
+    )
+    parser.add_argument(
+        "--params", metavar="FILE.toml", help="TOML file overriding fields of the paper's robot (as simulate)"
+    )
+    parser.add_argument(
+        "--payload",
+        metavar="MASS[,CX,CY[,IZZ]]",
+        help="a payload on the simulated robot (kg; centre from G in the platform frame, m; own inertia, "
+        "kg m^2), as simulate --payload",
+    )
+    parser.add_argument(
+        "--model-payload",
+        metavar="MASS[,CX,CY[,IZZ]]",
+        help="the payload the controller's model assumes (default: none, so a --payload is unknown to it)",
+    )
+    parser.add_argument(
+        "--friction",
+        metavar="MU,B[,VS]",
+        help="guide friction of the simulated robot (prr3jax.Friction): Coulomb coefficient mu, viscous "
+        f"coefficient b in N s/m, smoothing velocity in m/s (default {TRACK_SMOOTHING:g}); "
+        "the model has none",
+    )
+    parser.add_argument(
+        "--kp",
+        default="400",
+        metavar="KP[,KP,KP]",
+        help="proportional gain in 1/s^2, one value or one per coordinate x, y, phi (default %(default)s)",
+    )
+    parser.add_argument(
+        "--kd",
+        default="40",
+        metavar="KD[,KD,KD]",
+        help="derivative gain in 1/s, one value or one per coordinate (default %(default)s: 2 sqrt(kp), "
+        "critically damped)",
+    )
+    parser.add_argument(
+        "--start-error",
+        metavar="DX,DY,DPHI",
+        help="start the robot this far from the reference's start pose (m, m, rad; default 0,0,0)",
+    )
+    add_output_options(parser, "prr3jax-track", figure_format=True)
+    parser.set_defaults(func=run_track)
+
+
+class TrackReference:
+    """The paper's example (eq. 3) stretched to ``duration`` s, as ``reference(t) ->
+    PlatformMotion`` for :func:`prr3jax.computed_torque` (traceable in ``t``)."""
+
+    def __init__(self, example: str, duration: float):
+        self.example, self.duration = example, float(duration)
+
+    # equal references share the compiled solve (the reference is static data of the controller)
+    def __eq__(self, other):
+        return isinstance(other, TrackReference) and (self.example, self.duration) == (
+            other.example,
+            other.duration,
+        )
+
+    def __hash__(self):
+        return hash((TrackReference, self.example, self.duration))
+
+    def __call__(self, t):
+        k = PAPER_DURATION / self.duration
+        base = paper_motion(t * k, self.example)
+        return PlatformMotion(base.pose, base.vel * k, base.acc * (k * k))
+
+
+def _track_options(args) -> dict:
+    """The checked options of ``track`` (a :class:`UserError` in one line for a bad value)."""
+    out = {
+        "payload": payload_option("--payload", args.payload),
+        "model_payload": payload_option("--model-payload", args.model_payload),
+        "duration": 3.0 if args.duration is None else args.duration,
+        "start_error": [0.0, 0.0, 0.0],
+        "friction": None,
+    }
+    if not (math.isfinite(out["duration"]) and out["duration"] > 0):
+        raise UserError(f"--duration: expected a positive number of seconds, got {args.duration}")
+    for name in ("kp", "kd"):
+        gains = numbers_option(f"--{name}", getattr(args, name), (1, 3), name.upper() + "[,...,...]")
+        if any(g < 0 for g in gains):
+            raise UserError(f"--{name}: gains must be >= 0, got {getattr(args, name)!r}")
+        out[name] = gains
+    if args.start_error is not None:
+        out["start_error"] = numbers_option("--start-error", args.start_error, (3,), "DX,DY,DPHI")
+    if args.friction is not None:
+        values = numbers_option("--friction", args.friction, (2, 3), "MU,B[,VS]")
+        if len(values) == 2:
+            values.append(TRACK_SMOOTHING)
+        if any(v < 0 for v in values):
+            raise UserError(f"--friction: MU, B and VS must be >= 0, got {args.friction!r}")
+        out["friction"] = values
+    return out
+
+
+def track_pieces(samples: int) -> int:
+    """The number of equal pieces (at most :data:`TRACK_CHUNKS`) the ``samples - 1`` intervals
+    split into: equal pieces share one compiled solve."""
+    return max(k for k in range(1, TRACK_CHUNKS + 1) if (samples - 1) % k == 0)
+
+
+def track(robot, model, reference, ts, kp, kd, *, friction=None, start_error=(0.0, 0.0, 0.0), show=None):
+    """Simulate ``robot`` under :func:`prr3jax.computed_torque` of ``model`` tracking
+    ``reference`` over the times ``ts``, in equal pieces (one compiled solve, a progress bar);
+    returns ``(t, pose, vel, acc, actuator)`` as NumPy arrays (``acc`` from the forward
+    dynamics). A motion that meets a singularity raises
+    :class:`~prr3jax.ForwardSimulationError` naming the time."""
+    control = computed_torque(model, reference, jnp.asarray(kp), jnp.asarray(kd))
+    start = reference(jnp.asarray(ts[0]))
+    pose, vel = start.pose + jnp.asarray(start_error), start.vel
+    pieces = track_pieces(len(ts))
+    m = (len(ts) - 1) // pieces
+    poses, vels, accs, forces = [np.asarray(pose)[None]], [np.asarray(vel)[None]], [], []
+    for k in progress(range(pieces), total=pieces, desc="prr3jax track", enable=show):
+        piece = jnp.asarray(ts[k * m : (k + 1) * m + 1])
+        sim = simulate_forward(robot, pose, vel, piece, control, friction=friction)
+        pose, vel = sim.motion.pose[-1], sim.motion.vel[-1]
+        poses.append(np.asarray(sim.motion.pose[1:]))
+        vels.append(np.asarray(sim.motion.vel[1:]))
+        accs.append(np.asarray(sim.motion.acc[:-1]))
+        forces.append(np.asarray(sim.actuator[:-1]))
+    accs.append(np.asarray(sim.motion.acc[-1:]))
+    forces.append(np.asarray(sim.actuator[-1:]))
+    stack = (np.concatenate(a) for a in (poses, vels, accs, forces))
+    return (np.asarray(ts), *stack)
+
+
+TRACK_COLUMNS = (
+    {"t": "s"}
+    | {
+        f"{q}{suffix}": unit
+        for suffix, units in (
+            ("_ref", ("m", "m", "rad")),
+            ("", ("m", "m", "rad")),
+            ("_err", ("m", "m", "rad")),
+        )
+        for q, unit in zip(("x", "y", "phi"), units, strict=True)
+    }
+    | {"vx": "m/s", "vy": "m/s", "vphi": "rad/s"}
+)
+
+
+def run_track(args) -> int:
+    opts = _track_options(args)
+    base = robot_params(args.params)
+    robot, model = base, base
+    if opts["payload"] is not None:
+        p = opts["payload"]
+        robot = with_payload(base, p[0], p[1:3], p[3])
+    if opts["model_payload"] is not None:
+        p = opts["model_payload"]
+        model = with_payload(base, p[0], p[1:3], p[3])
+    friction = None if opts["friction"] is None else Friction(*opts["friction"])
+    reference = TrackReference(args.example, opts["duration"])
+    ts = np.linspace(0.0, opts["duration"], args.samples)
+    ref = reference(jnp.asarray(ts))
+    where = f"example {args.example!r} (duration {opts['duration']:g} s)"
+    for name, params in (("model", model), ("robot", robot)):
+        legs_ok = np.asarray(inverse_dynamics(params, ref).valid)
+        if not legs_ok.all():
+            k = int(np.argmin(legs_ok))
+            raise UserError(
+                f"{where}: the reference leaves the workspace of the {name} or meets a singularity "
+                f"at t = {ts[k]:.6g} s"
+            )
+    kp, kd = (opts[k][0] if len(opts[k]) == 1 else opts[k] for k in ("kp", "kd"))
+    t, pose, vel, acc, applied = track(
+        robot, model, reference, ts, kp, kd, friction=friction, start_error=opts["start_error"]
+    )
+    error = np.asarray(ref.pose) - pose
+    feedforward = np.asarray(inverse_dynamics(model, ref).actuator)
+    columns = {"t": t}
+    for suffix, values in (("_ref", np.asarray(ref.pose)), ("", pose), ("_err", error)):
+        columns.update({f"{q}{suffix}": values[:, i] for i, q in enumerate(("x", "y", "phi"))})
+    columns.update({q: vel[:, i] for i, q in enumerate(("vx", "vy", "vphi"))})
+    units = dict(TRACK_COLUMNS)
+    for i, leg in enumerate("ABC"):
+        columns[f"f10_{leg}"], units[f"f10_{leg}"] = applied[:, i], "N"
+    for i, leg in enumerate("ABC"):
+        columns[f"f10ff_{leg}"], units[f"f10ff_{leg}"] = feedforward[:, i], "N"
+    if friction is not None:  # the friction share of the applied force, along the simulated motion
+        motion = PlatformMotion(*(jnp.asarray(a) for a in (pose, vel, acc)))
+        rough = inverse_dynamics(robot, motion, friction=friction).actuator
+        share = np.asarray(rough - inverse_dynamics(robot, motion).actuator)
+        for i, leg in enumerate("ABC"):
+            columns[f"ffric_{leg}"], units[f"ffric_{leg}"] = share[:, i], "N"
+    figure_format = None if args.figure_format == "none" else args.figure_format
+    extra = {
+        "payload": None if opts["payload"] is None else _payload_entry(opts["payload"]),
+        "model_payload": None if opts["model_payload"] is None else _payload_entry(opts["model_payload"]),
+        "friction": None
+        if friction is None
+        else dict(zip(("guide_coulomb", "guide_viscous", "smoothing"), opts["friction"], strict=True))
+        | {"units": {"guide_coulomb": "1", "guide_viscous": "N s/m", "smoothing": "m/s"}},
+        "controller": {
+            "law": "f = A_m(x) (x_r'' + kd (x_r' - x') + kp (x_r - x)) + b_m(x, x')",
+            "function": "prr3jax.computed_torque",
+            "kp": opts["kp"],
+            "kd": opts["kd"],
+            "units": {"kp": "1/s^2", "kd": "1/s"},
+            "model_params": params_record(model),
+        },
+        "start_error": {"value": opts["start_error"], "units": ["m", "m", "rad"]},
+        "solver": "diffrax Tsit5, PID step-size control, rtol 1e-10, atol 1e-12",
+        "file": "tracking.csv",
+    }
+    record = run_record(
+        command_argv(args),
+        robot,
+        example_record(args.example, args.samples, opts["duration"]),
+        units,
+        **extra,
+    )
+
+    def write(staging):
+        write_csv_table(columns, staging / "tracking.csv")
+        names = ["tracking.csv", write_run_json(record, staging).name]
+        if figure_format is not None:
+            title = f"{args.example}, kp {args.kp}, kd {args.kd}"
+            figs = {
+                "tracking_error": plots.tracking_error_figure(t, error, title=f"Tracking error ({title})"),
+                "actuator_forces": plots.tracking_forces_figure(
+                    t, applied, feedforward, title=f"Actuator forces ({title})"
+                ),
+            }
+            for stem, fig in figs.items():
+                fig.savefig(staging / f"{stem}.{figure_format}", dpi=args.dpi, format=figure_format)
+                names.append(f"{stem}.{figure_format}")
+        return names
+
+    paths = write_atomically(args.out, write)
+    print(
+        f"prr3jax track: {args.params or 'paper_params()'}, example {args.example}, {args.samples} samples "
+        f"over 0..{opts['duration']:g} s, float64"
+    )
+    peak = np.max(np.abs(error), axis=0)
+    final = np.abs(error[-1])
+    print(
+        f"  largest tracking error: x {peak[0] * 1e3:.4g} mm, y {peak[1] * 1e3:.4g} mm, "
+        f"phi {peak[2] * 1e3:.4g} mrad; at the end: x {final[0] * 1e3:.4g} mm, y {final[1] * 1e3:.4g} mm, "
+        f"phi {final[2] * 1e3:.4g} mrad"
+    )
+    print(
+        "  peak |f10| applied: "
+        + ", ".join(f"{leg} {v:.4g} N" for leg, v in zip("ABC", np.max(np.abs(applied), axis=0), strict=True))
+    )
+    print(f"-> {os.path.relpath(paths[0].parent)}/ ({', '.join(p.name for p in paths)})")
+    return EXIT_OK
+
+
+def _payload_entry(payload) -> dict:
+    return {
+        "mass": payload[0],
+        "com": list(payload[1:3]),
+        "inertia": payload[3],
+        "units": {"mass": "kg", "com": "m", "inertia": "kg m^2"},
+    }
