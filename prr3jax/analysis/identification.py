@@ -12,8 +12,9 @@ scaled to unit norm, and gives the standard deviations ``sigma sqrt(diag((Y_b^T 
 stacked, column-scaled base regressor, keeping every sample away from the serial and parallel
 singularities by given margins and within velocity and acceleration limits.
 
-:func:`read_measurements` takes the rates of measured data given without them from
-:func:`prr3jax.motion.motion_from_samples` (a not-a-knot cubic spline through the poses).
+Reading measured data from files (``prr3jax identify --data``) is
+:func:`prr3jax.cli.formats.read_measurements`; its ``identified.json`` and ``fit.png`` are
+:func:`prr3jax.cli.formats.identification_record` and :func:`prr3jax.cli.plots.fit_figure`.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ import optax
 
 from ..core import kinematics as kin
 from ..core.model import RobotParams
-from ..core.motion import PlatformMotion, motion_from_samples
+from ..core.motion import PlatformMotion
 from ..core.progress import progress
 from .regressor import (
     LOAD_NAMES,
@@ -349,171 +350,3 @@ def excitation_trajectory(
         center=tuple(center),
         amplitude=tuple(amplitude),
     )
-
-
-# --- measured data from files (prr3jax identify) -------------------------------------------------
-
-#: Rate columns a data file may carry (all six or none); without them the rates come from
-#: :func:`prr3jax.motion.motion_from_samples`.
-RATE_COLUMNS = ("vx", "vy", "vphi", "ax", "ay", "aphi")
-_LEGS = ("A", "B", "C")
-#: The paper-frame load columns of ``loads.csv`` read with ``rows="all"`` (beyond ``f10_L``).
-PAPER_LOAD_COLUMNS = ("f10y", "m10", "f21x", "f21y", "f32x", "f32y")
-
-
-@dataclasses.dataclass(frozen=True)
-class Measurements:
-    """Samples read by :func:`read_measurements`: times ``t``, the motion, the measured loads of
-    ``rows`` in world components ``(T, len(rows))``, and whether the rates came from the file."""
-
-    t: np.ndarray
-    motion: PlatformMotion
-    measured: np.ndarray
-    rows: tuple[int, ...]
-    rates_given: bool
-
-
-def _read_table(path) -> dict[str, np.ndarray]:
-    import csv
-
-    from ..core.errors import UserError
-
-    try:
-        with open(path, newline="", encoding="utf-8") as f:
-            lines = list(csv.reader(f))
-    except OSError as exc:
-        raise UserError(f"cannot read data file {path}: {exc.strerror or exc}") from exc
-    except UnicodeDecodeError as exc:
-        raise UserError(f"{path}: not a text CSV file ({exc.reason})") from exc
-    lines = [row for row in lines if row and any(c.strip() for c in row)]
-    if len(lines) < 2:
-        raise UserError(f"{path}: expected a header line and at least one data line")
-    header = [c.strip() for c in lines[0]]
-    dup = sorted({c for c in header if header.count(c) > 1})
-    if dup:
-        raise UserError(f"{path}: duplicate column(s) {', '.join(dup)}")
-    data = np.empty((len(lines) - 1, len(header)))
-    for k, row in enumerate(lines[1:]):
-        if len(row) != len(header):
-            raise UserError(f"{path}: line {k + 2} has {len(row)} values, the header {len(header)}")
-        for j, cell in enumerate(row):
-            try:
-                data[k, j] = float(cell)
-            except ValueError:
-                raise UserError(
-                    f"{path}: line {k + 2}, column {header[j]!r}: {cell.strip()!r} is not a number"
-                ) from None
-    return {name: data[:, j] for j, name in enumerate(header)}
-
-
-def read_measurements(path, params: RobotParams, rows="actuator") -> Measurements:
-    """Read a CSV data file for :func:`identify`: columns ``t, x, y, phi`` (s, m, rad), optional
-    :data:`RATE_COLUMNS` (else from :func:`~prr3jax.motion.motion_from_samples`), measured
-    ``f10_A, f10_B, f10_C`` and, with
-    ``rows="all"``, ``f10y_L, m10_L, f21x_L, f21y_L, f32x_L, f32y_L`` for L = A, B, C in the
-    paper's local frames (the columns of ``prr3jax simulate``'s ``loads.csv``), converted to world
-    components with the frames of :func:`~prr3jax.paper_components`. Raises
-    :class:`~prr3jax.fileio.UserError` naming the file, the column and the line; NaN measurements
-    are kept (``identify`` drops those samples with a warning)."""
-    from ..core.checks import WorkspaceError, check_motion
-    from ..core.errors import UserError
-
-    if rows not in ("actuator", "all"):
-        raise UserError(f"rows: expected 'actuator' or 'all', got {rows!r}")
-    table = _read_table(path)
-    needed = ["t", "x", "y", "phi"] + [f"f10_{leg}" for leg in _LEGS]
-    if rows == "all":
-        needed += [f"{name}_{leg}" for name in PAPER_LOAD_COLUMNS for leg in _LEGS]
-    missing = [c for c in needed if c not in table]
-    if missing:
-        raise UserError(f"{path}: missing column(s) {', '.join(missing)} (rows={rows})")
-    rates = [c for c in RATE_COLUMNS if c in table]
-    if rates and len(rates) != len(RATE_COLUMNS):
-        absent = [c for c in RATE_COLUMNS if c not in table]
-        raise UserError(f"{path}: rate columns must all be given or none; missing {', '.join(absent)}")
-    t = table["t"]
-    kinematic = ["t", "x", "y", "phi"] + rates
-    for c in kinematic:
-        bad = np.flatnonzero(~np.isfinite(table[c]))
-        if bad.size:
-            raise UserError(f"{path}: column {c!r} is not finite at line {int(bad[0]) + 2}")
-    if t.size < 4:
-        raise UserError(f"{path}: {t.size} samples; identification needs at least 4")
-    step = np.diff(t)
-    if np.any(step <= 0):
-        k = int(np.flatnonzero(step <= 0)[0])
-        raise UserError(f"{path}: times must increase strictly; line {k + 3} (t = {t[k + 1]:g}) does not")
-    pose = np.column_stack([table["x"], table["y"], table["phi"]])
-    if rates:
-        vel = np.column_stack([table[c] for c in RATE_COLUMNS[:3]])
-        acc = np.column_stack([table[c] for c in RATE_COLUMNS[3:]])
-    else:
-        spline = motion_from_samples(t, pose)
-        vel, acc = np.asarray(spline.vel), np.asarray(spline.acc)
-    motion = PlatformMotion(pose, vel, acc)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            check_motion(params, pose)
-    except WorkspaceError as exc:
-        k = exc.sample[0]
-        raise UserError(
-            f"{path}: the motion leaves the workspace at line {k + 2} (t = {t[k]:g} s): leg {exc.leg} is "
-            f"{exc.reason}"
-        ) from exc
-    measured = [np.column_stack([table[f"f10_{leg}"] for leg in _LEGS])]
-    if rows == "all":
-        geo = kin.leg_geometry(params, jnp.asarray(pose))
-        col = {n: np.column_stack([table[f"{n}_{leg}"] for leg in _LEGS]) for n in PAPER_LOAD_COLUMNS}
-        ux, uy, ex, ey = (
-            np.column_stack([np.asarray(getattr(g, f)) for g in geo]) for f in ("ux", "uy", "ex", "ey")
-        )
-        f21 = (col["f21x"] * ux - col["f21y"] * uy, col["f21x"] * uy + col["f21y"] * ux)
-        f32 = (col["f32x"] * ex - col["f32y"] * ey, col["f32x"] * ey + col["f32y"] * ex)
-        measured += [col["f10y"], col["m10"]]
-        measured.append(np.stack(f21, axis=-1).reshape(-1, 6))  # A x, A y, B x, ...
-        measured.append(np.stack(f32, axis=-1).reshape(-1, 6))
-    return Measurements(t, motion, np.concatenate(measured, axis=1), row_indices(rows), bool(rates))
-
-
-def result_table(result: Identification) -> dict:
-    """The JSON content of ``identified.json``."""
-    from .regressor import INERTIAL_PARAMETER_NAMES
-
-    return {
-        "rows": [LOAD_NAMES[i] for i in result.rows],
-        "names": list(result.names),
-        "values": [float(v) for v in result.base],
-        "std": [float(v) for v in result.std],
-        "condition": result.condition,
-        "residual_rms": result.residual_rms,
-        "sigma": result.sigma,
-        "samples": result.n_samples,
-        "dropped": result.dropped,
-        "parameters": list(INERTIAL_PARAMETER_NAMES),
-        "matrix": [[float(v) for v in row] for row in result.basis.matrix],
-    }
-
-
-def fit_figure(t, measured, predicted, rows):
-    """Measured against predicted actuator forces per leg (top) and every row's residual per leg
-    (bottom)."""
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(12, 6), layout="constrained")
-    axes = fig.subplots(2, 3, sharex=True)
-    names = [LOAD_NAMES[i] for i in rows]
-    for j, leg in enumerate(_LEGS):
-        ax = axes[0, j]
-        k = names.index(f"actuator_{leg}")
-        ax.plot(t, measured[:, k], ".", ms=2, color="0.5", label="measured")
-        ax.plot(t, predicted[:, k], "-", color="C0", label="identified model")
-        ax.set_title(f"leg {leg}: actuator force $f_{{10}}$ [N]")
-        ax.legend(fontsize="small")
-        for k, name in enumerate(names):
-            if name.endswith(f"_{leg}") or name[:-1].endswith(f"_{leg}"):
-                axes[1, j].plot(t, measured[:, k] - predicted[:, k], lw=0.8, label=name)
-        axes[1, j].set_title(f"leg {leg}: residuals (measured - predicted)")
-        axes[1, j].set_xlabel("t [s]")
-        axes[1, j].legend(fontsize="x-small", ncols=2)
-    return fig

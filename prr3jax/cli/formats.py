@@ -8,10 +8,11 @@
   external wrench on the platform at G in base-frame components per sample. Rates not given
   come from :func:`prr3jax.motion_from_samples`. Blank lines and lines starting with ``#`` are
   skipped. :func:`read_motion_csv`.
+- Measurement files (``identify --data FILE.csv``): :func:`read_measurements`.
 - Tables: ``loads.csv`` / ``loads.npz`` (:func:`write_table`) and any CSV table of columns
   (:func:`write_csv_table`: ``tracking.csv``).
 - Records: ``run.json``, what produced an output folder (:func:`run_record`,
-  :func:`write_run_json`),.
+  :func:`write_run_json`), and ``identified.json`` (:func:`identification_record`).
 
 The commands write these files inside their staging folder (:func:`prr3jax.cli.files.write_atomically`).
 """
@@ -19,6 +20,7 @@ The commands write these files inside their staging folder (:func:`prr3jax.cli.f
 from __future__ import annotations
 
 import csv
+import dataclasses
 import datetime
 import difflib
 import hashlib
@@ -29,15 +31,22 @@ import shlex
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from .. import __version__
-from ..core.model import PARAM_FIELDS, STATIC_FIELDS, RobotParams, paper_params
-from ..core.motion import PAPER_EXAMPLES
+from ..analysis.regressor import INERTIAL_PARAMETER_NAMES, LOAD_NAMES, row_indices
+from ..core.checks import WorkspaceError, check_motion
+from ..core.kinematics import leg_geometry
+from ..core.model import LEG_NAMES, PARAM_FIELDS, STATIC_FIELDS, RobotParams, paper_params
+from ..core.motion import PAPER_EXAMPLES, PlatformMotion, motion_from_samples
 from .files import UserError, read_toml
+
+if TYPE_CHECKING:
+    from ..analysis.identification import Identification
 
 __all__ = [
     "ParamsError",
@@ -50,6 +59,10 @@ __all__ = [
     "MOTION_GROUPS",
     "read_motion_csv",
     "sha256_of",
+    "RATE_COLUMNS",
+    "PAPER_LOAD_COLUMNS",
+    "Measurements",
+    "read_measurements",
     "DATA_FORMATS",
     "write_table",
     "write_csv_table",
@@ -58,6 +71,7 @@ __all__ = [
     "example_record",
     "run_record",
     "write_run_json",
+    "identification_record",
 ]
 
 # -- parameters files (--params FILE.toml) ---------------------------------------------------------
@@ -306,6 +320,125 @@ def read_motion_csv(path: str | os.PathLike) -> MotionFile:
     )
 
 
+# -- measurement files (identify --data FILE.csv) --------------------------------------------------
+
+#: Rate columns a data file may carry (all six or none); without them the rates come from
+#: :func:`prr3jax.motion.motion_from_samples`.
+RATE_COLUMNS = ("vx", "vy", "vphi", "ax", "ay", "aphi")
+#: The paper-frame load columns of ``loads.csv`` read with ``rows="all"`` (beyond ``f10_L``).
+PAPER_LOAD_COLUMNS = ("f10y", "m10", "f21x", "f21y", "f32x", "f32y")
+
+
+@dataclasses.dataclass(frozen=True)
+class Measurements:
+    """Samples read by :func:`read_measurements`: times ``t``, the motion, the measured loads of
+    ``rows`` in world components ``(T, len(rows))``, and whether the rates came from the file."""
+
+    t: np.ndarray
+    motion: PlatformMotion
+    measured: np.ndarray
+    rows: tuple[int, ...]
+    rates_given: bool
+
+
+def _read_table(path) -> dict[str, np.ndarray]:
+    """The columns of a CSV table with a header line, by name; a :class:`UserError` naming the
+    file, the line and the column of the first cell that is not a number."""
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            lines = list(csv.reader(f))
+    except OSError as exc:
+        raise UserError(f"cannot read data file {path}: {exc.strerror or exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise UserError(f"{path}: not a text CSV file ({exc.reason})") from exc
+    lines = [row for row in lines if row and any(c.strip() for c in row)]
+    if len(lines) < 2:
+        raise UserError(f"{path}: expected a header line and at least one data line")
+    header = [c.strip() for c in lines[0]]
+    dup = sorted({c for c in header if header.count(c) > 1})
+    if dup:
+        raise UserError(f"{path}: duplicate column(s) {', '.join(dup)}")
+    data = np.empty((len(lines) - 1, len(header)))
+    for k, row in enumerate(lines[1:]):
+        if len(row) != len(header):
+            raise UserError(f"{path}: line {k + 2} has {len(row)} values, the header {len(header)}")
+        for j, cell in enumerate(row):
+            try:
+                data[k, j] = float(cell)
+            except ValueError:
+                raise UserError(
+                    f"{path}: line {k + 2}, column {header[j]!r}: {cell.strip()!r} is not a number"
+                ) from None
+    return {name: data[:, j] for j, name in enumerate(header)}
+
+
+def read_measurements(path, params: RobotParams, rows="actuator") -> Measurements:
+    """Read a CSV data file for :func:`prr3jax.identify`: columns ``t, x, y, phi`` (s, m, rad), optional
+    :data:`RATE_COLUMNS` (else from :func:`~prr3jax.motion.motion_from_samples`), measured
+    ``f10_A, f10_B, f10_C`` and, with
+    ``rows="all"``, ``f10y_L, m10_L, f21x_L, f21y_L, f32x_L, f32y_L`` for L = A, B, C in the
+    paper's local frames (the columns of ``prr3jax simulate``'s ``loads.csv``), converted to world
+    components with the frames of :func:`~prr3jax.paper_components`. Raises
+    :class:`~prr3jax.cli.files.UserError` naming the file, the column and the line; NaN
+    measurements are kept (``identify`` drops those samples with a warning)."""
+    if rows not in ("actuator", "all"):
+        raise UserError(f"rows: expected 'actuator' or 'all', got {rows!r}")
+    table = _read_table(path)
+    needed = ["t", "x", "y", "phi"] + [f"f10_{leg}" for leg in LEG_NAMES]
+    if rows == "all":
+        needed += [f"{name}_{leg}" for name in PAPER_LOAD_COLUMNS for leg in LEG_NAMES]
+    missing = [c for c in needed if c not in table]
+    if missing:
+        raise UserError(f"{path}: missing column(s) {', '.join(missing)} (rows={rows})")
+    rates = [c for c in RATE_COLUMNS if c in table]
+    if rates and len(rates) != len(RATE_COLUMNS):
+        absent = [c for c in RATE_COLUMNS if c not in table]
+        raise UserError(f"{path}: rate columns must all be given or none; missing {', '.join(absent)}")
+    t = table["t"]
+    kinematic = ["t", "x", "y", "phi"] + rates
+    for c in kinematic:
+        bad = np.flatnonzero(~np.isfinite(table[c]))
+        if bad.size:
+            raise UserError(f"{path}: column {c!r} is not finite at line {int(bad[0]) + 2}")
+    if t.size < 4:
+        raise UserError(f"{path}: {t.size} samples; identification needs at least 4")
+    step = np.diff(t)
+    if np.any(step <= 0):
+        k = int(np.flatnonzero(step <= 0)[0])
+        raise UserError(f"{path}: times must increase strictly; line {k + 3} (t = {t[k + 1]:g}) does not")
+    pose = np.column_stack([table["x"], table["y"], table["phi"]])
+    if rates:
+        vel = np.column_stack([table[c] for c in RATE_COLUMNS[:3]])
+        acc = np.column_stack([table[c] for c in RATE_COLUMNS[3:]])
+    else:
+        spline = motion_from_samples(t, pose)
+        vel, acc = np.asarray(spline.vel), np.asarray(spline.acc)
+    motion = PlatformMotion(pose, vel, acc)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            check_motion(params, pose)
+    except WorkspaceError as exc:
+        k = exc.sample[0]
+        raise UserError(
+            f"{path}: the motion leaves the workspace at line {k + 2} (t = {t[k]:g} s): leg {exc.leg} is "
+            f"{exc.reason}"
+        ) from exc
+    measured = [np.column_stack([table[f"f10_{leg}"] for leg in LEG_NAMES])]
+    if rows == "all":
+        geo = leg_geometry(params, jnp.asarray(pose))
+        col = {n: np.column_stack([table[f"{n}_{leg}"] for leg in LEG_NAMES]) for n in PAPER_LOAD_COLUMNS}
+        ux, uy, ex, ey = (
+            np.column_stack([np.asarray(getattr(g, f)) for g in geo]) for f in ("ux", "uy", "ex", "ey")
+        )
+        f21 = (col["f21x"] * ux - col["f21y"] * uy, col["f21x"] * uy + col["f21y"] * ux)
+        f32 = (col["f32x"] * ex - col["f32y"] * ey, col["f32x"] * ey + col["f32y"] * ex)
+        measured += [col["f10y"], col["m10"]]
+        measured.append(np.stack(f21, axis=-1).reshape(-1, 6))  # A x, A y, B x, ...
+        measured.append(np.stack(f32, axis=-1).reshape(-1, 6))
+    return Measurements(t, motion, np.concatenate(measured, axis=1), row_indices(rows), bool(rates))
+
+
 # -- tables: loads.csv / loads.npz, tracking.csv ---------------------------------------------------
 
 DATA_FORMATS = ("csv", "npz")
@@ -331,7 +464,7 @@ def write_table(columns: dict[str, np.ndarray], directory: Path, data_format: st
     return path
 
 
-# -- records: run.json -----------------------------------------------------------------------------
+# -- records: run.json, identified.json ------------------------------------------------------------
 
 #: Unit of every :class:`~prr3jax.RobotParams` field.
 PARAM_UNITS = {
@@ -407,3 +540,20 @@ def write_run_json(record: dict, directory: Path) -> Path:
     path = Path(directory) / "run.json"
     path.write_text(json.dumps(record, indent=2, allow_nan=False) + "\n", encoding="utf-8")
     return path
+
+
+def identification_record(result: Identification) -> dict:
+    """The JSON content of ``identified.json``: the base parameters of :func:`prr3jax.identify`."""
+    return {
+        "rows": [LOAD_NAMES[i] for i in result.rows],
+        "names": list(result.names),
+        "values": [float(v) for v in result.base],
+        "std": [float(v) for v in result.std],
+        "condition": result.condition,
+        "residual_rms": result.residual_rms,
+        "sigma": result.sigma,
+        "samples": result.n_samples,
+        "dropped": result.dropped,
+        "parameters": list(INERTIAL_PARAMETER_NAMES),
+        "matrix": [[float(v) for v in row] for row in result.basis.matrix],
+    }

@@ -7,7 +7,9 @@ from __future__ import annotations
 import json
 import os
 
+from . import plots
 from .files import UserError, write_atomically
+from .formats import identification_record, read_measurements
 from .options import EXIT_OK, add_output_options, robot_params
 
 __all__ = ["add_identify_parser", "run_identify"]
@@ -47,19 +49,19 @@ def add_identify_parser(subparsers) -> None:
 
 
 def run_identify(args) -> int:
-    from ..analysis import identification as ident  # here, not at import: optax; keeps --help quick
+    from ..analysis.identification import identify  # here, not at import: optax; keeps --help quick
 
     params = robot_params(args.params)
-    data = ident.read_measurements(args.data, params, args.rows)
+    data = read_measurements(args.data, params, args.rows)
     try:
-        result = ident.identify(params, data.motion, data.measured, rows=args.rows)
+        result = identify(params, data.motion, data.measured, rows=args.rows)
     except ValueError as exc:
         raise UserError(f"{args.data}: {exc}") from exc
     predicted = result.predict(data.motion)
 
     def write(staging):
-        (staging / "identified.json").write_text(json.dumps(ident.result_table(result), indent=2) + "\n")
-        ident.fit_figure(data.t, data.measured, predicted, result.rows).savefig(
+        (staging / "identified.json").write_text(json.dumps(identification_record(result), indent=2) + "\n")
+        plots.fit_figure(data.t, data.measured, predicted, result.rows).savefig(
             staging / "fit.png", dpi=args.dpi
         )
         return ["identified.json", "fit.png"]

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..analysis.regressor import LOAD_NAMES
 from ..core.kinematics import MARGIN, inverse_kinematics
 from ..core.model import LEG_NAMES, RobotParams
 from ..core.results import Simulation
@@ -42,6 +43,7 @@ __all__ = [
     "map_levels",
     "orientation_range_figure",
     "dexterity_figure",
+    "fit_figure",
 ]
 
 
@@ -658,4 +660,26 @@ def tracking_forces_figure(t, applied, feedforward, *, title: str = "Actuator fo
             ax.set_ylabel("[N]")
             ax.legend()
     fig.suptitle(title)
+    return fig
+
+
+def fit_figure(t, measured, predicted, rows):
+    """Measured against predicted actuator forces per leg (top) and every row's residual per leg
+    (bottom): ``fit.png`` of ``prr3jax identify``."""
+    fig = Figure(figsize=(12, 6), layout="constrained")
+    axes = fig.subplots(2, 3, sharex=True)
+    names = [LOAD_NAMES[i] for i in rows]
+    for j, leg in enumerate(LEG_NAMES):
+        ax = axes[0, j]
+        k = names.index(f"actuator_{leg}")
+        ax.plot(t, measured[:, k], ".", ms=2, color="0.5", label="measured")
+        ax.plot(t, predicted[:, k], "-", color="C0", label="identified model")
+        ax.set_title(f"leg {leg}: actuator force $f_{{10}}$ [N]")
+        ax.legend(fontsize="small")
+        for k, name in enumerate(names):
+            if name.endswith(f"_{leg}") or name[:-1].endswith(f"_{leg}"):
+                axes[1, j].plot(t, measured[:, k] - predicted[:, k], lw=0.8, label=name)
+        axes[1, j].set_title(f"leg {leg}: residuals (measured - predicted)")
+        axes[1, j].set_xlabel("t [s]")
+        axes[1, j].legend(fontsize="x-small", ncols=2)
     return fig

@@ -13,6 +13,7 @@ import pytest
 import prr3jax as pj
 from prr3jax.analysis import identification as ident
 from prr3jax.analysis import regressor as reg
+from prr3jax.cli import formats
 from prr3jax.cli import main as cli
 
 T = 60  # samples of every motion here: one shape, one compile per function
@@ -136,7 +137,7 @@ def _write_csv(path, t, motion, loads, params, rates=True, rows="actuator"):
             cols[name] = motion.vel[:, k]
         for k, name in enumerate(("ax", "ay", "aphi")):
             cols[name] = motion.acc[:, k]
-    names = ("f10",) + (ident.PAPER_LOAD_COLUMNS if rows == "all" else ())
+    names = ("f10",) + (formats.PAPER_LOAD_COLUMNS if rows == "all" else ())
     for name in names:
         for i, leg in enumerate("ABC"):
             cols[f"{name}_{leg}"] = np.asarray(getattr(paper, name))[:, i]
