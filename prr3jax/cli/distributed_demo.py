@@ -14,7 +14,9 @@ Two ways to run it:
   (or ``--auto`` where :func:`jax.distributed.initialize` finds them itself: Slurm, Open MPI,
   Cloud TPU). Process 0 writes ``DIR/result.npz``.
 
-float64 throughout, as in the tests.
+float64 throughout, as in the tests. JAX and the library are imported inside the functions: the
+launcher starts the processes before it pays JAX's start-up, and each process configures JAX
+(float64, the collectives, :func:`jax.distributed.initialize`) before it computes.
 """
 
 from __future__ import annotations
@@ -29,6 +31,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from .files import write_atomically
 
 RESULT = "result.npz"
 
@@ -182,7 +186,6 @@ def worker(args) -> None:
     me = jax.process_index()
     print(f"process {me} of {jax.process_count()}: {_times(seconds)}")
     if me == 0 and args.out is not None:
-        from .files import write_atomically
 
         def write(folder):
             np.savez(folder / RESULT, **result)

@@ -11,8 +11,12 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import TYPE_CHECKING, NamedTuple
 
+import matplotlib
 import numpy as np
+from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 
 from ..analysis.regressor import LOAD_NAMES
 from ..core.kinematics import MARGIN, inverse_kinematics
@@ -267,6 +271,7 @@ def save_motion_gif(
     time), with each actuator force ``f10`` drawn as an arrow along its guide at the slider
     (length proportional to the force; the scale is the largest |f10| of the motion), written
     as a GIF with matplotlib's Pillow writer."""
+    # here, not at import: only --animate needs the animation writers
     from matplotlib.animation import FuncAnimation, PillowWriter
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
@@ -385,8 +390,6 @@ def plot_load_map(
     best orientation's serial margin ``|u.e|`` (white, dotted) or parallel margin (red, dashed)
     falls to the map's tolerances (:func:`map_levels`). ``norm`` / ``cmap``: a matplotlib norm and
     colour map instead of a linear ``[0, vmax]`` viridis. Returns the mesh."""
-    import matplotlib
-
     x, y = np.asarray(peaks.x), np.asarray(peaks.y)
     values = np.asarray(values)
     cmap = matplotlib.colormaps[cmap or "viridis"].with_extremes(bad="0.75")
@@ -417,9 +420,6 @@ def plot_load_map(
 
 
 def _map_legend(fig, peaks: PeakMap, ncols: int = 5) -> None:
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch
-
     phi = np.degrees(np.asarray(peaks.phi))
     span = f"in [{phi[0]:g}°, {phi[-1]:g}°]" if phi.size > 1 else f"= {phi[0]:g}°"
     where = f"peak over $\\varphi$ {span}" if phi.size > 1 else f"$\\varphi$ {span}"
@@ -478,8 +478,6 @@ def save_load_map_figures(peaks: PeakMap, directory, fmt: str = "png", dpi: int 
 def _grid_heatmap(ax, x, y, values, *, label: str, norm=None, vmin=None, vmax=None, cmap="viridis"):
     """Heatmap of ``values`` (nx, ny) on an (x, y) grid, NaN grey, with the boundary of its finite
     points (black)."""
-    import matplotlib
-
     x, y, values = np.asarray(x), np.asarray(y), np.asarray(values)
     colours = matplotlib.colormaps[cmap].with_extremes(bad="0.75")
     scale = {"norm": norm} if norm is not None else {"vmin": vmin, "vmax": vmax}
@@ -531,8 +529,6 @@ def dexterity_figure(dex, phi_index: int = 0, *, cond_max: float = 100.0) -> Fig
     """Heatmaps of :func:`prr3jax.dexterity_map` at orientation ``phi[phi_index]``: the condition
     number of ``J_L`` (log colour scale from 1, isotropic, to ``cond_max``) and its smallest
     singular value; grey where the pose is not usable at the map's margin."""
-    from matplotlib.colors import LogNorm
-
     fig = Figure(figsize=(11.5, 4.8), layout="constrained")
     axes = fig.subplots(1, 2, sharex=True, sharey=True)
     cond = np.asarray(dex.condition)[:, :, phi_index]
@@ -579,8 +575,6 @@ def capacity_map_figure(
     """Two panels over the workspace: the largest payload [kg] (``payload`` (nx, ny), the minimum
     over the orientations) and the limit that sets it (``binding`` (nx, ny), an index into
     ``limits``; -1 or NaN payload: none)."""
-    import matplotlib
-
     fig = Figure(figsize=(13, 6.2), layout="constrained")
     ax, bx = fig.subplots(1, 2, sharex=True, sharey=True)
     payload = np.asarray(payload)
