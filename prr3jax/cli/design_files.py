@@ -29,6 +29,7 @@ from ..analysis.design import (
 )
 from ..analysis.design.problem import as_record, is_number
 from ..core.model import RobotParams
+from . import plots
 from .files import read_toml, write_atomically
 
 __all__ = ["load_problem", "config_steps", "params_json", "result_json", "write_result"]
@@ -295,11 +296,9 @@ def write_result(
     result: OptimizationResult, out: str | os.PathLike, dpi: int = 120, *, extra_files=None, pareto=None
 ) -> list[Path]:
     """Write ``<out>/result.json`` and ``<out>/convergence.png`` atomically
-    (:func:`prr3jax.fileio.write_atomically`), ``<out>/pareto.png`` with a ``pareto`` front
+    (:func:`prr3jax.cli.files.write_atomically`), ``<out>/pareto.png`` with a ``pareto`` front
     (:func:`pareto_front`), and ``extra_files`` (name -> text, e.g. the command line's
     ``run.json``) with them."""
-    from . import plots
-
     text = json.dumps(result_json(result, pareto), indent=2, allow_nan=False)
 
     def write(staging: Path) -> list[str]:

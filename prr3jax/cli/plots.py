@@ -6,18 +6,22 @@ Built on :class:`matplotlib.figure.Figure` (no ``pyplot``, so no global figure s
 
 from __future__ import annotations
 
-import dataclasses
 import math
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import TYPE_CHECKING, NamedTuple
 
+import matplotlib
 import numpy as np
+from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 
+from ..analysis.regressor import LOAD_NAMES
 from ..core.kinematics import MARGIN, inverse_kinematics
 from ..core.model import LEG_NAMES, RobotParams
 from ..core.results import Simulation
-from .figure_worker import FigureJob, FigureWorker, save_figures
 
 if TYPE_CHECKING:
     from ..analysis.maps import PeakMap
@@ -30,6 +34,8 @@ __all__ = [
     "plot_legs",
     "quantity_figure",
     "overview_figure",
+    "FigureJob",
+    "save_figures",
     "example_figure_jobs",
     "save_example_figures",
     "draw_robot",
@@ -42,6 +48,7 @@ __all__ = [
     "map_levels",
     "orientation_range_figure",
     "dexterity_figure",
+    "fit_figure",
 ]
 
 
@@ -174,36 +181,47 @@ def overview_figure(sim: Simulation, params: RobotParams | None = None) -> Figur
     return fig
 
 
+class FigureJob(NamedTuple):
+    """One figure file: ``draw(*args)`` returns the :class:`~matplotlib.figure.Figure`, saved to
+    ``path`` as ``fmt`` at ``dpi``."""
+
+    path: Path
+    draw: Callable
+    args: tuple
+    fmt: str
+    dpi: int
+
+
+def save_figures(jobs: Iterable[FigureJob]) -> list[Path]:
+    """Draw and write every job's figure, in order; returns the paths."""
+    paths = []
+    for job in jobs:
+        job.draw(*job.args).savefig(job.path, format=job.fmt, dpi=job.dpi)
+        paths.append(job.path)
+    return paths
+
+
 def example_figure_jobs(
     sim: Simulation, directory: Path, fmt: str = "png", dpi: int = 150, *, params: RobotParams | None = None
 ) -> list[FigureJob]:
-    """The figures of :func:`figure_stems` as jobs for :func:`~prr3jax.cli.figure_worker.save_figures`.
-    With ``params`` the overview includes the robot at the start pose; drawing it needs JAX
-    (:func:`draw_robot`), so that job stays in the caller's process."""
+    """The figures of :func:`figure_stems` as jobs for :func:`save_figures`. With ``params`` the
+    overview includes the robot at the start pose."""
     jobs = []
     for name, stem in figure_stems(sim.example).items():
         path = Path(directory) / f"{stem}.{fmt}"
         if name == "overview":
-            jobs.append(FigureJob(path, overview_figure, (sim, params), fmt, dpi, shareable=params is None))
-        else:  # the one series it draws: what a worker is sent
-            alone = dataclasses.replace(sim, series={name: sim.series[name]})
-            jobs.append(FigureJob(path, quantity_figure, (alone, name), fmt, dpi))
+            jobs.append(FigureJob(path, overview_figure, (sim, params), fmt, dpi))
+        else:
+            jobs.append(FigureJob(path, quantity_figure, (sim, name), fmt, dpi))
     return jobs
 
 
 def save_example_figures(
-    sim: Simulation,
-    directory: Path,
-    fmt: str = "png",
-    dpi: int = 150,
-    *,
-    params: RobotParams | None = None,
-    worker: FigureWorker | None = None,
+    sim: Simulation, directory: Path, fmt: str = "png", dpi: int = 150, *, params: RobotParams | None = None
 ) -> list[Path]:
     """Write every figure of :func:`figure_stems` into ``directory``; returns the paths. With
-    ``params`` the overview includes the robot at the start pose; with a running ``worker``
-    (:class:`~prr3jax.cli.figure_worker.FigureWorker`) the figures are drawn in two processes."""
-    return save_figures(example_figure_jobs(sim, directory, fmt, dpi, params=params), worker)
+    ``params`` the overview includes the robot at the start pose."""
+    return save_figures(example_figure_jobs(sim, directory, fmt, dpi, params=params))
 
 
 def draw_robot(ax, params: RobotParams, pose, *, color: str = "k", labels: bool = True, lam=None):
@@ -253,6 +271,7 @@ def save_motion_gif(
     time), with each actuator force ``f10`` drawn as an arrow along its guide at the slider
     (length proportional to the force; the scale is the largest |f10| of the motion), written
     as a GIF with matplotlib's Pillow writer."""
+    # here, not at import: only --animate needs the animation writers
     from matplotlib.animation import FuncAnimation, PillowWriter
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
@@ -371,8 +390,6 @@ def plot_load_map(
     best orientation's serial margin ``|u.e|`` (white, dotted) or parallel margin (red, dashed)
     falls to the map's tolerances (:func:`map_levels`). ``norm`` / ``cmap``: a matplotlib norm and
     colour map instead of a linear ``[0, vmax]`` viridis. Returns the mesh."""
-    import matplotlib
-
     x, y = np.asarray(peaks.x), np.asarray(peaks.y)
     values = np.asarray(values)
     cmap = matplotlib.colormaps[cmap or "viridis"].with_extremes(bad="0.75")
@@ -403,9 +420,6 @@ def plot_load_map(
 
 
 def _map_legend(fig, peaks: PeakMap, ncols: int = 5) -> None:
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch
-
     phi = np.degrees(np.asarray(peaks.phi))
     span = f"in [{phi[0]:g}°, {phi[-1]:g}°]" if phi.size > 1 else f"= {phi[0]:g}°"
     where = f"peak over $\\varphi$ {span}" if phi.size > 1 else f"$\\varphi$ {span}"
@@ -464,8 +478,6 @@ def save_load_map_figures(peaks: PeakMap, directory, fmt: str = "png", dpi: int 
 def _grid_heatmap(ax, x, y, values, *, label: str, norm=None, vmin=None, vmax=None, cmap="viridis"):
     """Heatmap of ``values`` (nx, ny) on an (x, y) grid, NaN grey, with the boundary of its finite
     points (black)."""
-    import matplotlib
-
     x, y, values = np.asarray(x), np.asarray(y), np.asarray(values)
     colours = matplotlib.colormaps[cmap].with_extremes(bad="0.75")
     scale = {"norm": norm} if norm is not None else {"vmin": vmin, "vmax": vmax}
@@ -517,8 +529,6 @@ def dexterity_figure(dex, phi_index: int = 0, *, cond_max: float = 100.0) -> Fig
     """Heatmaps of :func:`prr3jax.dexterity_map` at orientation ``phi[phi_index]``: the condition
     number of ``J_L`` (log colour scale from 1, isotropic, to ``cond_max``) and its smallest
     singular value; grey where the pose is not usable at the map's margin."""
-    from matplotlib.colors import LogNorm
-
     fig = Figure(figsize=(11.5, 4.8), layout="constrained")
     axes = fig.subplots(1, 2, sharex=True, sharey=True)
     cond = np.asarray(dex.condition)[:, :, phi_index]
@@ -565,8 +575,6 @@ def capacity_map_figure(
     """Two panels over the workspace: the largest payload [kg] (``payload`` (nx, ny), the minimum
     over the orientations) and the limit that sets it (``binding`` (nx, ny), an index into
     ``limits``; -1 or NaN payload: none)."""
-    import matplotlib
-
     fig = Figure(figsize=(13, 6.2), layout="constrained")
     ax, bx = fig.subplots(1, 2, sharex=True, sharey=True)
     payload = np.asarray(payload)
@@ -658,4 +666,26 @@ def tracking_forces_figure(t, applied, feedforward, *, title: str = "Actuator fo
             ax.set_ylabel("[N]")
             ax.legend()
     fig.suptitle(title)
+    return fig
+
+
+def fit_figure(t, measured, predicted, rows):
+    """Measured against predicted actuator forces per leg (top) and every row's residual per leg
+    (bottom): ``fit.png`` of ``prr3jax identify``."""
+    fig = Figure(figsize=(12, 6), layout="constrained")
+    axes = fig.subplots(2, 3, sharex=True)
+    names = [LOAD_NAMES[i] for i in rows]
+    for j, leg in enumerate(LEG_NAMES):
+        ax = axes[0, j]
+        k = names.index(f"actuator_{leg}")
+        ax.plot(t, measured[:, k], ".", ms=2, color="0.5", label="measured")
+        ax.plot(t, predicted[:, k], "-", color="C0", label="identified model")
+        ax.set_title(f"leg {leg}: actuator force $f_{{10}}$ [N]")
+        ax.legend(fontsize="small")
+        for k, name in enumerate(names):
+            if name.endswith(f"_{leg}") or name[:-1].endswith(f"_{leg}"):
+                axes[1, j].plot(t, measured[:, k] - predicted[:, k], lw=0.8, label=name)
+        axes[1, j].set_title(f"leg {leg}: residuals (measured - predicted)")
+        axes[1, j].set_xlabel("t [s]")
+        axes[1, j].legend(fontsize="x-small", ncols=2)
     return fig
