@@ -6,7 +6,9 @@ repeated runs (the cache filled by the first), and without the cache (``PRR3JAX_
                                   [--baseline CHECKOUT] [--record]
 
 ``--phases`` also splits a repeated ``simulate`` into its parts (import, loads, table, figures),
-timed in a fresh process with the cache filled by the runs before.
+timed in a fresh process with the cache filled by the runs before. Repeated ``simulate`` runs
+alternate with runs that draw every figure in the command's own process
+(``PRR3JAX_NO_FIGURE_WORKER=1``), for the figure worker's gain.
 
 Each run is a fresh subprocess (``python -m prr3jax``) with ``XDG_CACHE_HOME`` pointed at a
 temporary folder, so the user's own cache is neither used nor touched. ``--baseline CHECKOUT``
@@ -49,7 +51,7 @@ def wall(args: list[str], env: dict, out: str) -> float:
 def time_in_turn(name: str, trees: dict, tmp: str, repeats: int) -> tuple[dict, dict]:
     """Wall times of command ``name`` for each tree (``{label: checkout root, or None for the
     installed package}``), one run of every tree in turn: the first run, ``repeats`` repeated runs
-    and one uncached run. Each tree
+    (simulate: each followed by one without the figure worker) and one uncached run. Each tree
     has its own cache and output folder under ``tmp``. Returns ``{tree: {kind: [s, ...]}}`` and
     the environment of each tree."""
     base_env = {
@@ -61,7 +63,7 @@ def time_in_turn(name: str, trees: dict, tmp: str, repeats: int) -> tuple[dict, 
         if root is not None:
             env["PYTHONPATH"] = os.pathsep.join(filter(None, [root, env.get("PYTHONPATH")]))
         envs[tree], outs[tree] = env, os.path.join(tmp, tree, "out")
-    times = {tree: {"first": [], "repeated": [], "uncached": []} for tree in trees}
+    times = {tree: {"first": [], "repeated": [], "one_process": [], "uncached": []} for tree in trees}
 
     def each(kind, extra=None):
         for tree in trees:
@@ -70,6 +72,8 @@ def time_in_turn(name: str, trees: dict, tmp: str, repeats: int) -> tuple[dict, 
     each("first")
     for _ in range(repeats):
         each("repeated")
+        if name == "simulate":
+            each("one_process", {"PRR3JAX_NO_FIGURE_WORKER": "1"})
     each("uncached", {"PRR3JAX_NO_CACHE": "1"})
     return times, envs
 
@@ -90,8 +94,10 @@ def simulate_phases(out: str) -> dict:
     from pathlib import Path
 
     from prr3jax.cli import plots
+    from prr3jax.cli.figure_worker import FigureWorker, save_figures
 
-    with sim.quick_compilation():  # the command's compiler settings
+    # the command's compiler settings, and its figure worker started before the loads
+    with sim.quick_compilation(), FigureWorker() as worker:
         params = paper_params()
         runs = [sim.simulate(params, example) for example in sim.DEFAULT_EXAMPLES]
         t2 = time.perf_counter()
@@ -102,7 +108,7 @@ def simulate_phases(out: str) -> dict:
             formats.write_table(sim.load_columns(run), directory, "csv")
             jobs += plots.example_figure_jobs(run, directory, "png", 150, params=params)
         t3 = time.perf_counter()
-        plots.save_figures(jobs)
+        save_figures(jobs, worker)
         t4 = time.perf_counter()
     return {"import": t1 - t0, "loads": t2 - t1, "table": t3 - t2, "figures": t4 - t3}
 
@@ -142,11 +148,23 @@ def main(argv=None) -> None:
             print(f"{name + ' (base)':10} {base_first:19.2f}s {base_rep:17.2f}s {base_unc:9.2f}s")
         t = times["this"]
         first, repeated, uncached = t["first"][0], statistics.median(t["repeated"]), t["uncached"][0]
+        one_process = t["one_process"]
         print(f"{name:10} {first:19.2f}s {repeated:17.2f}s {uncached:9.2f}s")
         what = f"prr3jax {' '.join(COMMANDS[name])}, wall time from the shell with figures"
         results.add(f"command_{name}_first", first, "s", f"{what}, first run (empty compilation cache)")
         results.add(f"command_{name}_repeated", repeated, "s", f"{what}, repeated run (median)")
         results.add(f"command_{name}_uncached", uncached, "s", f"{what}, PRR3JAX_NO_CACHE=1")
+        if one_process:
+            median = statistics.median(one_process)
+            print(
+                f"  repeated simulate, all figures in one process (PRR3JAX_NO_FIGURE_WORKER=1): {median:.2f}s"
+            )
+            results.add(
+                "command_simulate_repeated_one_process",
+                median,
+                "s",
+                f"{what}, repeated run (median), PRR3JAX_NO_FIGURE_WORKER=1",
+            )
         if args.phases and name == "simulate":
             print("  repeated simulate, in parts: " + ", ".join(f"{k} {v:.2f}s" for k, v in phases.items()))
             for k, v in phases.items():

@@ -112,7 +112,7 @@ ROWS = [
     ("`prr3jax simulate`, first run (target 8 s)", "command_simulate_first", None, "{:.1f}"),
     ("`prr3jax simulate`, repeated run (target 4 s)", "command_simulate_repeated", None, "{:.1f}"),
     (
-        "the same, every figure in one process (figure worker off, in turn; as since its removal)",
+        "the same, every figure in one process (`PRR3JAX_NO_FIGURE_WORKER=1`, in turn)",
         "command_simulate_repeated_one_process",
         None,
         "{:.1f}",

@@ -6,8 +6,8 @@ Built on :class:`matplotlib.figure.Figure` (no ``pyplot``, so no global figure s
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import TYPE_CHECKING, NamedTuple
 
@@ -22,6 +22,7 @@ from ..analysis.regressor import LOAD_NAMES
 from ..core.kinematics import MARGIN, inverse_kinematics
 from ..core.model import LEG_NAMES, RobotParams
 from ..core.results import Simulation
+from .figure_worker import FigureJob, FigureWorker, save_figures
 
 if TYPE_CHECKING:
     from ..analysis.maps import PeakMap
@@ -34,8 +35,6 @@ __all__ = [
     "plot_legs",
     "quantity_figure",
     "overview_figure",
-    "FigureJob",
-    "save_figures",
     "example_figure_jobs",
     "save_example_figures",
     "draw_robot",
@@ -181,47 +180,36 @@ def overview_figure(sim: Simulation, params: RobotParams | None = None) -> Figur
     return fig
 
 
-class FigureJob(NamedTuple):
-    """One figure file: ``draw(*args)`` returns the :class:`~matplotlib.figure.Figure`, saved to
-    ``path`` as ``fmt`` at ``dpi``."""
-
-    path: Path
-    draw: Callable
-    args: tuple
-    fmt: str
-    dpi: int
-
-
-def save_figures(jobs: Iterable[FigureJob]) -> list[Path]:
-    """Draw and write every job's figure, in order; returns the paths."""
-    paths = []
-    for job in jobs:
-        job.draw(*job.args).savefig(job.path, format=job.fmt, dpi=job.dpi)
-        paths.append(job.path)
-    return paths
-
-
 def example_figure_jobs(
     sim: Simulation, directory: Path, fmt: str = "png", dpi: int = 150, *, params: RobotParams | None = None
 ) -> list[FigureJob]:
-    """The figures of :func:`figure_stems` as jobs for :func:`save_figures`. With ``params`` the
-    overview includes the robot at the start pose."""
+    """The figures of :func:`figure_stems` as jobs for :func:`~prr3jax.cli.figure_worker.save_figures`.
+    With ``params`` the overview includes the robot at the start pose; drawing it needs JAX
+    (:func:`draw_robot`), so that job stays in the caller's process."""
     jobs = []
     for name, stem in figure_stems(sim.example).items():
         path = Path(directory) / f"{stem}.{fmt}"
         if name == "overview":
-            jobs.append(FigureJob(path, overview_figure, (sim, params), fmt, dpi))
-        else:
-            jobs.append(FigureJob(path, quantity_figure, (sim, name), fmt, dpi))
+            jobs.append(FigureJob(path, overview_figure, (sim, params), fmt, dpi, shareable=params is None))
+        else:  # the one series it draws: what a worker is sent
+            alone = dataclasses.replace(sim, series={name: sim.series[name]})
+            jobs.append(FigureJob(path, quantity_figure, (alone, name), fmt, dpi))
     return jobs
 
 
 def save_example_figures(
-    sim: Simulation, directory: Path, fmt: str = "png", dpi: int = 150, *, params: RobotParams | None = None
+    sim: Simulation,
+    directory: Path,
+    fmt: str = "png",
+    dpi: int = 150,
+    *,
+    params: RobotParams | None = None,
+    worker: FigureWorker | None = None,
 ) -> list[Path]:
     """Write every figure of :func:`figure_stems` into ``directory``; returns the paths. With
-    ``params`` the overview includes the robot at the start pose."""
-    return save_figures(example_figure_jobs(sim, directory, fmt, dpi, params=params))
+    ``params`` the overview includes the robot at the start pose; with a running ``worker``
+    (:class:`~prr3jax.cli.figure_worker.FigureWorker`) the figures are drawn in two processes."""
+    return save_figures(example_figure_jobs(sim, directory, fmt, dpi, params=params), worker)
 
 
 def draw_robot(ax, params: RobotParams, pose, *, color: str = "k", labels: bool = True, lam=None):

@@ -25,6 +25,7 @@ from ..core.model import LEG_NAMES, PARAM_FIELDS, STATIC_FIELDS, RobotParams, wi
 from ..core.motion import PAPER_DURATION, PlatformMotion, motion_from_samples, paper_motion
 from ..core.results import PaperLoads, Simulation
 from . import plots
+from .figure_worker import FigureWorker, save_figures
 from .files import UserError, write_atomically
 from .formats import (
     MOTION_COLUMNS,
@@ -145,12 +146,14 @@ def write_results(
     params: RobotParams | None = None,
     records: Sequence[dict] | None = None,
     animate: bool = False,
+    worker: FigureWorker | None = None,
 ) -> list[Path]:
     """Write ``<out>/<example>/`` (table and figures) for each simulation, atomically
     (:func:`write_atomically`). ``figure_format=None`` writes no figures. With ``params``, the
     overview includes a drawing of the robot at the start pose and ``animate`` writes
     ``motion.gif``; ``records`` (one per simulation, :func:`~prr3jax.cli.formats.run_record`) are written as
-    ``run.json``. Returns the example directories."""
+    ``run.json``. With a running ``worker`` (:class:`~prr3jax.cli.figure_worker.FigureWorker`), the
+    figures are drawn in two processes. Returns the example directories."""
     if records is not None and len(records) != len(simulations):
         raise ValueError("write_results: one record per simulation expected")
 
@@ -164,7 +167,7 @@ def write_results(
                 figures += plots.example_figure_jobs(sim, directory, figure_format, dpi, params=params)
             if records is not None:
                 write_run_json(records[k], directory)
-        plots.save_figures(figures)
+        save_figures(figures, worker)  # every example's figures in one queue, for the two processes
         if animate and params is not None:
             for sim in simulations:
                 plots.save_motion_gif(sim, params, staging / sim.example / "motion.gif")
@@ -376,12 +379,16 @@ def quick_compilation():
 
 
 def run_simulate(args) -> int:
-    with quick_compilation():
-        return _simulate(args)
-
-
-def _simulate(args) -> int:
     figure_format = None if args.figure_format == "none" else args.figure_format
+    # the second process for the figures starts now: its start-up overlaps the loads' computation
+    with (
+        quick_compilation(),
+        FigureWorker() if figure_format is not None else contextlib.nullcontext() as worker,
+    ):
+        return _simulate_with(args, figure_format, worker)
+
+
+def _simulate_with(args, figure_format: str | None, worker: FigureWorker | None) -> int:
     payload, wrench = payload_and_wrench(args)
     params = robot_params(args.params)
     if payload is not None:
@@ -408,6 +415,7 @@ def _simulate(args) -> int:
         params=params,
         records=records,
         animate=args.animate,
+        worker=worker,
     )
     source = args.params or "paper_params()"
     if payload is not None:

@@ -29,6 +29,7 @@ from prr3jax.cli import design_files
 from prr3jax.cli import files as fileio
 from prr3jax.cli import main as cli
 from prr3jax.cli import simulate as sim
+from prr3jax.cli.figure_worker import available_cpus
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -556,6 +557,47 @@ def test_ctrl_c_right_after_the_output_is_in_place_says_it_was_written(tmp_path)
         "prr3jax simulate: interrupted after the output was written: o/ holds this run's complete results"
     ], proc.stderr
     assert (tmp_path / "o" / "rotation" / "loads.csv").is_file()
+
+
+def processes_in(folder) -> list[int]:
+    """The processes whose working folder is ``folder`` (Linux's /proc)."""
+    pids = []
+    for entry in os.listdir("/proc"):
+        try:
+            if entry.isdigit() and os.readlink(f"/proc/{entry}/cwd") == str(folder):
+                pids.append(int(entry))
+        except OSError:  # ended meanwhile, or not ours to read
+            pass
+    return pids
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="process groups and /proc")
+@pytest.mark.skipif(available_cpus() < 2, reason="the figure worker starts on 2 or more CPUs")
+@pytest.mark.parametrize("to_group", [True, False], ids=["terminal", "command"])
+def test_ctrl_c_ends_simulate_and_its_figure_worker(tmp_path, monkeypatch, to_group):
+    """A Ctrl-C at the terminal reaches the whole process group (the command and its figure
+    worker); ``kill -INT`` reaches the command alone. Either way: exit 130, one line, and no
+    process left."""
+    monkeypatch.delenv("PRR3JAX_NO_FIGURE_WORKER", raising=False)
+    args = ["simulate", "--samples", "31", "--dpi", "30", "--out", "o"]
+    proc = start(args, tmp_path, start_new_session=True)
+    end = time.monotonic() + 120
+    # the first figure is written (in the staging folder): both processes are drawing
+    while not ([pid for pid in processes_in(tmp_path) if pid != proc.pid] and any(tmp_path.rglob("*.png"))):
+        assert proc.poll() is None and time.monotonic() < end, proc.communicate()
+        time.sleep(0.01)
+    if to_group:
+        os.killpg(proc.pid, signal.SIGINT)
+    else:
+        proc.send_signal(signal.SIGINT)
+    code, stderr = finish(proc)
+    assert code == 130, stderr
+    assert len(stderr.strip().splitlines()) == 1 and "interrupted" in stderr and "Traceback" not in stderr
+    end = time.monotonic() + 30  # the worker ends with its current figure at most
+    while processes_in(tmp_path) and time.monotonic() < end:
+        time.sleep(0.05)
+    assert processes_in(tmp_path) == []
+    assert sorted(p.name for p in tmp_path.iterdir()) in ([], ["o"])
 
 
 @pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="POSIX signals and FIFOs")

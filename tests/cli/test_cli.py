@@ -338,12 +338,12 @@ def test_failed_runs_leave_earlier_results_untouched(tmp_path, monkeypatch):
     assert tree(out) == before
 
     # writing fails half-way (a figure half-written, then the disk is full)
-    def disk_full(jobs):
+    def disk_full(jobs, worker=None):
         assert jobs[0].path.name == "fig08_f10y.png"
         jobs[0].path.write_bytes(b"\x89PNG half")
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(plots, "save_figures", disk_full)
+    monkeypatch.setattr(simulate, "save_figures", disk_full)
     code, _, stderr = run(["simulate", "--example", "rotation", "--out", str(out), "--samples", "31"])
     assert code == 2 and "No space left on device" in stderr and "Traceback" not in stderr
     assert tree(out) == before
@@ -352,7 +352,7 @@ def test_failed_runs_leave_earlier_results_untouched(tmp_path, monkeypatch):
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(plots, "save_figures", interrupted)
+    monkeypatch.setattr(simulate, "save_figures", interrupted)
     code, _, stderr = run(["simulate", "--example", "rotation", "--out", str(out), "--samples", "31"])
     assert code == 130 and "interrupted" in stderr
     assert tree(out) == before
