@@ -149,8 +149,8 @@ def kernel_route(params, x, y, phi, devices):
     from prr3jax.analysis import maps as workspace
 
     # load_map's default: the margin rule with no per-measure override
-    g = workspace._grid(params, x, y, phi, None, None, None, devices, None, None)
-    points = workspace._chunk_points(g, None, 1)
+    g = workspace.plan_grid(params, x, y, phi, None, None, None, devices, None, None)
+    points = workspace.chunk_points(g, None, 1)
     total, ny = g.x.size * g.y.size, g.y.size
     chunks = []
     for start in range(0, total, points):
@@ -158,7 +158,7 @@ def kernel_route(params, x, y, phi, devices):
         pose = np.empty((points, g.phi.size, 3), g.x.dtype)
         pose[..., 0], pose[..., 1], pose[..., 2] = g.x[ix, None], g.y[iy, None], g.phi[None, :]
         chunks.append(pose)
-    fn = workspace._kernel("full", False)
+    fn = workspace.grid_kernel("full", False)
     rest = (g.vel, g.acc, g.wrench, g.tols)
     return in_turn(lambda p, c: fn(p[0], c, *p[1]), (g.params, rest), chunks, devices)
 

@@ -348,7 +348,7 @@ def payload_capacity(
     own centre of mass, held fixed as the mass varies (:func:`~prr3jax.with_payload`). ``vel`` and
     ``acc`` (``(..., 3)``; None: zero, the static capacity under gravity) and ``wrench`` (external,
     at G) as in :func:`~prr3jax.inverse_dynamics`. Closed form from ``loads = a + b m``
-    (:mod:`prr3jax.capability`); pure, so ``jit``, ``vmap`` and ``grad`` (in ``params``, the limits,
+    (:mod:`prr3jax.analysis.capability`); pure, so ``jit``, ``vmap`` and ``grad`` (in ``params``, the limits,
     the payload's position) compose with it. NaN at flagged poses (tolerances as in
     :func:`~prr3jax.inverse_dynamics`).
     """
@@ -494,7 +494,7 @@ def acceleration_capability(
     accelerations are scaled by ``length`` [m] (None: the platform radius) into ``(x'', y'', length
     phi'')`` [m/s^2]; ``isotropic`` is the largest magnitude reachable in every direction of that
     space, ``best`` the largest in any; ``translational`` and ``angular`` the same restricted to
-    ``phi'' = 0`` and to pure rotation. Closed forms (:mod:`prr3jax.capability`), pure and
+    ``phi'' = 0`` and to pure rotation. Closed forms (:mod:`prr3jax.analysis.capability`), pure and
     differentiable (where the binding leg does not switch).
     """
     return acceleration_capability_with_diagnostics(

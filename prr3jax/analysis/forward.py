@@ -21,7 +21,7 @@ ODE in ``(x, x')`` with the loop closure exact by construction: no constraint dr
 springs. :func:`simulate_forward` integrates it with diffrax (an adaptive Runge-Kutta solver with
 a PID step-size controller; differentiable by ``RecursiveCheckpointAdjoint``).
 
-Guide friction (:mod:`prr3jax.friction`) depends on the acceleration through the guide's contact
+Guide friction (:mod:`prr3jax.core.friction`) depends on the acceleration through the guide's contact
 forces, so with friction :func:`forward_dynamics` solves ``A x'' + b + F(x'') = f`` by Newton's
 method on the smooth model, from the frictionless solution (the loads are affine in ``x''``, so
 each iteration is one 3 x 3 solve; ``FRICTION_ITERATIONS`` iterations, and ``converged`` says

@@ -1,6 +1,6 @@
 """Dynamic model identification: least squares on the base regressor, and excitation trajectories.
 
-The loads are linear in the inertial parameters (:mod:`prr3jax.regressor`): for measured loads
+The loads are linear in the inertial parameters (:mod:`prr3jax.analysis.regressor`): for measured loads
 ``z`` of some rows over a motion, ``z = Y_b beta + noise`` with ``Y_b`` the base regressor (the
 columns of ``Y`` at the leading parameters of :func:`~prr3jax.base_parameters`) and ``beta`` the
 base parameters. :func:`identify` solves the (weighted) least-squares problem with the columns
@@ -63,7 +63,7 @@ class Identification:
     deviations ``std``, ``covariance``; ``sigma`` the noise level estimated from the residual
     (``sqrt(|r|^2 / (n - b))``) and ``residual_rms`` the root mean square of the residual;
     ``condition`` the condition number of the column-scaled stacked base regressor; ``basis`` the
-    :class:`~prr3jax.regressor.BaseParameters` (``matrix``, ``leading``, ``rows``); ``n_samples``
+    :class:`~prr3jax.analysis.regressor.BaseParameters` (``matrix``, ``leading``, ``rows``); ``n_samples``
     the samples used and ``dropped`` those left out (NaN in the measurement or flagged poses).
     """
 
@@ -127,7 +127,7 @@ def identify(
     ``params`` gives the geometry and gravity (its inertial fields are only the prior of
     :attr:`Identification.params`); ``motion`` the sampled platform motion ``(T, 3)``;
     ``measured`` ``(T, len(rows))`` the measured loads of ``rows`` (``"actuator"`` by default:
-    ``f10`` of legs A, B, C; ``"all"``: the 21 loads of :data:`~prr3jax.regressor.LOAD_NAMES`,
+    ``f10`` of legs A, B, C; ``"all"``: the 21 loads of :data:`~prr3jax.analysis.regressor.LOAD_NAMES`,
     world components; or row indices / load names). ``weights`` ``(len(rows),)`` or ``(T,
     len(rows))``: each equation is multiplied by its weight (the inverse of its noise level).
     Samples with a NaN measurement or a flagged pose are dropped with a warning.

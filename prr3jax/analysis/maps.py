@@ -34,7 +34,7 @@ device count divides (else replicated).
 **Several hosts.** Under ``jax.distributed`` (``jax.process_count() > 1``), with ``devices``
 left ``None`` (every process's devices) or ``jax.devices()``, each process evaluates a contiguous
 share of the chunks on its own devices and the chunks are assembled on every process
-(:mod:`prr3jax.distributed`): every process makes the same call and gets the whole map, on its
+(:mod:`prr3jax.analysis.distributed`): every process makes the same call and gets the whole map, on its
 own devices, bit-identical to the one-process map. ``devices=jax.local_devices()`` computes the
 whole grid on the calling process alone. Tested with two processes over loopback
 (``tests/analysis/test_distributed.py``); launching on a cluster: README, "Several hosts".
@@ -363,7 +363,9 @@ _DESIGN_AXES = {"peak_in": (0, None, None, (None, 0, None, None), None, None)}
 
 
 @functools.cache
-def _kernel(kind: str, designs: bool):
+def grid_kernel(kind: str, designs: bool):
+    """The per-chunk kernel of a map ``kind`` (a key of ``_KERNELS``), vmapped over the poses and,
+    with ``designs``, over stacked designs."""
     fn = _KERNELS[kind]
     if designs:
         fn = jax.vmap(fn, in_axes=_DESIGN_AXES.get(kind, (0, None, None, None, None, None)))
@@ -452,7 +454,9 @@ def _check_devices(devices) -> tuple[list, bool]:
 # -- the host-side driver -----------------------------------------------------------------------
 
 
-class _Grid(NamedTuple):
+class GridPlan(NamedTuple):
+    """A map's checked inputs (:func:`plan_grid`), shared by its chunks."""
+
     params: RobotParams
     designs: bool
     x: np.ndarray
@@ -466,7 +470,10 @@ class _Grid(NamedTuple):
     distributed: bool = False  # the chunks are split among the processes of jax.distributed
 
 
-def _grid(params, x, y, phi, vel, acc, wrench, devices, serial_tol, parallel_tol, margin=MARGIN) -> _Grid:
+def plan_grid(
+    params, x, y, phi, vel, acc, wrench, devices, serial_tol, parallel_tol, margin=MARGIN
+) -> GridPlan:
+    """A map's checked inputs, devices and tolerances (the arguments of the public map functions)."""
     params, designs = _check_params(params)
     dtype = jnp.asarray(params.platform_mass).dtype
     axes = [_check_axis(n, v, dtype) for n, v in (("x", x), ("y", y), ("phi", phi))]
@@ -474,10 +481,10 @@ def _grid(params, x, y, phi, vel, acc, wrench, devices, serial_tol, parallel_tol
     local, distributed = _check_devices(devices)
     mesh = Mesh(np.array(local), (AXIS,))
     tols = margin_tolerances(dtype, margin, serial_tol, parallel_tol)
-    return _Grid(params, designs, *axes, *vectors, mesh, np.asarray(tols, dtype), distributed)
+    return GridPlan(params, designs, *axes, *vectors, mesh, np.asarray(tols, dtype), distributed)
 
 
-def _chunk_points(g: _Grid, chunk_size, per_pose: int) -> int:
+def chunk_points(g: GridPlan, chunk_size, per_pose: int) -> int:
     """(x, y) points per chunk: ``chunk_size`` poses (default from the memory budget shared by one
     chunk in flight per device), whole phi rows, a multiple of 64. Split among processes, the
     default is the same on all of them (set by the process with the most devices)."""
@@ -527,23 +534,23 @@ def _host_empty(shape, dtype) -> np.ndarray:
     return raw[start : start + nbytes].view(dtype).reshape(shape)
 
 
-def _evaluate(g: _Grid, kind: str, extra, chunk_size, show, per_pose: int = 1, guard=None):
+def _evaluate(g: GridPlan, kind: str, extra, chunk_size, show, per_pose: int = 1, guard=None):
     """Run kernel ``kind`` over the grid in chunks; host arrays ``(designs?, nx, ny, ...)``.
     ``guard(nbytes)`` sees the size of those arrays before they are allocated (and may refuse).
 
     Each chunk's poses are built on its device and its results copied into one preallocated host
     array per output; JAX dispatches asynchronously, so the devices compute the next chunks while
     the host copies an earlier one out (two chunks queued per device). Under ``g.distributed``
-    this process computes its share of the chunks (:func:`~prr3jax.distributed.process_share`)
+    this process computes its share of the chunks (:func:`~prr3jax.analysis.distributed.process_share`)
     and the shares are gathered on every process, so any kernel run here is multi-process.
     """
     nx, ny, nphi = g.x.size, g.y.size, g.phi.size
     ndesigns = jnp.shape(g.params.platform_mass)[0] if g.designs else 1
-    points = _chunk_points(g, chunk_size, per_pose * ndesigns)
+    points = chunk_points(g, chunk_size, per_pose * ndesigns)
     devices = list(g.mesh.devices.flat)
     args = [jax.device_put((g.params, g.vel, extra, g.wrench, g.tols), d) for d in devices]
     axes = [jax.device_put((g.x, g.y, g.phi), d) for d in devices]
-    fn = _kernel(kind, g.designs)
+    fn = grid_kernel(kind, g.designs)
     total = nx * ny
     chunks = range(0, total, points)
     share = process_share(len(chunks)) if g.distributed else range(len(chunks))
@@ -593,7 +600,7 @@ def _evaluate(g: _Grid, kind: str, extra, chunk_size, show, per_pose: int = 1, g
     return jax.tree.map(lambda o: o.reshape(o.shape[:lead] + (nx, ny) + o.shape[lead + 1 :]), out)
 
 
-def _lay_out(tree, g: _Grid):
+def _lay_out(tree, g: GridPlan):
     """Host arrays as jax Arrays on the mesh, sharded along the first grid axis the device count
     divides (x, y or phi), else replicated."""
     ndev, lead = g.mesh.devices.size, int(g.designs)
@@ -610,7 +617,7 @@ def _lay_out(tree, g: _Grid):
     return jax.tree.map(put, tree)
 
 
-def _axes(g: _Grid):
+def _axes(g: GridPlan):
     return jax.device_put((g.x, g.y, g.phi), NamedSharding(g.mesh, PartitionSpec()))
 
 
@@ -650,7 +657,7 @@ def load_map(
     home pose (``region="all"``: the whole grid).
     """
     max_output_bytes = _check_output_bytes(max_output_bytes)
-    g = _grid(params, x, y, phi, vel, acc, wrench, devices, serial_tol, parallel_tol, margin)
+    g = plan_grid(params, x, y, phi, vel, acc, wrench, devices, serial_tol, parallel_tol, margin)
     per_pose = 25 * g.x.dtype.itemsize + 2 * 3 * 4 + 3  # 25 floats, two int32 flag triples, reach
     size = g.x.size * g.y.size * g.phi.size * (jnp.shape(g.params.platform_mass)[0] if g.designs else 1)
     if size * per_pose > max_output_bytes:
@@ -693,7 +700,7 @@ def peak_map(
     ``region="all"``: over every usable pose of the grid, in one pass.
     """
     max_output_bytes = _check_output_bytes(max_output_bytes)
-    g = _grid(params, x, y, phi, vel, acc, wrench, devices, serial_tol, parallel_tol, margin)
+    g = plan_grid(params, x, y, phi, vel, acc, wrench, devices, serial_tol, parallel_tol, margin)
 
     def guard(nbytes):
         _refuse_large_output(
@@ -723,10 +730,10 @@ def peak_map(
     return out._replace(x=_axes(g)[0], y=_axes(g)[1], phi=_axes(g)[2], tolerances=jnp.asarray(g.tols))
 
 
-def _peak_output_bytes(g: _Grid) -> int:
+def _peak_output_bytes(g: GridPlan) -> int:
     """Bytes of the output of :func:`peak_map` for grid ``g`` (from the kernel's shapes)."""
     pose = jax.ShapeDtypeStruct((1, g.phi.size, 3), g.x.dtype)
-    shapes = jax.eval_shape(_kernel("peak", g.designs), g.params, pose, g.vel, g.acc, g.wrench, g.tols)
+    shapes = jax.eval_shape(grid_kernel("peak", g.designs), g.params, pose, g.vel, g.acc, g.wrench, g.tols)
     per_point = sum(math.prod(s.shape) * s.dtype.itemsize for s in jax.tree.leaves(shapes))
     return per_point * g.x.size * g.y.size
 
@@ -759,7 +766,7 @@ def dynamic_envelope(
     as in :func:`load_map`.
     """
     max_output_bytes = _check_output_bytes(max_output_bytes)
-    g = _grid(params, x, y, phi, vel, None, wrench, devices, serial_tol, parallel_tol, margin)
+    g = plan_grid(params, x, y, phi, vel, None, wrench, devices, serial_tol, parallel_tol, margin)
     if not (np.ndim(acc_magnitude) == 0 and np.isfinite(acc_magnitude) and acc_magnitude >= 0):
         raise ValueError(f"acc_magnitude: expected a finite number >= 0 [m/s^2], got {acc_magnitude!r}")
     if isinstance(directions, int | np.integer) and not isinstance(directions, bool):
@@ -788,14 +795,14 @@ def dynamic_envelope(
     )
 
 
-# -- capability maps: prr3jax.capability on the grid --------------------------------------------
+# -- capability maps: prr3jax.analysis.capability on the grid --------------------------------------------
 
 
 class CapacityMap(NamedTuple):
     """:func:`capacity_map`: per pose of ``meshgrid(x, y, phi, indexing="ij")`` (``(..., nx, ny,
     nphi)``), the largest ``payload`` [kg] within the limits (NaN at flagged poses, 0 where the robot
     without payload already exceeds a limit, ``feasible`` False), the limit that ``binding`` sets
-    (index in :data:`~prr3jax.capability.CAPACITY_LIMITS`, -1 at flagged poses)."""
+    (index in :data:`~prr3jax.analysis.capability.CAPACITY_LIMITS`, -1 at flagged poses)."""
 
     x: jax.Array
     y: jax.Array
@@ -894,7 +901,7 @@ def _nonneg(name: str, value, dtype, unit: str) -> np.ndarray:
     return np.asarray(value, dtype)
 
 
-def _output_guard(what: str, g: _Grid, max_output_bytes: int):
+def _output_guard(what: str, g: GridPlan, max_output_bytes: int):
     def guard(nbytes):
         _refuse_large_output(
             what,
@@ -941,7 +948,7 @@ def capacity_map(
     ``parallel_tol`` as in :func:`load_map`.
     """
     max_output_bytes = _check_output_bytes(max_output_bytes)
-    g = _grid(params, x, y, phi, vel, acc, wrench, devices, serial_tol, parallel_tol, margin)
+    g = plan_grid(params, x, y, phi, vel, acc, wrench, devices, serial_tol, parallel_tol, margin)
     dtype = g.x.dtype
     extra = (
         g.acc,
@@ -984,7 +991,7 @@ def acceleration_map(
     accelerations scaled by ``length`` [m] (None: the platform radius). ``margin``, ``serial_tol``,
     ``parallel_tol`` as in :func:`load_map`."""
     max_output_bytes = _check_output_bytes(max_output_bytes)
-    g = _grid(params, x, y, phi, vel, None, wrench, devices, serial_tol, parallel_tol, margin)
+    g = plan_grid(params, x, y, phi, vel, None, wrench, devices, serial_tol, parallel_tol, margin)
     dtype = g.x.dtype
     if length is not None and not (_is_real(length) and np.isfinite(length) and length > 0):
         raise ValueError(f"length: expected a finite length > 0 [m] or None, got {length!r}")

@@ -264,7 +264,8 @@ def _term(coef: float, name: str, first: bool) -> str:
     return f" {sign} {text}"
 
 
-def _describe(row: np.ndarray) -> str:
+def describe_combination(row: np.ndarray) -> str:
+    """A base parameter's combination of inertial parameters as text, e.g. ``m1_A + m2_A``."""
     out = ""
     for k in np.flatnonzero(row):
         out += _term(float(row[k]), INERTIAL_PARAMETER_NAMES[k], not out)
@@ -305,7 +306,7 @@ def base_parameters_from_regressor(y, rows="actuator", *, rtol: float = 1e-8) ->
     return BaseParameters(
         rank=rank,
         matrix=matrix,
-        names=tuple(_describe(row) for row in matrix),
+        names=tuple(describe_combination(row) for row in matrix),
         leading=tuple(leading),
         rows=idx,
         singular_values=s,

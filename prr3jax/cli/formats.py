@@ -323,7 +323,7 @@ def read_motion_csv(path: str | os.PathLike) -> MotionFile:
 # -- measurement files (identify --data FILE.csv) --------------------------------------------------
 
 #: Rate columns a data file may carry (all six or none); without them the rates come from
-#: :func:`prr3jax.motion.motion_from_samples`.
+#: :func:`prr3jax.core.motion.motion_from_samples`.
 RATE_COLUMNS = ("vx", "vy", "vphi", "ax", "ay", "aphi")
 #: The paper-frame load columns of ``loads.csv`` read with ``rows="all"`` (beyond ``f10_L``).
 PAPER_LOAD_COLUMNS = ("f10y", "m10", "f21x", "f21y", "f32x", "f32y")
@@ -374,7 +374,7 @@ def _read_table(path) -> dict[str, np.ndarray]:
 
 def read_measurements(path, params: RobotParams, rows="actuator") -> Measurements:
     """Read a CSV data file for :func:`prr3jax.identify`: columns ``t, x, y, phi`` (s, m, rad), optional
-    :data:`RATE_COLUMNS` (else from :func:`~prr3jax.motion.motion_from_samples`), measured
+    :data:`RATE_COLUMNS` (else from :func:`~prr3jax.core.motion.motion_from_samples`), measured
     ``f10_A, f10_B, f10_C`` and, with
     ``rows="all"``, ``f10y_L, m10_L, f21x_L, f21y_L, f32x_L, f32y_L`` for L = A, B, C in the
     paper's local frames (the columns of ``prr3jax simulate``'s ``loads.csv``), converted to world

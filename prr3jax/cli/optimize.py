@@ -32,7 +32,7 @@ def add_optimize_parser(subparsers) -> None:
         "optimize",
         help="gradient-based design sizing (optax) to a workspace and payload requirement",
         description=(
-            "Size the robot by Adam on design variables scaled by their bounds (prr3jax.design). "
+            "Size the robot by Adam on design variables scaled by their bounds (prr3jax.analysis.design). "
             "Default problem: the paper's robot, variables base radius, platform radius, slider "
             "length, rod length and rod tube outer diameter within [0.6 x, 1.4 x] of the paper's; "
             "requirement: every pose in the disc of radius 0.05 m about the centre over phi in "
@@ -95,7 +95,7 @@ def add_optimize_parser(subparsers) -> None:
 
 
 def _optimize_overrides(args) -> dict:
-    """:func:`prr3jax.design.make_problem` arguments from the command line (checked); a payload
+    """:func:`prr3jax.analysis.design.make_problem` arguments from the command line (checked); a payload
     as ``[mass, cx, cy, izz]``."""
     overrides = {"samples": args.samples} if args.samples else {}
     if args.params:

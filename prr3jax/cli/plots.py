@@ -299,7 +299,7 @@ def save_motion_gif(
 
 
 def convergence_figure(history, *, objective: str = "objective", unit: str = "", baselines=None) -> Figure:
-    """Design optimisation (:func:`prr3jax.design.optimize`): the exact objective and the best
+    """Design optimisation (:func:`prr3jax.analysis.design.optimize`): the exact objective and the best
     feasible one against evaluations spent, with ``baselines`` (label -> dict with
     ``evaluations`` and ``best_objective``), and the constraint violation per step."""
     fig = Figure(figsize=(10, 4), layout="constrained")
@@ -324,7 +324,7 @@ def convergence_figure(history, *, objective: str = "objective", unit: str = "",
 
 
 def pareto_figure(front, *, objective: str = "objective", unit: str = "", baselines=None) -> Figure:
-    """The front of :func:`prr3jax.design.pareto_front`: ``objective`` against the moving mass,
+    """The front of :func:`prr3jax.analysis.design.pareto_front`: ``objective`` against the moving mass,
     each design a marker (filled when verified on the dense grid), with ``baselines`` (label ->
     dict with ``moving_mass`` and ``objective`` arrays) drawn alongside."""
     fig = Figure(figsize=(6.5, 4.5), layout="constrained")
@@ -346,7 +346,7 @@ def pareto_figure(front, *, objective: str = "objective", unit: str = "", baseli
     return fig
 
 
-# -- workspace load maps (prr3jax.workspace) ----------------------------------------------------
+# -- workspace load maps (prr3jax.analysis.maps) ----------------------------------------------------
 
 #: Level of the singular curves of a map that does not record its tolerances (an old PeakMap).
 SINGULAR_LEVEL = MARGIN
@@ -542,7 +542,7 @@ def dexterity_figure(dex, phi_index: int = 0, *, cond_max: float = 100.0) -> Fig
     return fig
 
 
-# -- capability maps (prr3jax.capability) -------------------------------------------------------
+# -- capability maps (prr3jax.analysis.capability) -------------------------------------------------------
 
 
 def _over_phi_title(fig, peaks: PeakMap) -> None:

@@ -174,7 +174,7 @@ def _virtual_work_loads(leg: Leg, geo: kin.Geometry, legs: list, platform, cols,
     )
 
 
-def _balance_residual(params: RobotParams, motion: PlatformMotion, wrench, loads: JointLoads):
+def balance_residual(params: RobotParams, motion: PlatformMotion, wrench, loads: JointLoads):
     """Eq. (10)'s ``F_k0``, ``M_k0`` minus the resultant of the joint loads ``loads`` on each body,
     in the representation of :func:`_virtual_work_loads`'s wrench arguments (slider about A1, rod
     about A2, platform about G): zero at the solution (the Newton-Euler balance ``B lam = w``).
@@ -212,7 +212,7 @@ def _virtual_work(params: RobotParams, motion: PlatformMotion, wrench, valid) ->
 @_virtual_work.defjvp
 def _virtual_work_jvp(primals, tangents):
     """Implicit derivative of ``B(q) lam = w``: ``lam' = V r'``, with ``r'`` the derivative of
-    :func:`_balance_residual` at fixed ``lam``. ``V`` is linear, so reverse mode transposes it to
+    :func:`balance_residual` at fixed ``lam``. ``V`` is linear, so reverse mode transposes it to
     the adjoint virtual motion ``V^T lam_bar`` instead of differentiating eqs. (11)-(17) through
     ``J_p^-1`` (gradient of ``sum(f10**2)`` on 16 384 poses: 7.3-8.2 ms against 10.3-11.3 ms)."""
     params, motion, wrench, valid = primals
@@ -224,7 +224,7 @@ def _virtual_work_jvp(primals, tangents):
     motion = PlatformMotion(motion.pose, *(jnp.where(fits[..., None], a, 0) for a in motion[1:]))
     wrench = jnp.where(fits[..., None], wrench, 0)
     _, (legs_dot, platform_dot) = jax.jvp(
-        lambda p, m, w: _balance_residual(p, m, w, safe), (params, motion, wrench), tangents[:3]
+        lambda p, m, w: balance_residual(p, m, w, safe), (params, motion, wrench), tangents[:3]
     )
     return loads, _keep_finite(fits, _virtual_work_loads(params.leg, geo, legs_dot, platform_dot, cols, det))
 
@@ -290,7 +290,7 @@ def inverse_dynamics(
     rounding noise. The result's dtype is the promotion of the params' and the motion's (cast both
     to float32 for a float32 run).
     ``friction`` (a :class:`~prr3jax.Friction`) adds guide friction to the actuator forces, from
-    the guide's contact forces (:mod:`prr3jax.friction`); no other load changes.
+    the guide's contact forces (:mod:`prr3jax.core.friction`); no other load changes.
     An eager call runs a compiled program: the first call of each shape compiles (about 1-2 s
     on a CPU), later ones reuse it (``prr3jax._entry``).
     """
@@ -316,7 +316,7 @@ def inverse_dynamics_with_diagnostics(
     parallel_tol: float | None = kin.PARALLEL_TOL,
     friction=None,
 ) -> tuple[JointLoads, kin.Diagnostics]:
-    """:func:`inverse_dynamics` and :func:`~prr3jax.kinematics.diagnostics` of the poses from one
+    """:func:`inverse_dynamics` and :func:`~prr3jax.core.kinematics.diagnostics` of the poses from one
     geometry: calling both separately computes the geometry twice (half the speed of a load map).
     A non-finite pose gets the diagnostics of the zero pose; the diagnostics' ``flags`` are those
     of the loads (with ``FLAG_NONFINITE`` and ``FLAG_OVERFLOW``)."""

@@ -265,7 +265,8 @@ def inverse_kinematics(params: RobotParams, pose) -> LegCoordinates:
     )
 
 
-def _rot_z(angle):
+def rotation_z(angle):
+    """The rotation matrix about z, ``(..., 3, 3)``, in the paper's convention (eqs. 1-2)."""
     c, s = jnp.cos(angle), jnp.sin(angle)
     z, o = jnp.zeros_like(angle), jnp.ones_like(angle)
     return jnp.stack([jnp.stack([c, s, z], -1), jnp.stack([-s, c, z], -1), jnp.stack([z, z, o], -1)], -2)
@@ -279,9 +280,9 @@ def rotation_matrices(params: RobotParams, legs: LegCoordinates):
     frame k (``v_k = a_{k,k-1} v_{k-1}``), so ``a_{k0}^T`` maps body-frame components to the base.
     """
     theta = math.pi / 6
-    a10 = _rot_z(jnp.broadcast_to(params.guide_angles, legs.phi21.shape))
-    a21 = _rot_z(legs.phi21 + theta)
-    a32 = _rot_z(legs.phi32 + theta)
+    a10 = rotation_z(jnp.broadcast_to(params.guide_angles, legs.phi21.shape))
+    a21 = rotation_z(legs.phi21 + theta)
+    a32 = rotation_z(legs.phi32 + theta)
     return a10, a21, a32
 
 

@@ -144,7 +144,7 @@ def test_base_parameter_groupings(regressor_case):
     for leg in "ABC":
         assert any(n.startswith(f"m1_{leg} + m2_{leg}") for n in base.names)
         assert f"m1c1_{leg}" not in joined  # the slider's first moment acts on the guide only
-    assert base.names == tuple(reg._describe(r) for r in base.matrix)
+    assert base.names == tuple(reg.describe_combination(r) for r in base.matrix)
     full = reg.base_parameters_from_regressor(y, "all")
     assert full.names == pj.INERTIAL_PARAMETER_NAMES
     np.testing.assert_allclose(full.matrix, np.eye(19), atol=1e-12)

@@ -249,7 +249,7 @@ def test_balance_residual_vanishes_at_the_loads():
     scale = np.max(np.abs(load_vector(loads)))
 
     def largest_residual(loads):
-        legs, platform = dyn._balance_residual(params, motion, jnp.asarray(wrench), loads)
+        legs, platform = dyn.balance_residual(params, motion, jnp.asarray(wrench), loads)
         parts = [x for leg in legs for x in leg] + list(platform)
         return max(float(np.max(np.abs(np.asarray(x)))) for x in parts)
 

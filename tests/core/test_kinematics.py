@@ -60,11 +60,11 @@ def test_orientation_condition_eq4(seed):
     edge0 = np.array([np.cos(gam[1]) - np.cos(gam[0]), np.sin(gam[1]) - np.sin(gam[0])])
     phi_measured = np.arctan2(edge0[0] * edge[1] - edge0[1] * edge[0], edge0 @ edge)
     a10, a21, a32 = pj.rotation_matrices(params, legs)
-    rot = kin._rot_z(jnp.asarray(math.pi / 6))
+    rot = kin.rotation_z(jnp.asarray(math.pi / 6))
     for i in range(3):
         q30 = a32[i] @ a21[i] @ a10[i]
-        q30_0 = rot @ rot @ kin._rot_z(params.guide_angles[i])
-        np.testing.assert_allclose(q30_0.T @ q30, kin._rot_z(jnp.asarray(phi_measured)), atol=1e-12)
+        q30_0 = rot @ rot @ kin.rotation_z(params.guide_angles[i])
+        np.testing.assert_allclose(q30_0.T @ q30, kin.rotation_z(jnp.asarray(phi_measured)), atol=1e-12)
 
 
 def _ik_coords(params, pose):

@@ -26,7 +26,7 @@ def sweep(
     ``all_processes`` (``None``: when ``jax.process_count() > 1``, i.e. under
     ``jax.distributed``): every process, called with the same arguments, evaluates a contiguous
     share of the batches and every process returns all M rows, bit-identical to one process
-    (:mod:`prr3jax.distributed`); ``False`` evaluates every design on the calling process."""
+    (:mod:`prr3jax.analysis.distributed`); ``False`` evaluates every design on the calling process."""
     if isinstance(batch_size, bool) or not isinstance(batch_size, int | np.integer) or batch_size < 1:
         raise DesignError(f"sweep: batch_size must be a whole number >= 1, got {batch_size!r}")
     designs = jnp.atleast_2d(jnp.asarray(designs, dtype=jnp.zeros(()).dtype))

@@ -586,9 +586,7 @@ def as_record(kind, value, what):
         return value
     names = [f.name for f in dataclasses.fields(kind)]
     if not isinstance(value, Mapping):
-        raise DesignError(
-            f"{what}: expected prr3jax.design.{kind.__name__} or a mapping of {', '.join(names)}"
-        )
+        raise DesignError(f"{what}: expected prr3jax.{kind.__name__} or a mapping of {', '.join(names)}")
     unknown = [k for k in value if k not in names]
     if unknown:
         raise DesignError(f"{what}: unknown key {unknown[0]!r}; expected {', '.join(names)}")
