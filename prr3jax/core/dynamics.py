@@ -292,7 +292,7 @@ def inverse_dynamics(
     ``friction`` (a :class:`~prr3jax.Friction`) adds guide friction to the actuator forces, from
     the guide's contact forces (:mod:`prr3jax.core.friction`); no other load changes.
     An eager call runs a compiled program: the first call of each shape compiles (about 1-2 s
-    on a CPU), later ones reuse it (``prr3jax._entry``).
+    on a CPU), later ones reuse it (``prr3jax.core.compiled``).
     """
     return inverse_dynamics_with_diagnostics(
         params,
