@@ -1,7 +1,7 @@
 """Reading TOML files and writing a command's output atomically, with errors that name the file.
 
-:class:`UserError` is the base of every error a user's input causes (the commands print its
-message and exit with status 2); :class:`OutputError` is one for an output that cannot be written.
+:class:`OutputError` is the :class:`~prr3jax.core.errors.UserError` (exit status 2) for an output
+that cannot be written.
 """
 
 from __future__ import annotations
@@ -19,7 +19,6 @@ from pathlib import Path
 from ..core.errors import UserError
 
 __all__ = [
-    "UserError",
     "OutputError",
     "read_toml",
     "write_atomically",

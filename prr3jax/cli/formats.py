@@ -40,10 +40,11 @@ import numpy as np
 from .. import __version__
 from ..analysis.regressor import INERTIAL_PARAMETER_NAMES, LOAD_NAMES, row_indices
 from ..core.checks import WorkspaceError, check_motion
+from ..core.errors import UserError
 from ..core.kinematics import leg_geometry
 from ..core.model import LEG_NAMES, PARAM_FIELDS, STATIC_FIELDS, RobotParams, paper_params
 from ..core.motion import PAPER_EXAMPLES, PlatformMotion, motion_from_samples
-from .files import UserError, read_toml
+from .files import read_toml
 
 if TYPE_CHECKING:
     from ..analysis.identification import Identification
@@ -379,7 +380,7 @@ def read_measurements(path, params: RobotParams, rows="actuator") -> Measurement
     ``rows="all"``, ``f10y_L, m10_L, f21x_L, f21y_L, f32x_L, f32y_L`` for L = A, B, C in the
     paper's local frames (the columns of ``prr3jax simulate``'s ``loads.csv``), converted to world
     components with the frames of :func:`~prr3jax.paper_components`. Raises
-    :class:`~prr3jax.cli.files.UserError` naming the file, the column and the line; NaN
+    :class:`~prr3jax.core.errors.UserError` naming the file, the column and the line; NaN
     measurements are kept (``identify`` drops those samples with a warning)."""
     if rows not in ("actuator", "all"):
         raise UserError(f"rows: expected 'actuator' or 'all', got {rows!r}")

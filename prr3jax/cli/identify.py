@@ -7,8 +7,9 @@ from __future__ import annotations
 import json
 import os
 
+from ..core.errors import UserError
 from . import plots
-from .files import UserError, write_atomically
+from .files import write_atomically
 from .formats import identification_record, read_measurements
 from .options import EXIT_OK, add_output_options, robot_params
 

@@ -11,9 +11,10 @@ import os
 import numpy as np
 
 from ..analysis.region import HOME
+from ..core.errors import UserError
 from ..core.kinematics import MARGIN
 from . import plots
-from .files import UserError, write_atomically
+from .files import write_atomically
 from .formats import run_record, write_run_json
 from .options import EXIT_OK, add_output_options, command_argv, int_at_least, numbers_option, robot_params
 

@@ -18,7 +18,8 @@ import warnings
 
 import jax
 
-from .files import UserError, discard_staging, installed_outputs
+from ..core.errors import UserError
+from .files import discard_staging, installed_outputs
 from .identify import add_identify_parser
 from .loadmap import add_loadmap_parser
 from .optimize import add_optimize_parser

@@ -8,7 +8,7 @@ import json
 import math
 import os
 
-from .files import UserError
+from ..core.errors import UserError
 from .formats import params_record, run_record
 from .options import (
     EXIT_OK,

@@ -11,8 +11,8 @@ import argparse
 import math
 import sys
 
+from ..core.errors import UserError
 from ..core.model import RobotParams, paper_params
-from .files import UserError
 from .formats import load_params
 
 __all__ = [

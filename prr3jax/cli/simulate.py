@@ -20,13 +20,14 @@ import numpy as np
 
 from ..core.checks import WorkspaceError, check_motion
 from ..core.dynamics import inverse_dynamics, paper_components
+from ..core.errors import UserError
 from ..core.kinematics import inverse_kinematics, relative_velocities
 from ..core.model import LEG_NAMES, PARAM_FIELDS, STATIC_FIELDS, RobotParams, with_payload
 from ..core.motion import PAPER_DURATION, PlatformMotion, motion_from_samples, paper_motion
 from ..core.results import PaperLoads, Simulation
 from . import plots
 from .figure_worker import FigureWorker, save_figures
-from .files import UserError, write_atomically
+from .files import write_atomically
 from .formats import (
     MOTION_COLUMNS,
     example_record,
@@ -71,7 +72,7 @@ MAX_SAMPLES = 100_000  # ~90 MB of CSV and figures of 1e5 points
 
 
 #: A user error (bad input, a motion out of the workspace, an unwritable output); the message says
-#: what and where. The same class as :class:`prr3jax.cli.files.UserError`.
+#: what and where. The same class as :class:`prr3jax.core.errors.UserError`.
 SimulationError = UserError
 
 

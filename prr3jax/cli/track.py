@@ -12,12 +12,13 @@ import numpy as np
 
 from ..analysis.forward import computed_torque, simulate_forward
 from ..core.dynamics import inverse_dynamics
+from ..core.errors import UserError
 from ..core.friction import Friction
 from ..core.model import with_payload
 from ..core.motion import PAPER_DURATION, PlatformMotion, paper_motion
 from ..core.progress import progress
 from . import plots
-from .files import UserError, write_atomically
+from .files import write_atomically
 from .formats import example_record, params_record, run_record, write_csv_table, write_run_json
 from .options import (
     EXIT_OK,
