@@ -40,6 +40,7 @@ _EXPORTS = {
         "paper_motion",
     ),
     "core.results": ("JointLoads", "PaperLoads"),
+    "core.compiled": ("enable_compilation_cache",),
     "core.kinematics": (
         "FLAG_NONFINITE",
         "FLAG_OVERFLOW",

@@ -18,6 +18,7 @@ import warnings
 
 import jax
 
+from ..core.compiled import default_cache_dir, enable_compilation_cache
 from ..core.errors import UserError
 from .files import discard_staging, installed_outputs
 from .identify import add_identify_parser
@@ -57,36 +58,20 @@ NO_CACHE_ENV = "PRR3JAX_NO_CACHE"
 
 
 def compilation_cache_dir() -> str | None:
-    """The commands' folder for JAX's persistent compilation cache: ``$XDG_CACHE_HOME/prr3jax``
-    (default ``~/.cache/prr3jax``) on Linux, ``~/Library/Caches/prr3jax`` on macOS,
-    ``%LOCALAPPDATA%\\prr3jax`` on Windows; None when ``PRR3JAX_NO_CACHE`` is set."""
+    """The commands' folder for JAX's persistent compilation cache (``default_cache_dir`` of
+    :mod:`prr3jax.core.compiled`); None when ``PRR3JAX_NO_CACHE`` is set."""
     if os.environ.get(NO_CACHE_ENV, "") not in ("", "0"):
         return None
-    home = os.path.expanduser("~")
-    if sys.platform == "win32":
-        base = os.environ.get("LOCALAPPDATA") or os.path.join(home, "AppData", "Local")
-    elif sys.platform == "darwin":
-        base = os.path.join(home, "Library", "Caches")
-    else:
-        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(home, ".cache")
-    return os.path.join(base, "prr3jax", "jax-compilation-cache")
+    return default_cache_dir()
 
 
 def use_compilation_cache() -> None:
-    """Compiled programs persist between runs of a command (a repeated run skips XLA compilation).
-    Only the commands do this, never the library at import; a cache folder already configured
-    (``JAX_COMPILATION_CACHE_DIR``, e.g. by a test session) is kept, and a folder that cannot be
-    made just means no cache."""
-    path = compilation_cache_dir()
-    if path is None or jax.config.jax_compilation_cache_dir:
-        return
-    try:
-        os.makedirs(path, exist_ok=True)
-    except OSError:
-        return
-    jax.config.update("jax_compilation_cache_dir", path)
-    # the commands compile many small programs; cache them all, not only those over 1 s
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    """Compiled programs persist between runs of a command (a repeated run skips XLA compilation),
+    by :func:`~prr3jax.enable_compilation_cache`. Only the commands do this, never the library at
+    import; a cache folder already configured (``JAX_COMPILATION_CACHE_DIR``, e.g. by a test
+    session) is kept, and a folder that cannot be made just means no cache."""
+    if compilation_cache_dir() is not None:
+        enable_compilation_cache()
 
 
 def main(argv=None) -> int:
