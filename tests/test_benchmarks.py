@@ -22,6 +22,7 @@ RUNS = {
     "design_baseline": (["--steps", "3", "--seeds", "1"], "initial peak"),
     "assembly": (["--batch", "20", "--repeats", "1"], "inputs/s"),
     "identification": (["--samples", "200", "--repeats", "1"], "identify end to end"),
+    "compile": (["--poses", "31", "--repeats", "1", "--only", "loads", "gradient"], "kernels"),
 }
 
 
