@@ -146,21 +146,24 @@ def _virtual_work_loads(leg: Leg, geo: kin.Geometry, legs, platform, cols, det) 
     F2x, F2y = legs.rod_fx + p3x, legs.rod_fy + p3y  # rod + platform, about A2
     M2 = legs.rod_m + M3 + g.l2 * cross(g.ex, g.ey, p3x, p3y)
     # Eq. (7) per unit e_j . b: platform twist = column j of J_p^-1 = cols[j] / det; rod i turns
-    # at omega_i = e_i_perp . (vG + w3 k x sigma_i) / l2_i about its still A2 (i != j): for leg j
-    # (the last axis), rod i = j + k is the leg array moved by k (kin.next_legs).
+    # at omega_i = e_i_perp . (vG + w3 k x sigma_i) / l2_i about its still A2 (i != j). Summed
+    # over every rod i, the rods' own moments give ``turning`` (linear in column j, so one sum
+    # over the legs per component), of which rod j's share is taken out below.
     kx, ky, kw = cols
-
-    def rod_rate(ex, ey, sx, sy, l2):
-        return (-ey * kx + ex * ky + dot(ex, ey, sx, sy) * kw) / l2
-
-    own = (g.ex, g.ey, g.sx, g.sy, g.l2)
-    others = sum(rod_rate(*kin.next_legs(own, k)) * kin.next_legs((legs.rod_m,), k)[0] for k in (1, 2))
+    m = legs.rod_m / g.l2
+    turning = (
+        kx * jnp.sum(-g.ey * m, -1, keepdims=True)
+        + ky * jnp.sum(g.ex * m, -1, keepdims=True)
+        + kw * jnp.sum(dot(g.ex, g.ey, g.sx, g.sy) * m, -1, keepdims=True)
+    )
+    omega = (-g.ey * kx + g.ex * ky + dot(g.ex, g.ey, g.sx, g.sy) * kw) / g.l2  # rod j itself
     # rod j turns at h omega_j - (e x b) / l2 and the platform at h kw, with h = e . b: the
-    # rotation terms w21 M2 + w32 M3 + sum w21^i M2^i equal alpha (e . b) - beta (e x b), with
-    # omega and kw taken per unit det here. The terms in cols are summed first and divided by det
-    # once (alpha): XLA does not duplicate a division into its consumers, so it ends a stage that
-    # XLA:CPU would otherwise recompute in each output kernel (benchmarks/NOTES.md).
-    alpha = (rod_rate(*own) * (M2 - M3) + kw * M3 + others) / det
+    # rotation terms w21 M2 + w32 M3 + sum_{i != j} w21^i M2^i equal alpha (e . b) - beta (e x b),
+    # with omega and kw taken per unit det here, and M2 - M3 - M2^j = l2 e x F3 (eq. 11). The
+    # terms in cols are summed first and divided by det once (alpha): XLA does not duplicate a
+    # division into its consumers, so it ends a stage that XLA:CPU would otherwise recompute in
+    # each output kernel (benchmarks/NOTES.md).
+    alpha = (omega * g.l2 * cross(g.ex, g.ey, p3x, p3y) + kw * M3 + turning) / det
     beta = (M2 - M3) / g.l2
     wx, wy = alpha * g.ex + beta * g.ey, alpha * g.ey - beta * g.ex
     f10, f10y, m10, f21x, f21y, f32x, f32y = leg.loads(g, legs, (F2x, F2y, M2), (wx, wy), (p3x, p3y))
@@ -226,10 +229,12 @@ def _virtual_work_jvp(primals, tangents):
 
 
 def _finite_loads(loads: JointLoads) -> jax.Array:
-    """``(...)`` bool: every one of the 21 loads of the pose is finite."""
-    ok = [jnp.all(jnp.isfinite(x), axis=-1) for x in loads[:3]]
-    ok += [jnp.all(jnp.isfinite(x), axis=(-2, -1)) for x in loads[3:5]]
-    return ok[0] & ok[1] & ok[2] & ok[3] & ok[4]
+    """``(...)`` bool: every one of the 21 loads of the pose is finite. Their sum is finite just
+    then (a NaN or an infinity in any makes it NaN or infinite), unless finite loads add up past
+    the float range, an overflow too; one sum is one kernel instead of five."""
+    total = loads.actuator + loads.guide_normal + loads.guide_moment
+    total = total + jnp.sum(loads.slider_rod, -1) + jnp.sum(loads.rod_platform, -1)
+    return jnp.isfinite(jnp.sum(total, -1))
 
 
 def _keep_finite(fits, loads: JointLoads) -> JointLoads:
