@@ -1,13 +1,13 @@
-"""The Pinocchio baseline (benchmarks/pinocchio_baseline.py) against prr3jax; skipped without pin."""
+"""The Pinocchio baseline (benchmarks/pinocchio_baseline.py) against prr3jax: the one check against a
+library written elsewhere. Pinocchio (``pin``) is in the ``test`` extra, so these tests run, never skip,
+wherever the suite does; a missing install is an import error, not a quiet skip."""
 
 import numpy as np
 import pytest
 
 import prr3jax as pj
+from benchmarks import pinocchio_baseline as pb
 from tests.helpers import load_vector, random_case
-
-pytest.importorskip("pinocchio")
-from benchmarks import pinocchio_baseline as pb  # noqa: E402
 
 
 def _params_dict(params: pj.RobotParams) -> dict:
