@@ -103,6 +103,9 @@ def test_paper_components_are_the_local_frames():
 
 
 def test_jit_and_vmap_over_time_equal_unbatched():
+    """Batching: a batch, a user's ``jax.jit`` and ``jax.vmap`` over time give each pose's loads
+    computed alone. Every call here runs a compiled program (an eager call runs the library's
+    own jit); eager against compiled, op by op under ``jax.disable_jit``, is test_eager.py's."""
     params, motion, wrench = random_case(1, 32)
     batched = pj.inverse_dynamics(params, motion, wrench=wrench)
     jitted = jax.jit(pj.inverse_dynamics, static_argnames="method")(params, motion, wrench=wrench)
