@@ -44,6 +44,14 @@ def _loads_ne(params, motion):
     return pj.inverse_dynamics(params, motion, method="newton_euler")
 
 
+def _eager(params, motion):
+    """The loads computed op by op (``jax.disable_jit``), as eager calls ran before the library
+    compiled its entry points (issue 9): a plain ``pj.inverse_dynamics`` call runs the library's
+    own ``jax.jit``, the same program as ``_loads``, so only this one rounds differently."""
+    with jax.disable_jit():
+        return pj.inverse_dynamics(params, motion)
+
+
 def _assert_non_finite_loads_are_flagged(values, flags):
     """Per pose (legs last, loads on the axes after the grid): any non-finite load => a flag."""
     values, flags = np.asarray(values), np.asarray(flags)
@@ -56,9 +64,11 @@ def _assert_non_finite_loads_are_flagged(values, flags):
 
 
 def test_overflow_is_flagged_eagerly_under_jit_and_by_check_motion():
-    """vel = 1e200 gave NaN loads with flags 0, valid True, and check_motion passed."""
+    """vel = 1e200 gave NaN loads with flags 0, valid True, and check_motion passed: op by op,
+    through the entry point, and under a user's jit, for both methods."""
     motion = pj.PlatformMotion(ZERO, jnp.array([[1e200, 0.0, 0.0]]), ZERO)
-    for loads in (pj.inverse_dynamics(PARAMS, motion), _loads(PARAMS, motion), _loads_ne(PARAMS, motion)):
+    calls = (_eager, pj.inverse_dynamics, _loads, _loads_ne)
+    for loads in (fn(PARAMS, motion) for fn in calls):
         np.testing.assert_array_equal(np.asarray(loads.flags), [[pj.FLAG_OVERFLOW] * 3])
         assert not bool(loads.valid[0]) and np.all(np.isnan(load_vector(loads)))
     assert "overflow" in pj.describe_flags(pj.FLAG_OVERFLOW)
@@ -159,13 +169,14 @@ def test_default_tolerances_follow_the_dtype():
 
 def test_near_serial_pose_of_the_issue_is_flagged_eagerly_and_under_jit():
     """rod_length = 0.15 + 1 ulp: the rotation example ends at u.e = 2.5e-8 (rounding noise; jit
-    gave -2.2e6 N, eager -1.6e6 N, both with flags 0)."""
+    gave -2.2e6 N, eager -1.6e6 N, both with flags 0). Op by op and through the entry point."""
     params = _with_rod_length(0.15000000000000002)
     motion = pj.paper_motion(jnp.array([0.0, 3.0]), "rotation")
     assert float(jnp.min(pj.diagnostics(params, motion.pose[1]).serial_margin)) < 1e-7
-    eager = pj.inverse_dynamics(params, motion)
+    eager = _eager(params, motion)
     jitted = _loads(params, motion)
-    np.testing.assert_array_equal(np.asarray(eager.flags), np.asarray(jitted.flags))
+    for loads in (eager, pj.inverse_dynamics(params, motion)):
+        np.testing.assert_array_equal(np.asarray(loads.flags), np.asarray(jitted.flags))
     assert bool(eager.valid[0]) and np.all(np.asarray(eager.flags[1]) & pj.FLAG_SERIAL)
     assert np.all(np.isnan(load_vector(jitted)[1]))
     with pytest.raises(pj.WorkspaceError, match="serial"):
@@ -195,14 +206,14 @@ def _relative(a, b):
 
 
 def test_rounding_noise_next_to_a_serial_singularity_is_flagged_in_float64_and_float32():
-    """Unflagged poses keep their loads to 1 % (eager against jit; float32 against float64 at the
-    same poses), eager and jit flag the same poses, and the flags are where u.e is at or below
+    """Unflagged poses keep their loads to 1 % (op by op against jit; float32 against float64 at
+    the same poses), op by op and jit flag the same poses, and the flags are where u.e is at or below
     the dtype rule. The old default 1e-9 left poses with 40 % noise valid in float64."""
     params, motion = _serial_path()
     params32, motion32 = _as32(params), _as32(motion)
     ref32 = _loads(params, pj.PlatformMotion(*(np.asarray(a, np.float64) for a in motion32)))
     for p, m in ((params, motion), (params32, motion32)):
-        eager, jitted = pj.inverse_dynamics(p, m), _loads(p, m)
+        eager, jitted = _eager(p, m), _loads(p, m)
         e_flags, j_flags = np.asarray(eager.flags), np.asarray(jitted.flags)
         # within rounding of the reach boundary (disc = 0 +- noise) one may call a leg out of
         # reach and the other serial-singular: both flag it; elsewhere the flags are identical
@@ -232,13 +243,13 @@ def _parallel_curve():
 
 def test_float32_parallel_singular_curve_is_flagged_and_both_methods_agree():
     """In float32 none of these poses was flagged; forces reached 1e8 N and the methods differed
-    by 10 %. Now the poses within sqrt(eps) of the curve are flagged, eager and jit agree on
+    by 10 %. Now the poses within sqrt(eps) of the curve are flagged, op by op and jit agree on
     which, and the loads of the others agree with float64 and between the methods to 1 %."""
     motion32 = _parallel_curve()
     params32 = _as32(PARAMS)
     motion64 = pj.PlatformMotion(*(np.asarray(a, np.float64) for a in motion32))
     vw, ne = _loads(params32, motion32), _loads_ne(params32, motion32)
-    eager = pj.inverse_dynamics(params32, motion32)
+    eager = _eager(params32, motion32)
     np.testing.assert_array_equal(np.asarray(eager.flags), np.asarray(vw.flags))
     np.testing.assert_array_equal(np.asarray(ne.flags), np.asarray(vw.flags))
     ok = np.asarray(vw.valid)
@@ -249,7 +260,7 @@ def test_float32_parallel_singular_curve_is_flagged_and_both_methods_agree():
     assert np.max(_relative(a, ref)) < 1e-2 and np.max(_relative(b, ref)) < 1e-2
     # float64 flags the singular pose too, eagerly and under jit
     still = pj.PlatformMotion(PARALLEL_POSE, ZERO, ZERO)
-    for loads in (pj.inverse_dynamics(PARAMS, still), _loads(PARAMS, still)):
+    for loads in (_eager(PARAMS, still), _loads(PARAMS, still)):
         np.testing.assert_array_equal(np.asarray(loads.flags), [[pj.FLAG_PARALLEL] * 3])
 
 
