@@ -2,6 +2,11 @@
 singularity, and tolerances that follow the dtype's precision."""
 
 import math
+import os
+import pathlib
+import subprocess
+import sys
+import textwrap
 
 import jax
 import jax.numpy as jnp
@@ -262,6 +267,96 @@ def test_float32_parallel_singular_curve_is_flagged_and_both_methods_agree():
     still = pj.PlatformMotion(PARALLEL_POSE, ZERO, ZERO)
     for loads in (_eager(PARAMS, still), _loads(PARAMS, still)):
         np.testing.assert_array_equal(np.asarray(loads.flags), [[pj.FLAG_PARALLEL] * 3])
+
+
+#: float32 as a user who never enables float64 runs it (JAX's default, float64 off): the loads of the
+#: paper's translation example, the parallel-singular curve (both methods) and the serial path.
+_FLOAT32_SCRIPT = textwrap.dedent(
+    """
+    import sys
+    import warnings
+
+    import jax
+    import numpy as np
+
+    import prr3jax as pj
+    from tests.helpers import load_vector
+
+    warnings.simplefilter("always")
+    with warnings.catch_warnings(record=True) as caught:
+        assert not jax.config.jax_enable_x64
+        inp, out = np.load(sys.argv[1]), {}
+        paper = pj.paper_params()
+        translation = pj.paper_motion(np.linspace(0.0, 3.0, 61), "translation")
+        serial = pj.RobotParams(**{k[7:]: inp[k] for k in inp.files if k.startswith("serial_")})
+        curve = pj.PlatformMotion(*inp["curve"])
+        path = pj.PlatformMotion(*inp["path"])
+        loads = {
+            "translation": pj.inverse_dynamics(paper, translation),
+            "curve_vw": pj.inverse_dynamics(paper, curve),
+            "curve_ne": pj.inverse_dynamics(paper, curve, method="newton_euler"),
+            "path": pj.inverse_dynamics(serial, path),
+        }
+        for name, value in loads.items():
+            out[name], out[name + "_flags"] = load_vector(value), np.asarray(value.flags)
+            out[name + "_valid"] = np.asarray(value.valid)
+        out["translation_motion"] = np.stack([np.asarray(a) for a in translation])
+        out["path_margin"] = np.asarray(pj.diagnostics(serial, path.pose).serial_margin)
+        out["tolerances"] = np.asarray(pj.default_tolerances(loads["path"].actuator.dtype))
+        leaves = jax.tree.leaves((paper, translation, serial, list(loads.values())))
+        out["float_dtypes"] = np.array(sorted({str(a.dtype) for a in leaves if a.dtype.kind == "f"}))
+    out["warnings"] = np.array([str(w.message) for w in caught] + [""])
+    np.savez(sys.argv[2], **out)
+    """
+)
+
+
+def test_float32_checks_hold_with_float64_off(tmp_path):
+    """The float32 checks above, in a process with float64 off (JAX's default, which the test
+    session switches on): every float is float32, no float64 request is truncated with a warning,
+    and the translation example (1e-4), the parallel-singular curve and the serial path (flags by
+    the dtype rule, unflagged loads to 1 %) hold against float64 here at the same inputs."""
+    params, path = _serial_path()
+    params32, path32, curve32 = _as32(params), _as32(path), _parallel_curve()
+    inputs = {"serial_" + k: np.asarray(v) for k, v in params32.as_dict().items()}
+    inputs["curve"] = np.stack([np.asarray(a) for a in curve32])
+    inputs["path"] = np.stack([np.asarray(a) for a in path32])
+    np.savez(tmp_path / "in.npz", **inputs)
+    env = dict(os.environ, JAX_ENABLE_X64="0")
+    root = pathlib.Path(__file__).resolve().parents[2]
+    proc = subprocess.run(
+        [sys.executable, "-c", _FLOAT32_SCRIPT, str(tmp_path / "in.npz"), str(tmp_path / "out.npz")],
+        cwd=root,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = np.load(tmp_path / "out.npz")
+    assert list(out["float_dtypes"]) == ["float32"]
+    assert not [w for w in out["warnings"] if "float64" in w or "x64" in w], out["warnings"]
+    as64 = lambda a: pj.PlatformMotion(*np.asarray(a, np.float64))  # noqa: E731
+    # the paper's translation example
+    ref = load_vector(_loads(PARAMS, as64(out["translation_motion"])))
+    assert np.max(np.abs(out["translation"] - ref)) / np.max(np.abs(ref)) < 1e-4
+    # the parallel-singular curve: flagged near the curve, the same flags for both methods
+    flags = out["curve_vw_flags"]
+    np.testing.assert_array_equal(out["curve_ne_flags"], flags)
+    ok = out["curve_vw_valid"]
+    np.testing.assert_array_equal(out["curve_ne_valid"], ok)
+    assert 0 < (~ok).sum() < 100 and np.all(flags[~ok] == pj.FLAG_PARALLEL)
+    ref = load_vector(_loads(PARAMS, as64(inputs["curve"])))[ok]
+    for method in ("vw", "ne"):
+        assert np.max(_relative(out["curve_" + method][ok].astype(np.float64), ref)) < 1e-2
+    # the serial path: flags where u.e is at or below float32's rule
+    assert tuple(out["tolerances"]) == pytest.approx(pj.default_tolerances(jnp.float32))
+    serial = (out["path_flags"] & pj.FLAG_SERIAL) > 0
+    np.testing.assert_array_equal(serial, out["path_margin"] <= out["tolerances"][0])
+    ok = out["path_valid"]
+    assert serial.any() and ok.sum() > 50
+    ref = load_vector(_loads(params, as64(inputs["path"])))[ok]
+    assert np.max(_relative(out["path"][ok].astype(np.float64), ref)) < 1e-2
 
 
 def test_maps_and_checks_use_the_dtype_rule():
