@@ -1,14 +1,16 @@
 """Newton-Euler per body on a geometry of the test's own (issue 34, item 5).
 
-Every point comes from the table of DESIGN.md section 1 and the pose alone: A0_i, u_i, the vertex
-A3_i, lambda_i from the working-mode root of eq. (5), A1_i = A0_i + lambda_i u_i, A2_i = A1_i + l1_i u_i,
-the rod direction e_i = (A3_i - A2_i) / l2_i and the three centres of mass. Nothing is taken from
-prr3jax's kinematics, so a mistake in the geometry that the library's two methods, its energies and
-its Jacobians share cannot pass here. The accelerations are the second time derivatives of these
-points along the motion (``jax.jvp`` twice). The 21 loads of ``inverse_dynamics``, by either method,
-with the weights and the external wrench, must then balance mass times acceleration of each body's
-centre of mass and, about it, inertia times angular acceleration: two force rows and one moment
-row for each slider (which does not turn), rod and the platform, 21 equations in all.
+Every point comes from the tables of docs/conventions.md (Frames, Working mode) and the pose alone:
+A0_i, u_i, the vertex A3_i, lambda_i from the working-mode root of eq. (5), A1_i = A0_i + lambda_i u_i,
+A2_i = A1_i + l1_i u_i, the rod direction e_i = (A3_i - A2_i) / l2_i and the three centres of mass.
+Nothing is taken from prr3jax's kinematics, so a mistake in the geometry that the library's two
+methods, its energies and its Jacobians share cannot pass here (a vertex angle off by 1e-3 rad
+there leaves virtual work against Newton-Euler and the power balance at 1e-15, and gives 1e-4
+here). The accelerations are the second time derivatives of these points along the motion
+(``jax.jvp`` twice). The 21 loads of ``inverse_dynamics``, by either method, with the weights and
+the external wrench, must then balance mass times acceleration of each body's centre of mass and,
+about it, inertia times angular acceleration: two force rows and one moment row for each slider
+(which does not turn), rod and the platform, 21 equations in all.
 """
 
 import jax
@@ -32,7 +34,7 @@ def _cross(a, b):
 
 def _positions(p: pj.RobotParams, pose):
     """``(legs (3, 5, 2): A1, A2, A3, slider and rod centres of mass; rod angles (3,); platform
-    centre of mass (2,))`` of one pose, from DESIGN.md's table."""
+    centre of mass (2,))`` of one pose, from docs/conventions.md's Frames table."""
     g = pose[:2]
     legs, angles = [], []
     for i in range(3):
@@ -65,11 +67,9 @@ def _residuals_one(p: pj.RobotParams, pose, vel, acc, wrench, loads):
     (x, _), (_, a) = jax.jvp(rate, (jnp.zeros(()),), (jnp.ones(()),))
     (pts, _, com), (acc_pts, acc_angles, acc_com) = x, a
     g, force_w = p.gravity, wrench[:2]
-    rows, on_platform, moment_platform = (
-        [],
-        force_w + p.platform_mass * g,
-        wrench[2] + _cross(pose[:2] - com, force_w),
-    )
+    rows = []
+    on_platform = force_w + p.platform_mass * g  # and the rods' forces, added below
+    moment_platform = wrench[2] + _cross(pose[:2] - com, force_w)  # about the centre of mass
     for i in range(3):
         a1, a2, a3, c1, c2 = pts[i]
         u = _unit(p.guide_angles[i])
