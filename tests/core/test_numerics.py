@@ -2,6 +2,11 @@
 singularity, and tolerances that follow the dtype's precision."""
 
 import math
+import os
+import pathlib
+import subprocess
+import sys
+import textwrap
 
 import jax
 import jax.numpy as jnp
@@ -44,6 +49,14 @@ def _loads_ne(params, motion):
     return pj.inverse_dynamics(params, motion, method="newton_euler")
 
 
+def _eager(params, motion):
+    """The loads computed op by op (``jax.disable_jit``), as eager calls ran before the library
+    compiled its entry points (issue 9): a plain ``pj.inverse_dynamics`` call runs the library's
+    own ``jax.jit``, the same program as ``_loads``, so only this one rounds differently."""
+    with jax.disable_jit():
+        return pj.inverse_dynamics(params, motion)
+
+
 def _assert_non_finite_loads_are_flagged(values, flags):
     """Per pose (legs last, loads on the axes after the grid): any non-finite load => a flag."""
     values, flags = np.asarray(values), np.asarray(flags)
@@ -56,9 +69,11 @@ def _assert_non_finite_loads_are_flagged(values, flags):
 
 
 def test_overflow_is_flagged_eagerly_under_jit_and_by_check_motion():
-    """vel = 1e200 gave NaN loads with flags 0, valid True, and check_motion passed."""
+    """vel = 1e200 gave NaN loads with flags 0, valid True, and check_motion passed: op by op,
+    through the entry point, and under a user's jit, for both methods."""
     motion = pj.PlatformMotion(ZERO, jnp.array([[1e200, 0.0, 0.0]]), ZERO)
-    for loads in (pj.inverse_dynamics(PARAMS, motion), _loads(PARAMS, motion), _loads_ne(PARAMS, motion)):
+    calls = (_eager, pj.inverse_dynamics, _loads, _loads_ne)
+    for loads in (fn(PARAMS, motion) for fn in calls):
         np.testing.assert_array_equal(np.asarray(loads.flags), [[pj.FLAG_OVERFLOW] * 3])
         assert not bool(loads.valid[0]) and np.all(np.isnan(load_vector(loads)))
     assert "overflow" in pj.describe_flags(pj.FLAG_OVERFLOW)
@@ -159,13 +174,14 @@ def test_default_tolerances_follow_the_dtype():
 
 def test_near_serial_pose_of_the_issue_is_flagged_eagerly_and_under_jit():
     """rod_length = 0.15 + 1 ulp: the rotation example ends at u.e = 2.5e-8 (rounding noise; jit
-    gave -2.2e6 N, eager -1.6e6 N, both with flags 0)."""
+    gave -2.2e6 N, eager -1.6e6 N, both with flags 0). Op by op and through the entry point."""
     params = _with_rod_length(0.15000000000000002)
     motion = pj.paper_motion(jnp.array([0.0, 3.0]), "rotation")
     assert float(jnp.min(pj.diagnostics(params, motion.pose[1]).serial_margin)) < 1e-7
-    eager = pj.inverse_dynamics(params, motion)
+    eager = _eager(params, motion)
     jitted = _loads(params, motion)
-    np.testing.assert_array_equal(np.asarray(eager.flags), np.asarray(jitted.flags))
+    for loads in (eager, pj.inverse_dynamics(params, motion)):
+        np.testing.assert_array_equal(np.asarray(loads.flags), np.asarray(jitted.flags))
     assert bool(eager.valid[0]) and np.all(np.asarray(eager.flags[1]) & pj.FLAG_SERIAL)
     assert np.all(np.isnan(load_vector(jitted)[1]))
     with pytest.raises(pj.WorkspaceError, match="serial"):
@@ -195,14 +211,14 @@ def _relative(a, b):
 
 
 def test_rounding_noise_next_to_a_serial_singularity_is_flagged_in_float64_and_float32():
-    """Unflagged poses keep their loads to 1 % (eager against jit; float32 against float64 at the
-    same poses), eager and jit flag the same poses, and the flags are where u.e is at or below
+    """Unflagged poses keep their loads to 1 % (op by op against jit; float32 against float64 at
+    the same poses), op by op and jit flag the same poses, and the flags are where u.e is at or below
     the dtype rule. The old default 1e-9 left poses with 40 % noise valid in float64."""
     params, motion = _serial_path()
     params32, motion32 = _as32(params), _as32(motion)
     ref32 = _loads(params, pj.PlatformMotion(*(np.asarray(a, np.float64) for a in motion32)))
     for p, m in ((params, motion), (params32, motion32)):
-        eager, jitted = pj.inverse_dynamics(p, m), _loads(p, m)
+        eager, jitted = _eager(p, m), _loads(p, m)
         e_flags, j_flags = np.asarray(eager.flags), np.asarray(jitted.flags)
         # within rounding of the reach boundary (disc = 0 +- noise) one may call a leg out of
         # reach and the other serial-singular: both flag it; elsewhere the flags are identical
@@ -232,13 +248,13 @@ def _parallel_curve():
 
 def test_float32_parallel_singular_curve_is_flagged_and_both_methods_agree():
     """In float32 none of these poses was flagged; forces reached 1e8 N and the methods differed
-    by 10 %. Now the poses within sqrt(eps) of the curve are flagged, eager and jit agree on
+    by 10 %. Now the poses within sqrt(eps) of the curve are flagged, op by op and jit agree on
     which, and the loads of the others agree with float64 and between the methods to 1 %."""
     motion32 = _parallel_curve()
     params32 = _as32(PARAMS)
     motion64 = pj.PlatformMotion(*(np.asarray(a, np.float64) for a in motion32))
     vw, ne = _loads(params32, motion32), _loads_ne(params32, motion32)
-    eager = pj.inverse_dynamics(params32, motion32)
+    eager = _eager(params32, motion32)
     np.testing.assert_array_equal(np.asarray(eager.flags), np.asarray(vw.flags))
     np.testing.assert_array_equal(np.asarray(ne.flags), np.asarray(vw.flags))
     ok = np.asarray(vw.valid)
@@ -249,8 +265,98 @@ def test_float32_parallel_singular_curve_is_flagged_and_both_methods_agree():
     assert np.max(_relative(a, ref)) < 1e-2 and np.max(_relative(b, ref)) < 1e-2
     # float64 flags the singular pose too, eagerly and under jit
     still = pj.PlatformMotion(PARALLEL_POSE, ZERO, ZERO)
-    for loads in (pj.inverse_dynamics(PARAMS, still), _loads(PARAMS, still)):
+    for loads in (_eager(PARAMS, still), _loads(PARAMS, still)):
         np.testing.assert_array_equal(np.asarray(loads.flags), [[pj.FLAG_PARALLEL] * 3])
+
+
+#: float32 as a user who never enables float64 runs it (JAX's default, float64 off): the loads of the
+#: paper's translation example, the parallel-singular curve (both methods) and the serial path.
+_FLOAT32_SCRIPT = textwrap.dedent(
+    """
+    import sys
+    import warnings
+
+    import jax
+    import numpy as np
+
+    import prr3jax as pj
+    from tests.helpers import load_vector
+
+    warnings.simplefilter("always")
+    with warnings.catch_warnings(record=True) as caught:
+        assert not jax.config.jax_enable_x64
+        inp, out = np.load(sys.argv[1]), {}
+        paper = pj.paper_params()
+        translation = pj.paper_motion(np.linspace(0.0, 3.0, 61), "translation")
+        serial = pj.RobotParams(**{k[7:]: inp[k] for k in inp.files if k.startswith("serial_")})
+        curve = pj.PlatformMotion(*inp["curve"])
+        path = pj.PlatformMotion(*inp["path"])
+        loads = {
+            "translation": pj.inverse_dynamics(paper, translation),
+            "curve_vw": pj.inverse_dynamics(paper, curve),
+            "curve_ne": pj.inverse_dynamics(paper, curve, method="newton_euler"),
+            "path": pj.inverse_dynamics(serial, path),
+        }
+        for name, value in loads.items():
+            out[name], out[name + "_flags"] = load_vector(value), np.asarray(value.flags)
+            out[name + "_valid"] = np.asarray(value.valid)
+        out["translation_motion"] = np.stack([np.asarray(a) for a in translation])
+        out["path_margin"] = np.asarray(pj.diagnostics(serial, path.pose).serial_margin)
+        out["tolerances"] = np.asarray(pj.default_tolerances(loads["path"].actuator.dtype))
+        leaves = jax.tree.leaves((paper, translation, serial, list(loads.values())))
+        out["float_dtypes"] = np.array(sorted({str(a.dtype) for a in leaves if a.dtype.kind == "f"}))
+    out["warnings"] = np.array([str(w.message) for w in caught] + [""])
+    np.savez(sys.argv[2], **out)
+    """
+)
+
+
+def test_float32_checks_hold_with_float64_off(tmp_path):
+    """The float32 checks above, in a process with float64 off (JAX's default, which the test
+    session switches on): every float is float32, no float64 request is truncated with a warning,
+    and the translation example (1e-4), the parallel-singular curve and the serial path (flags by
+    the dtype rule, unflagged loads to 1 %) hold against float64 here at the same inputs."""
+    params, path = _serial_path()
+    params32, path32, curve32 = _as32(params), _as32(path), _parallel_curve()
+    inputs = {"serial_" + k: np.asarray(v) for k, v in params32.as_dict().items()}
+    inputs["curve"] = np.stack([np.asarray(a) for a in curve32])
+    inputs["path"] = np.stack([np.asarray(a) for a in path32])
+    np.savez(tmp_path / "in.npz", **inputs)
+    env = dict(os.environ, JAX_ENABLE_X64="0")
+    root = pathlib.Path(__file__).resolve().parents[2]
+    proc = subprocess.run(
+        [sys.executable, "-c", _FLOAT32_SCRIPT, str(tmp_path / "in.npz"), str(tmp_path / "out.npz")],
+        cwd=root,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = np.load(tmp_path / "out.npz")
+    assert list(out["float_dtypes"]) == ["float32"]
+    assert not [w for w in out["warnings"] if "float64" in w or "x64" in w], out["warnings"]
+    as64 = lambda a: pj.PlatformMotion(*np.asarray(a, np.float64))  # noqa: E731
+    # the paper's translation example
+    ref = load_vector(_loads(PARAMS, as64(out["translation_motion"])))
+    assert np.max(np.abs(out["translation"] - ref)) / np.max(np.abs(ref)) < 1e-4
+    # the parallel-singular curve: flagged near the curve, the same flags for both methods
+    flags = out["curve_vw_flags"]
+    np.testing.assert_array_equal(out["curve_ne_flags"], flags)
+    ok = out["curve_vw_valid"]
+    np.testing.assert_array_equal(out["curve_ne_valid"], ok)
+    assert 0 < (~ok).sum() < 100 and np.all(flags[~ok] == pj.FLAG_PARALLEL)
+    ref = load_vector(_loads(PARAMS, as64(inputs["curve"])))[ok]
+    for method in ("vw", "ne"):
+        assert np.max(_relative(out["curve_" + method][ok].astype(np.float64), ref)) < 1e-2
+    # the serial path: flags where u.e is at or below float32's rule
+    assert tuple(out["tolerances"]) == pytest.approx(pj.default_tolerances(jnp.float32))
+    serial = (out["path_flags"] & pj.FLAG_SERIAL) > 0
+    np.testing.assert_array_equal(serial, out["path_margin"] <= out["tolerances"][0])
+    ok = out["path_valid"]
+    assert serial.any() and ok.sum() > 50
+    ref = load_vector(_loads(params, as64(inputs["path"])))[ok]
+    assert np.max(_relative(out["path"][ok].astype(np.float64), ref)) < 1e-2
 
 
 def test_maps_and_checks_use_the_dtype_rule():
