@@ -43,3 +43,24 @@ def test_the_test_session_shares_one_temporary_cache_folder():
     assert os.path.isdir(path)
     assert os.path.commonpath([path, tempfile.gettempdir()]) == tempfile.gettempdir()
     assert os.path.commonpath([path, os.path.expanduser("~")]) != os.path.expanduser("~")
+
+
+def test_the_command_line_entry_sets_multi_output_fusion_before_jax_starts(monkeypatch):
+    """prr3jax/__main__.py adds XLA:CPU's multi-output fusion to XLA_FLAGS for the commands (not
+    for track, whose vmapped simulation XLA aborts on with it), keeps a user's own setting, and
+    the library's import sets nothing."""
+    import prr3jax.__main__ as entry
+
+    monkeypatch.delenv("XLA_FLAGS", raising=False)
+    entry._set_xla_flags(["loadmap", "--grid", "5", "5"])
+    assert os.environ["XLA_FLAGS"] == entry.XLA_CPU_OPTIONS
+    monkeypatch.setenv("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
+    entry._set_xla_flags(["simulate"])
+    assert os.environ["XLA_FLAGS"] == f"--xla_force_host_platform_device_count=2 {entry.XLA_CPU_OPTIONS}"
+    own = "--xla_backend_extra_options=xla_cpu_parallel_codegen_split_count=4"
+    monkeypatch.setenv("XLA_FLAGS", own)
+    entry._set_xla_flags(["optimize"])
+    assert os.environ["XLA_FLAGS"] == own
+    monkeypatch.delenv("XLA_FLAGS")
+    entry._set_xla_flags(["track", "--duration", "1"])
+    assert "XLA_FLAGS" not in os.environ
