@@ -57,8 +57,8 @@ def test_the_command_line_entry_sets_multi_output_fusion_before_jax_starts(monke
     monkeypatch.setenv("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
     entry._set_xla_flags(["simulate"])
     assert os.environ["XLA_FLAGS"] == f"--xla_force_host_platform_device_count=2 {entry.XLA_CPU_OPTIONS}"
-    own = "--xla_backend_extra_options=xla_cpu_parallel_codegen_split_count=4"
-    monkeypatch.setenv("XLA_FLAGS", own)
+    own = "--xla_backend_extra_options=xla_cpu_use_multi_output_fusion --xla_dump_to=/tmp/x"
+    monkeypatch.setenv("XLA_FLAGS", own)  # already set by the user: not added twice
     entry._set_xla_flags(["optimize"])
     assert os.environ["XLA_FLAGS"] == own
     monkeypatch.delenv("XLA_FLAGS")
