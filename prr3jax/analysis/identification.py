@@ -250,7 +250,7 @@ def excitation_trajectory(
     show_progress: bool | None = None,
 ) -> Excitation:
     """A finite Fourier series motion (:func:`fourier_motion`) whose coefficients Adam (optax)
-    tunes, with exact gradients (reverse-mode AD), to minimise the log condition number of the
+    tunes, with central-difference gradients, to minimise the log condition number of the
     column-scaled stacked base regressor of ``rows`` over ``samples`` samples of one period
     ``duration`` [s].
 
@@ -303,13 +303,20 @@ def excitation_trajectory(
         value = jnp.log(cond) + 10.0 * jnp.sum(jax.nn.relu(1.2 - m) ** 2)
         return value, (value, cond, m)
 
-    # The exact gradient: reverse-mode AD through the log condition number and the regressor
-    # (itself the forward-mode derivative of the loads in the inertial parameters, whose
-    # derivative is the implicit one of the balance, core.dynamics): one program, compiled once.
+    # Gradient by central differences of the jit-compiled objective, all coefficients in one
+    # vmapped call: the objective already holds a forward-mode derivative (the regressor), and
+    # differentiating it again by AD compiles for minutes on a CPU, while this compiles the
+    # objective once and costs 2 x 6 K + 1 cheap evaluations per step.
+    n_coef = 3 * harmonics * 2
+    fd_step = 1e-6
+    basis_dirs = jnp.eye(n_coef, dtype=dtype).reshape(n_coef, 3, harmonics, 2) * fd_step
+
     @jax.jit
     def step_fn(c):
-        (value, (_, cond, m)), grad = jax.value_and_grad(objective, has_aux=True)(c)
-        return (value, (cond, m)), grad
+        trials = jnp.concatenate([c[None], c + basis_dirs, c - basis_dirs])
+        values, (_, conds, ms) = jax.vmap(objective)(trials)
+        grad = ((values[1 : n_coef + 1] - values[n_coef + 1 :]) / (2 * fd_step)).reshape(c.shape)
+        return (values[0], (conds[0], ms[0])), grad
 
     opt = optax.adam(1.0)
     c = jnp.asarray(c0, dtype)

@@ -429,7 +429,9 @@ def read_measurements(path, params: RobotParams, rows="actuator") -> Measurement
     if rows == "all":
         geo = leg_geometry(params, jnp.asarray(pose))
         col = {n: np.column_stack([table[f"{n}_{leg}"] for leg in LEG_NAMES]) for n in PAPER_LOAD_COLUMNS}
-        ux, uy, ex, ey = (np.asarray(getattr(geo, f)) for f in ("ux", "uy", "ex", "ey"))
+        ux, uy, ex, ey = (
+            np.column_stack([np.asarray(getattr(g, f)) for g in geo]) for f in ("ux", "uy", "ex", "ey")
+        )
         f21 = (col["f21x"] * ux - col["f21y"] * uy, col["f21x"] * uy + col["f21y"] * ux)
         f32 = (col["f32x"] * ex - col["f32y"] * ey, col["f32x"] * ey + col["f32y"] * ex)
         measured += [col["f10y"], col["m10"]]

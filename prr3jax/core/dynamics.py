@@ -37,7 +37,7 @@ from .arguments import check_platform_motion, check_wrench, wrench_or_zeros
 from .compiled import entry
 from .friction import add_guide_friction, check_friction
 from .leg import Leg
-from .model import RobotParams, broadcast_params
+from .model import RobotParams
 from .motion import PlatformMotion
 from .newton_euler import newton_euler_loads
 from .planar import cross, dot, keep_where
@@ -84,9 +84,9 @@ _LOADS_CHECKS = dict(params=kin.check_params, motion=check_platform_motion, wren
 _LOADS_OPTIONS = ("method", "serial_tol", "parallel_tol")
 
 
-def _leg_wrenches(params: RobotParams, geo: kin.Geometry, motion: PlatformMotion):
+def _leg_wrenches(params: RobotParams, geo: kin.Geometry, motion: PlatformMotion) -> list:
     """Eq. (10)'s ``F_k0``, ``M_k0`` of each leg's bodies, by the leg type (``params.leg``)."""
-    return params.leg.body_wrenches(params, geo, motion.vel, motion.acc)
+    return [params.leg.body_wrenches(params, i, g, motion.vel, motion.acc) for i, g in enumerate(geo)]
 
 
 def _platform_com_offset(params: RobotParams, phi):
@@ -118,15 +118,15 @@ def body_wrenches(params: RobotParams, motion: PlatformMotion, wrench=None) -> B
     params = kin.check_params(params)
     motion = check_platform_motion(motion)
     geo = kin.leg_geometry(params, motion.pose)
-    legs = kin.mask_unreachable(geo, _leg_wrenches(params, geo, motion))
+    legs = kin.stack_masked(
+        geo, [params.leg.body_wrenches(params, i, g, *motion[1:]) for i, g in enumerate(geo)]
+    )
     return BodyWrenches(*legs, *_platform_wrench(params, motion, wrench_or_zeros(wrench, motion.pose)))
 
 
-def _virtual_work_loads(leg: Leg, geo: kin.Geometry, legs, platform, cols, det) -> JointLoads:
-    """Eqs. (11)-(17) for every leg j at once (arrays ``(..., 3)``, legs last); ``legs`` are the
-    legs' body wrenches, ``platform`` the platform's (``(...)``), ``cols`` the columns of the
-    adjugate of ``J_p`` and ``det`` its determinant (eq. 7 by Cramer's rule; ``det`` is 1 at
-    flagged poses).
+def _virtual_work_loads(leg: Leg, geo: kin.Geometry, legs: list, platform, cols, det) -> JointLoads:
+    """Eqs. (11)-(17) for every leg j; ``cols`` are the columns of the adjugate of ``J_p`` and
+    ``det`` its determinant (eq. 7 by Cramer's rule; ``det`` is 1 at flagged poses).
 
     Each load component of leg j is the virtual power of ``F_k``, ``M_k`` in its virtual motion of
     set (8): ``P = v_A1 . F1 + w10 M1 + s21 . F2 + s32 . F3 + w21 M2 + w32 M3 + sum_{i != j}
@@ -139,64 +139,65 @@ def _virtual_work_loads(leg: Leg, geo: kin.Geometry, legs, platform, cols, det) 
     ``f10 = u . (W + F1)``, ``f10y = n . (W + F1)`` (12), ``m10 = l1 n . W + M1 - M2`` (13),
     ``f21 = W + F2`` (14, 15) and ``f32 = W + F3`` (16, 17), in base components.
     """
-    p3x, p3y, p3m = (p[..., None] for p in platform)
-    g = geo
-    # Eq. (11): recursion along each leg, with the platform in its chain (world components).
-    M3 = p3m - cross(g.sx, g.sy, p3x, p3y)  # platform, about A3
-    F2x, F2y = legs.rod_fx + p3x, legs.rod_fy + p3y  # rod + platform, about A2
-    M2 = legs.rod_m + M3 + g.l2 * cross(g.ex, g.ey, p3x, p3y)
-    # Eq. (7) per unit e_j . b: platform twist = column j of J_p^-1 = cols[j] / det; rod i turns
-    # at omega_i = e_i_perp . (vG + w3 k x sigma_i) / l2_i about its still A2 (i != j). Summed
-    # over every rod i, the rods' own moments give ``turning`` (linear in column j, so one sum
-    # over the legs per component), of which rod j's share is taken out below.
-    kx, ky, kw = cols
-    m = legs.rod_m / g.l2
-    turning = (
-        kx * jnp.sum(-g.ey * m, -1, keepdims=True)
-        + ky * jnp.sum(g.ex * m, -1, keepdims=True)
-        + kw * jnp.sum(dot(g.ex, g.ey, g.sx, g.sy) * m, -1, keepdims=True)
-    )
-    omega = (-g.ey * kx + g.ex * ky + dot(g.ex, g.ey, g.sx, g.sy) * kw) / g.l2  # rod j itself
-    # rod j turns at h omega_j - (e x b) / l2 and the platform at h kw, with h = e . b: the
-    # rotation terms w21 M2 + w32 M3 + sum_{i != j} w21^i M2^i equal alpha (e . b) - beta (e x b),
-    # with omega and kw taken per unit det here, and M2 - M3 - M2^j = l2 e x F3 (eq. 11). The
-    # terms in cols are summed first and divided by det once (alpha): XLA does not duplicate a
-    # division into its consumers, so it ends a stage that XLA:CPU would otherwise recompute in
-    # each output kernel (benchmarks/NOTES.md).
-    alpha = (omega * g.l2 * cross(g.ex, g.ey, p3x, p3y) + kw * M3 + turning) / det
-    beta = (M2 - M3) / g.l2
-    wx, wy = alpha * g.ex + beta * g.ey, alpha * g.ey - beta * g.ex
-    f10, f10y, m10, f21x, f21y, f32x, f32y = leg.loads(g, legs, (F2x, F2y, M2), (wx, wy), (p3x, p3y))
+    p3x, p3y, p3m = platform
+    loads = {k: [] for k in ("actuator", "guide_normal", "guide_moment", "f21x", "f21y", "f32x", "f32y")}
+    for j, (g, w) in enumerate(zip(geo, legs, strict=True)):
+        # Eq. (11): recursion along leg j, with the platform in its chain (world components).
+        M3 = p3m - cross(g.sx, g.sy, p3x, p3y)  # platform, about A3
+        F2x, F2y = w.rod_fx + p3x, w.rod_fy + p3y  # rod + platform, about A2
+        M2 = w.rod_m + M3 + g.l2 * cross(g.ex, g.ey, p3x, p3y)
+        # Eq. (7) per unit e_j . b: platform twist = column j of J_p^-1 = cols[j] / det; rod i
+        # turns at omega_i = e_i_perp . (vG + w3 k x sigma_i) / l2_i about its still A2 (i != j).
+        # The terms in cols[j] are summed first and divided by det once (alpha, below): XLA does
+        # not duplicate a division into its consumers, so it ends a stage that XLA:CPU, which has
+        # no multi-output fusion, would otherwise recompute in each of the five output kernels
+        # (about 2x faster; benchmarks/NOTES.md).
+        kx, ky, kw = cols[j]
+        omega = [(-gi.ey * kx + gi.ex * ky + dot(gi.ex, gi.ey, gi.sx, gi.sy) * kw) / gi.l2 for gi in geo]
+        others = sum(omega[i] * legs[i].rod_m for i in range(3) if i != j)
+        # rod j turns at h omega_j - (e x b) / l2 and the platform at h kw, with h = e . b:
+        # the rotation terms w21 M2 + w32 M3 + sum w21^i M2^i equal alpha (e . b) - beta (e x b),
+        # with omega and kw taken per unit det here.
+        alpha = (omega[j] * (M2 - M3) + kw * M3 + others) / det
+        beta = (M2 - M3) / g.l2
+        wx, wy = alpha * g.ex + beta * g.ey, alpha * g.ey - beta * g.ex
+        for name, value in zip(loads, leg.loads(g, w, (F2x, F2y, M2), (wx, wy), (p3x, p3y)), strict=True):
+            loads[name].append(value)
+    st = kin.stack_legs
     return JointLoads(
-        actuator=f10,
-        guide_normal=f10y,
-        guide_moment=m10,
-        slider_rod=jnp.stack([f21x, f21y], -1),
-        rod_platform=jnp.stack([f32x, f32y], -1),
+        actuator=st(loads["actuator"]),
+        guide_normal=st(loads["guide_normal"]),
+        guide_moment=st(loads["guide_moment"]),
+        slider_rod=jnp.stack([st(loads["f21x"]), st(loads["f21y"])], -1),
+        rod_platform=jnp.stack([st(loads["f32x"]), st(loads["f32y"])], -1),
         flags=None,
     )
 
 
 def balance_residual(params: RobotParams, motion: PlatformMotion, wrench, loads: JointLoads):
     """Eq. (10)'s ``F_k0``, ``M_k0`` minus the resultant of the joint loads ``loads`` on each body,
-    in the representation of :func:`_virtual_work_loads`'s wrench arguments (the legs' bodies,
-    ``(..., 3)``: slider about A1, rod about A2; the platform about G, ``(...)``): zero at the
-    solution (the Newton-Euler balance ``B lam = w``).
+    in the representation of :func:`_virtual_work_loads`'s wrench arguments (slider about A1, rod
+    about A2, platform about G): zero at the solution (the Newton-Euler balance ``B lam = w``).
 
     The force of the rod on the slider is ``-f21`` at ``A2 = A1 + l1 u``, that of the platform on
     the rod ``-f32`` at ``A3 = A2 + l2 e``; the guide acts by ``f10 u + f10y n`` and ``m10`` at A1.
     """
     geo = kin.leg_geometry(params, motion.pose)
     p3x, p3y, p3m = _platform_wrench(params, motion, wrench)
-    legs, (f32x, f32y) = params.leg.residual(geo, _leg_wrenches(params, geo, motion), loads)
-    moment = cross(geo.sx, geo.sy, f32x, f32y)
-    return legs, (p3x - jnp.sum(f32x, -1), p3y - jnp.sum(f32y, -1), p3m - jnp.sum(moment, -1))
+    legs = []
+    for i, g in enumerate(geo):
+        balance, (f32x, f32y) = params.leg.residual(
+            g, params.leg.body_wrenches(params, i, g, *motion[1:]), loads, i
+        )
+        legs.append(balance)
+        p3x, p3y, p3m = p3x - f32x, p3y - f32y, p3m - cross(g.sx, g.sy, f32x, f32y)
+    return legs, (p3x, p3y, p3m)
 
 
 def _solve_virtual_work(params: RobotParams, motion: PlatformMotion, wrench, valid):
     geo = kin.leg_geometry(params, motion.pose)
     cols, det = kin.platform_adjugate(geo)
-    det = keep_where(valid[..., None], det)  # flagged poses: no huge values, finite derivatives
+    det = keep_where(valid, det)  # flagged poses: no huge values, finite derivatives
     legs = _leg_wrenches(params, geo, motion)
     platform = _platform_wrench(params, motion, wrench)
     return geo, cols, det, _virtual_work_loads(params.leg, geo, legs, platform, cols, det)
@@ -229,12 +230,10 @@ def _virtual_work_jvp(primals, tangents):
 
 
 def _finite_loads(loads: JointLoads) -> jax.Array:
-    """``(...)`` bool: every one of the 21 loads of the pose is finite. Their sum is finite just
-    then (a NaN or an infinity in any makes it NaN or infinite), unless finite loads add up past
-    the float range, an overflow too; one sum is one kernel instead of five."""
-    total = loads.actuator + loads.guide_normal + loads.guide_moment
-    total = total + jnp.sum(loads.slider_rod, -1) + jnp.sum(loads.rod_platform, -1)
-    return jnp.isfinite(jnp.sum(total, -1))
+    """``(...)`` bool: every one of the 21 loads of the pose is finite."""
+    ok = [jnp.all(jnp.isfinite(x), axis=-1) for x in loads[:3]]
+    ok += [jnp.all(jnp.isfinite(x), axis=(-2, -1)) for x in loads[3:5]]
+    return ok[0] & ok[1] & ok[2] & ok[3] & ok[4]
 
 
 def _keep_finite(fits, loads: JointLoads) -> JointLoads:
@@ -339,7 +338,6 @@ def inverse_dynamics_with_diagnostics(
     pose = jnp.where(jnp.all(jnp.isfinite(motion.pose), -1, keepdims=True), motion.pose, 0)
     motion = PlatformMotion(pose, *(jnp.where(finite[..., None], a, 0) for a in motion[1:]))
     wrench = jnp.where(finite[..., None], wrench, 0)
-    params = broadcast_params(params, jnp.broadcast_shapes(finite.shape, jnp.shape(params.base_radius)))
     geo = kin.leg_geometry(params, motion.pose)
     diag = kin.geometry_diagnostics(params, geo, kin.platform_adjugate(geo)[1], serial_tol, parallel_tol)
     flags = diag.flags | jnp.where(finite, 0, kin.FLAG_NONFINITE)[..., None]
@@ -350,7 +348,7 @@ def inverse_dynamics_with_diagnostics(
         loads = _virtual_work(params, motion, wrench, valid)
         fits = _finite_loads(loads)
     if friction is not None:
-        v10 = params.leg.rates(geo, motion.vel).v10
+        v10 = kin.stack_legs([params.leg.rates(g, motion.vel).v10 for g in geo])
         loads = add_guide_friction(params, loads, v10, friction)
     # finite inputs, non-finite loads: an overflow (e.g. the v^2 terms of eqs. 9-10 for huge rates)
     flags = flags | jnp.where(valid & ~fits, kin.FLAG_OVERFLOW, 0)[..., None]
@@ -363,14 +361,14 @@ def paper_components(params: RobotParams, pose, loads: JointLoads) -> PaperLoads
     ``f32`` along the rod and its left normal (frame T2)."""
     geo = kin.leg_geometry(kin.check_params(params), pose)
     kin.check_batch_shapes("loads", jnp.shape(loads.actuator)[:-1], "pose", jnp.shape(pose)[:-1])
-    f21x, f21y = loads.slider_rod[..., 0], loads.slider_rod[..., 1]
-    f32x, f32y = loads.rod_platform[..., 0], loads.rod_platform[..., 1]
+    f21, f32 = loads.slider_rod, loads.rod_platform
+    st = kin.stack_legs
     return PaperLoads(
         f10=loads.actuator,
         f10y=loads.guide_normal,
         m10=loads.guide_moment,
-        f21x=dot(geo.ux, geo.uy, f21x, f21y),
-        f21y=cross(geo.ux, geo.uy, f21x, f21y),
-        f32x=dot(geo.ex, geo.ey, f32x, f32y),
-        f32y=cross(geo.ex, geo.ey, f32x, f32y),
+        f21x=st([dot(g.ux, g.uy, f21[..., i, 0], f21[..., i, 1]) for i, g in enumerate(geo)]),
+        f21y=st([cross(g.ux, g.uy, f21[..., i, 0], f21[..., i, 1]) for i, g in enumerate(geo)]),
+        f32x=st([dot(g.ex, g.ey, f32[..., i, 0], f32[..., i, 1]) for i, g in enumerate(geo)]),
+        f32y=st([cross(g.ex, g.ey, f32[..., i, 0], f32[..., i, 1]) for i, g in enumerate(geo)]),
     )

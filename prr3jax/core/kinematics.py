@@ -38,7 +38,8 @@ from .prr import LegGeometry, RelativeAccelerations, RelativeRates
 __all__ = [
     "Geometry",
     "LegGeometry",
-    "mask_unreachable",
+    "stack_legs",
+    "stack_masked",
     "check_vector3",
     "check_params",
     "check_batch_shapes",
@@ -199,14 +200,17 @@ def _check_initial_pose(pose):
 # -- geometry and inverse kinematics (eqs. 4-5) --------------------------------------------------
 
 
-#: The geometry of the three legs at a pose: one :class:`LegGeometry` whose fields are
-#: ``(..., 3)``, legs A, B, C last.
-Geometry = LegGeometry
+Geometry = tuple[LegGeometry, LegGeometry, LegGeometry]
+
+
+def stack_legs(values) -> jax.Array:
+    """Three per-leg arrays ``(...)`` as one ``(..., 3)`` array (legs A, B, C last)."""
+    return jnp.stack(jnp.broadcast_arrays(*values), axis=-1)
 
 
 def _platform_vertices(params: RobotParams, phi):
     """``sigma_i = A3_i - G = R(phi) r (cos gamma_i, sin gamma_i)`` for the three legs, as
-    ``(sx, sy)``, each ``(..., 3)``, from one cosine and one sine of ``phi`` (eq. 5, angle addition).
+    ``[(sx, sy)] * 3``, from one cosine and one sine of ``phi`` (eq. 5, angle addition).
 
     ``(cos phi, sin phi)`` is divided by its norm (1 up to rounding). XLA:CPU counts ``cos`` and
     ``sin`` as cheap and, having no multi-output fusion, repeats them in every kernel that reads a
@@ -215,23 +219,24 @@ def _platform_vertices(params: RobotParams, phi):
     """
     c, s = jnp.cos(phi), jnp.sin(phi)
     norm = jnp.sqrt(c * c + s * s)
-    c, s = (c / norm)[..., None], (s / norm)[..., None]
+    c, s = c / norm, s / norm
     r, gamma = params.platform_radius, params.platform_angles
     rcg, rsg = r[..., None] * jnp.cos(gamma), r[..., None] * jnp.sin(gamma)
-    return c * rcg - s * rsg, s * rcg + c * rsg
+    return [(c * rcg[..., i] - s * rsg[..., i], s * rcg[..., i] + c * rsg[..., i]) for i in range(3)]
 
 
 def leg_geometry(params: RobotParams, pose) -> Geometry:
     """Eq. (5) for each leg, by its leg type (``params.leg``, :mod:`prr3jax.core.leg`), with the
     points and directions dynamics needs; the platform vertices use one sine and cosine of phi per
-    pose (angle addition, :func:`_platform_vertices`). The three legs are one computation over a
-    trailing leg axis (every field ``(..., 3)``). Unreachable legs get placeholder finite values
-    and ``reachable = False``; callers mask them.
+    pose (angle addition, :func:`_platform_vertices`). The legs are unrolled (one array per leg
+    quantity). Unreachable legs get placeholder finite values and ``reachable = False``; callers
+    mask them.
     """
     pose = check_vector3("pose", pose)
     check_batch_shapes("params (a stack of designs)", jnp.shape(params.base_radius), "pose", pose.shape[:-1])
-    sx, sy = _platform_vertices(params, pose[..., 2])
-    return params.leg.geometry(params, pose[..., 0:1], pose[..., 1:2], sx, sy)
+    x, y = pose[..., 0], pose[..., 1]
+    vertices = _platform_vertices(params, pose[..., 2])
+    return tuple(params.leg.geometry(params, i, x, y, *vertices[i]) for i in range(3))
 
 
 class LegCoordinates(NamedTuple):
@@ -249,8 +254,9 @@ def inverse_kinematics(params: RobotParams, pose) -> LegCoordinates:
     params = check_params(params)
     pose = check_vector3("pose", pose)
     geo = leg_geometry(params, pose)
-    lam, phi21 = params.leg.coordinates(params, geo)
-    ok = geo.reachable
+    per_leg = [params.leg.coordinates(params, i, g) for i, g in enumerate(geo)]
+    lam, phi21 = (stack_legs(c) for c in zip(*per_leg, strict=True))
+    ok = stack_legs([g.reachable for g in geo])
     return LegCoordinates(
         lam=jnp.where(ok, lam, jnp.nan),
         phi21=jnp.where(ok, phi21, jnp.nan),
@@ -283,9 +289,10 @@ def rotation_matrices(params: RobotParams, legs: LegCoordinates):
 # -- velocities and accelerations (eqs. 6 and 9) ------------------------------------------------
 
 
-def mask_unreachable(geo: Geometry, values):
-    """Each of the per-leg arrays ``values`` (``(..., 3)``), NaN for the legs out of reach."""
-    return [jnp.where(geo.reachable, v, jnp.nan) for v in values]
+def stack_masked(geo: Geometry, per_leg):
+    """Per-leg tuples of arrays as stacked ``(..., 3)`` arrays, NaN for legs out of reach."""
+    ok = stack_legs([g.reachable for g in geo])
+    return [jnp.where(ok, stack_legs(v), jnp.nan) for v in zip(*per_leg, strict=True)]
 
 
 @entry(**_VEL)
@@ -295,7 +302,7 @@ def relative_velocities(params: RobotParams, pose, vel) -> RelativeRates:
     geo = leg_geometry(check_params(params), pose)
     vel = check_vector3("vel", vel)
     check_batch_shapes("vel", vel.shape[:-1], "pose", jnp.shape(pose)[:-1])
-    return RelativeRates(*mask_unreachable(geo, params.leg.rates(geo, vel)))
+    return RelativeRates(*stack_masked(geo, [params.leg.rates(g, vel) for g in geo]))
 
 
 @entry(**_ACC)
@@ -306,35 +313,31 @@ def relative_accelerations(params: RobotParams, pose, vel, acc) -> RelativeAccel
     vel, acc = check_vector3("vel", vel), check_vector3("acc", acc)
     for name, a in (("vel", vel), ("acc", acc)):
         check_batch_shapes(name, a.shape[:-1], "pose", jnp.shape(pose)[:-1])
-    accs = params.leg.accelerations(geo, acc, params.leg.rates(geo, vel))
-    return RelativeAccelerations(*mask_unreachable(geo, accs))
+    per_leg = [params.leg.accelerations(g, acc, params.leg.rates(g, vel)) for g in geo]
+    return RelativeAccelerations(*stack_masked(geo, per_leg))
 
 
 # -- Jacobians and virtual motions (eqs. 7-8) ---------------------------------------------------
 
 
-def _platform_rows(g: LegGeometry):
-    """Rows ``(e_x, e_y, sigma x e)`` of the platform Jacobian, each ``(..., 3)`` over the legs."""
+def _platform_row(g: LegGeometry):
+    """Row ``(e_x, e_y, sigma x e)`` of the platform Jacobian for one leg."""
     return g.ex, g.ey, cross(g.sx, g.sy, g.ex, g.ey)
 
 
-def next_legs(values, k: int = 1):
-    """Each ``(..., 3)`` array of ``values`` with leg ``i`` replaced by leg ``i + k`` (mod 3)."""
-    return tuple(jnp.roll(v, -k, axis=-1) for v in values)
-
-
 def platform_adjugate(geo: Geometry):
-    """Columns of the adjugate of ``J_p`` (closed form) and ``det J_p``, ``(..., 1)``.
+    """Columns of the adjugate of ``J_p`` (closed form) and ``det J_p``.
 
-    Column j divided by ``det J_p``, ``(kx, ky, kw)`` (each ``(..., 3)``, column j at index j), is
-    the platform twist ``(vG, omega)`` produced by a unit value of ``e_j . b_j`` in leg j and zero
-    in the others (eq. 7 with the rods eliminated, by Cramer's rule): the cross product of the
-    rows of the two other legs.
+    Column j divided by ``det J_p``, ``(kx, ky, kw)``, is the platform twist ``(vG, omega)``
+    produced by a unit value of ``e_j . b_j`` in leg j and zero in the others (eq. 7 with the
+    rods eliminated, by Cramer's rule).
     """
-    rows = _platform_rows(geo)
-    (ax, ay, aw), (bx, by, bw) = next_legs(rows, 1), next_legs(rows, 2)
-    cols = (ay * bw - aw * by, aw * bx - ax * bw, ax * by - ay * bx)
-    det = sum(r[..., 0:1] * c[..., 0:1] for r, c in zip(rows, cols, strict=True))
+    rows = [_platform_row(g) for g in geo]
+    cols = []
+    for j in range(3):
+        (ax, ay, aw), (bx, by, bw) = rows[(j + 1) % 3], rows[(j + 2) % 3]
+        cols.append((ay * bw - aw * by, aw * bx - ax * bw, ax * by - ay * bx))
+    det = sum(r * c for r, c in zip(rows[0], cols[0], strict=True))
     return cols, det
 
 
@@ -347,13 +350,13 @@ def platform_jacobian(params: RobotParams, pose):
     """
     geo = leg_geometry(check_params(params), pose)
     jp, d = jacobian_from_geometry(geo)
-    ok = geo.reachable
+    ok = stack_legs([g.reachable for g in geo])
     return jnp.where(ok[..., None], jp, jnp.nan), jnp.where(ok, d, jnp.nan)
 
 
 def jacobian_from_geometry(geo: Geometry):
-    """``(J_p, u . e)`` of :func:`platform_jacobian`, unmasked."""
-    return jnp.stack(_platform_rows(geo), axis=-1), geo.ue
+    rows = [stack_legs(_platform_row(g)) for g in geo]
+    return jnp.stack(rows, axis=-2), stack_legs([g.ue for g in geo])
 
 
 @entry(**_POSE)
@@ -381,14 +384,15 @@ def geometry_diagnostics(params: RobotParams, geo: Geometry, det, serial_tol, pa
     A leg is flagged serial where ``|u.e| <= serial_tol``, every leg parallel where the margin is
     ``<= parallel_tol``; None is the rule of :func:`default_tolerances` for the dtype of ``geo``.
     """
-    serial_tol, parallel_tol = resolve_tolerances(geo.ue.dtype, serial_tol, parallel_tol)
+    serial_tol, parallel_tol = resolve_tolerances(geo[0].ue.dtype, serial_tol, parallel_tol)
     r = params.platform_radius
-    c = cross(geo.sx, geo.sy, geo.ex, geo.ey) / r[..., None]
-    row_norms = jnp.sqrt(1.0 + c * c)  # |e| = 1
-    norms = row_norms[..., 0] * row_norms[..., 1] * row_norms[..., 2]
-    parallel = jnp.abs(det[..., 0] / r) / norms
-    reach = geo.reachable
-    ue = jnp.abs(geo.ue)  # |u . e|: either working mode
+    norms = 1.0
+    for g in geo:
+        c = cross(g.sx, g.sy, g.ex, g.ey) / r
+        norms = norms * jnp.sqrt(1.0 + c * c)  # |e| = 1
+    parallel = jnp.abs(det / r) / norms
+    reach = stack_legs([g.reachable for g in geo])
+    ue = jnp.abs(stack_legs([g.ue for g in geo]))  # |u . e|: either working mode
     all_reach = jnp.all(reach, axis=-1)
     flags = jnp.where(reach, 0, FLAG_UNREACHABLE)
     flags = flags | jnp.where(reach & (ue <= serial_tol), FLAG_SERIAL, 0)
@@ -440,7 +444,7 @@ def forward_kinematics(params: RobotParams, lam, initial_pose=None, *, iteration
     initial_pose = check_vector3("initial_pose", initial_pose).astype(dtype)
 
     def residual(pose):
-        return leg_geometry(params, pose).lam - lam
+        return stack_legs([g.lam for g in leg_geometry(params, pose)]) - lam
 
     def solve(f, x0):
         def step(_, x):

@@ -28,8 +28,7 @@ __all__ = ["Leg", "RodState", "RodWrench"]
 
 
 class RodState(Protocol):
-    """The fields of the legs' geometry at a pose that the closure reads (each ``(..., 3)``, the
-    legs A, B, C on the last axis)."""
+    """The fields of a leg's geometry at a pose that the closure reads (each of the batch shape)."""
 
     ex: jax.Array  # rod direction e (A2 -> A3), a unit vector
     ey: jax.Array
@@ -50,12 +49,7 @@ class RodWrench(Protocol):
 
 
 class Leg(Protocol):
-    """One leg type: every method acts on the three legs of ``params`` at once, at a batch of
-    poses. Written once for all legs: the per-leg arrays (the geometry's fields, the per-leg
-    fields of ``params``, the results) have the legs on their last axis, ``(..., 3)``; the
-    platform's quantities (``x``, ``y``, the twist and acceleration components, the platform
-    wrench) come with a leg axis of 1, ``(..., 1)``, and broadcast against them. A leg's
-    ``working_modes`` are static (a tuple), so a method may branch on them in Python.
+    """One leg type: every method acts on leg ``i`` (0, 1, 2) of ``params`` at one batch of poses.
 
     ``coordinate_names``: the leg's joint coordinates (columns of the loads table);
     ``load_names``: the paper's names of its loads, in the order of :meth:`loads`.
@@ -65,10 +59,10 @@ class Leg(Protocol):
     coordinate_names: tuple[str, ...]
     load_names: tuple[str, ...]
 
-    def geometry(self, params: Any, x, y, sx, sy) -> RodState:
-        """Inverse kinematics (eq. 5) of the legs with their vertices at ``A3 = (x, y) + (sx, sy)``."""
+    def geometry(self, params: Any, i: int, x, y, sx, sy) -> RodState:
+        """Inverse kinematics (eq. 5) of leg ``i`` with its vertex at ``A3 = (x, y) + (sx, sy)``."""
 
-    def coordinates(self, params: Any, g: RodState) -> tuple[jax.Array, ...]:
+    def coordinates(self, params: Any, i: int, g: RodState) -> tuple[jax.Array, ...]:
         """The joint coordinates of :attr:`coordinate_names` but the last (``phi32 = phi - phi21``)."""
 
     def rates(self, g: RodState, vel) -> NamedTuple:
@@ -77,7 +71,7 @@ class Leg(Protocol):
     def accelerations(self, g: RodState, acc, rates) -> NamedTuple:
         """Eq. (9): the leg's joint accelerations."""
 
-    def body_wrenches(self, params: Any, g: RodState, vel, acc) -> RodWrench:
+    def body_wrenches(self, params: Any, i: int, g: RodState, vel, acc) -> RodWrench:
         """Eq. (10): ``F_k0``, ``M_k0`` of the leg's bodies (inertia and weight)."""
 
     def loads(self, g: RodState, w: RodWrench, rod, virtual, platform) -> tuple[jax.Array, ...]:
@@ -85,6 +79,6 @@ class Leg(Protocol):
         F2y, M2)``, rod and platform about A2), the closure's virtual-power vector ``virtual =
         (Wx, Wy)`` and the platform's force ``platform = (F3x, F3y)``."""
 
-    def residual(self, g: RodState, w: RodWrench, loads) -> tuple[RodWrench, tuple]:
+    def residual(self, g: RodState, w: RodWrench, loads, i: int) -> tuple[RodWrench, tuple]:
         """The Newton-Euler balance of the leg's bodies under ``loads`` (a ``JointLoads``): the
         bodies' residual wrenches, and the force ``(fx, fy)`` of the rod on the platform at A3."""

@@ -30,15 +30,7 @@ import numpy as np
 from .leg import Leg
 from .prr import PRR
 
-__all__ = [
-    "RobotParams",
-    "paper_params",
-    "with_payload",
-    "broadcast_params",
-    "LEG_NAMES",
-    "PARAM_FIELDS",
-    "STATIC_FIELDS",
-]
+__all__ = ["RobotParams", "paper_params", "with_payload", "LEG_NAMES", "PARAM_FIELDS", "STATIC_FIELDS"]
 
 LEG_NAMES = ("A", "B", "C")
 
@@ -288,22 +280,6 @@ def _unflatten(aux, children) -> RobotParams:
 
 
 jax.tree_util.register_pytree_with_keys(RobotParams, _flatten_with_keys, _unflatten, _flatten)
-
-
-_CORE_SHAPES = {"leg": (3,), "scalar": (), "vec2": (2,)}
-
-
-def broadcast_params(params: RobotParams, batch_shape: tuple[int, ...]) -> RobotParams:
-    """``params`` with every field broadcast to ``batch_shape`` (a pose batch) plus its own shape.
-
-    Broadcasting once, before the computation, gives each field one broadcast in the program:
-    its gradient is then one sum over the batch instead of one per use (the gradient's program
-    has about a fifth fewer kernels)."""
-    fields = {
-        n: jnp.broadcast_to(getattr(params, n), (*batch_shape, *_CORE_SHAPES[_FIELD_SPECS[n][0]]))
-        for n in PARAM_FIELDS
-    }
-    return jax.tree.unflatten(jax.tree.structure(params), [fields[n] for n in PARAM_FIELDS])
 
 
 def paper_params() -> RobotParams:

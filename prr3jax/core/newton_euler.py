@@ -41,17 +41,21 @@ class _Positions(NamedTuple):
 
 
 def _positions(params: RobotParams, pose) -> _Positions:
-    g = kin.leg_geometry(params, pose)
-    c1, c2 = params.slider_com, params.rod_com
-    a2x, a2y = g.a1x + g.l1 * g.ux, g.a1y + g.l1 * g.uy
-    return _Positions(
-        g.a1x + c1 * g.ux,
-        g.a1y + c1 * g.uy,
-        a2x + c2 * g.ex,
-        a2y + c2 * g.ey,
-        jnp.arctan2(g.ey, g.ex),
-        g.lam,
-    )
+    legs = []
+    for i, g in enumerate(kin.leg_geometry(params, pose)):
+        c1, c2 = params.slider_com[..., i], params.rod_com[..., i]
+        a2x, a2y = g.a1x + g.l1 * g.ux, g.a1y + g.l1 * g.uy
+        legs.append(
+            (
+                g.a1x + c1 * g.ux,
+                g.a1y + c1 * g.uy,
+                a2x + c2 * g.ex,
+                a2y + c2 * g.ey,
+                jnp.arctan2(g.ey, g.ex),
+                g.lam,
+            )
+        )
+    return _Positions(*(kin.stack_legs(v) for v in zip(*legs, strict=True)))
 
 
 class BodyStates(NamedTuple):
@@ -110,7 +114,7 @@ def newton_euler_loads(params: RobotParams, motion: PlatformMotion, wrench, vali
     com, _, com_acc = platform_com_states(params, motion)
     geo = kin.leg_geometry(params, pose)
     ux, uy, ex, ey, sx, sy, l1, l2 = (
-        getattr(geo, f) for f in ("ux", "uy", "ex", "ey", "sx", "sy", "l1", "l2")
+        kin.stack_legs([getattr(g, f) for g in geo]) for f in ("ux", "uy", "ex", "ey", "sx", "sy", "l1", "l2")
     )
     gx, gy = params.gravity[..., 0:1], params.gravity[..., 1:2]
     m1, m2, c1, c2 = params.slider_mass, params.rod_mass, params.slider_com, params.rod_com
@@ -188,7 +192,7 @@ def mechanical_energy(params: RobotParams, pose, vel):
     a leg is out of reach. The platform's terms are those of its centre of mass ``C = G + R(phi)
     platform_com`` (``J3`` about C)."""
     pose, vel = kin.check_vector3("pose", pose), kin.check_vector3("vel", vel)
-    ok = jnp.all(kin.leg_geometry(params, pose).reachable, axis=-1)
+    ok = jnp.all(kin.stack_legs([g.reachable for g in kin.leg_geometry(params, pose)]), axis=-1)
     motion = PlatformMotion(pose, vel, jnp.zeros_like(pose))
     st = body_states(params, motion)
     gx, gy = params.gravity[..., 0:1], params.gravity[..., 1:2]

@@ -9,9 +9,6 @@ rod at A2) and ``f32`` (rod on platform at A3). This is the leg behind :class:`~
 that :mod:`prr3jax.core.kinematics` and :mod:`prr3jax.core.dynamics` use by default.
 
 Planar vectors are kept as separate x and y arrays (struct of arrays), in world components.
-Every stage is written once for the three legs: each array has the legs A, B, C on its last
-axis, shape ``(..., 3)``, and the platform's quantities (the pose, its rates, its wrench) enter
-with a leg axis of 1, ``(..., 1)``, so one operation computes all three legs.
 """
 
 from __future__ import annotations
@@ -21,7 +18,6 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from .planar import cross, dot, keep_where
 
@@ -29,7 +25,7 @@ __all__ = ["PRR", "PRRLeg", "LegGeometry", "LegWrench", "RelativeRates", "Relati
 
 
 class LegGeometry(NamedTuple):
-    """Positions and directions of the legs at a pose; each field is ``(..., 3)``, legs last."""
+    """Positions and directions of one leg at a pose; each field has the batch shape ``(...)``."""
 
     ux: jax.Array  # guide direction u
     uy: jax.Array
@@ -98,17 +94,16 @@ class PRRLeg:
     def __hash__(self) -> int:
         return hash(type(self))
 
-    def geometry(self, params, x, y, sx, sy) -> LegGeometry:
-        """Eq. (5) solved in closed form for every leg, with the points and directions dynamics
-        needs; ``(x, y)`` is G, ``(..., 1)``, and ``(sx, sy)`` the vertices ``sigma = A3 - G``.
+    def geometry(self, params, i: int, x, y, sx, sy) -> LegGeometry:
+        """Eq. (5) solved in closed form for leg ``i``, with the points and directions dynamics needs.
 
-        Each leg takes the root of its ``params.working_modes`` (+1: ``l1 + lam = d.u - sqrt(...)``,
+        The leg takes the root of ``params.working_modes[i]`` (+1: ``l1 + lam = d.u - sqrt(...)``,
         the paper's, ``u.e > 0``; -1: ``d.u + sqrt(...)``, ``u.e < 0``), ``d = A3 - A0``. An
         unreachable leg gets placeholder finite values and ``reachable = False``; callers mask it.
         """
-        alpha, psi = params.guide_angles, params.base_angles
-        l0 = params.base_radius[..., None]
-        l1, l2 = params.slider_length, params.rod_length
+        alpha, psi = (a[..., i] for a in (params.guide_angles, params.base_angles))
+        l0 = params.base_radius
+        l1, l2 = params.slider_length[..., i], params.rod_length[..., i]
         ux, uy = jnp.cos(alpha), jnp.sin(alpha)
         a0x, a0y = l0 * jnp.cos(psi), l0 * jnp.sin(psi)
         dx, dy = x + sx - a0x, y + sy - a0y  # d = A3 - A0
@@ -116,31 +111,30 @@ class PRRLeg:
         disc = du * du - (dx * dx + dy * dy) + l2 * l2
         reachable = disc > 0
         root = jnp.sqrt(keep_where(reachable, disc))
-        mode = np.asarray(params.working_modes, np.int8)  # static: +1 the paper's root, -1 the other
-        signed = root if np.all(mode > 0) else jnp.where(mode > 0, root, -root)
-        s = du - signed  # l1 + lambda
-        ue = signed / l2  # u . e = (du - s) / l2
+        mode = params.working_modes[i]  # static: +1 the paper's root, -1 the other
+        s = du - root if mode > 0 else du + root  # l1 + lambda
+        ue = root / l2 if mode > 0 else -root / l2  # u . e = (du - s) / l2
         ex, ey = (dx - s * ux) / l2, (dy - s * uy) / l2
         lam = s - l1
         ux, uy, l1, l2 = (jnp.broadcast_to(v, s.shape) for v in (ux, uy, l1, l2))
         return LegGeometry(ux, uy, ex, ey, sx, sy, a0x + lam * ux, a0y + lam * uy, lam, l1, l2, ue, reachable)
 
-    def coordinates(self, params, g: LegGeometry):
+    def coordinates(self, params, i: int, g: LegGeometry):
         """Eq. (4): ``lam`` and ``phi21``, the rod's angle from the slider frame turned by pi/6."""
-        c0 = params.guide_angles + math.pi / 6
+        c0 = params.guide_angles[..., i] + math.pi / 6
         cx, cy = jnp.cos(c0), jnp.sin(c0)
         return g.lam, jnp.arctan2(cross(cx, cy, g.ex, g.ey), dot(cx, cy, g.ex, g.ey))
 
     def rates(self, g: LegGeometry, vel) -> RelativeRates:
-        """Eq. (6) for each leg: the vertex A3 moves as a platform point, vG + phi' k x sigma."""
-        vx, vy, w = vel[..., 0:1], vel[..., 1:2], vel[..., 2:3]
+        """Eq. (6) for one leg: the vertex A3 moves as a platform point, vG + phi' k x sigma."""
+        vx, vy, w = vel[..., 0], vel[..., 1], vel[..., 2]
         v10, omega21 = _solve_leg(g, vx - w * g.sy, vy + w * g.sx)
         return RelativeRates(v10, omega21, w - omega21)
 
     def accelerations(self, g: LegGeometry, acc, rates: RelativeRates) -> RelativeAccelerations:
-        """Eq. (9) for each leg, with its misprints corrected (gamma10 multiplies u1, and
+        """Eq. (9) for one leg, with its misprints corrected (gamma10 multiplies u1, and
         eps21 + eps32 = phi''); p = G - A2 = l2 e - sigma, q = G - A3 = -sigma."""
-        ax, ay, wd = acc[..., 0:1], acc[..., 1:2], acc[..., 2:3]
+        ax, ay, wd = acc[..., 0], acc[..., 1], acc[..., 2]
         w21, w32 = rates.omega21, rates.omega32
         px, py = g.l2 * g.ex - g.sx, g.l2 * g.ey - g.sy
         cq = w32 * w32 + 2 * w21 * w32
@@ -149,17 +143,17 @@ class PRRLeg:
         gamma10, eps21 = _solve_leg(g, rx, ry)
         return RelativeAccelerations(gamma10, eps21, wd - eps21)
 
-    def body_wrenches(self, params, g: LegGeometry, vel, acc) -> LegWrench:
-        """Eq. (10)'s ``F_k0``, ``M_k0`` of each slider (about A1) and rod (about A2)."""
+    def body_wrenches(self, params, i: int, g: LegGeometry, vel, acc) -> LegWrench:
+        """Eq. (10)'s ``F_k0``, ``M_k0`` of slider i (about A1) and rod i (about A2)."""
         rates = self.rates(g, vel)
         accs = self.accelerations(g, acc, rates)
-        gx, gy = params.gravity[..., 0:1], params.gravity[..., 1:2]
+        gx, gy = params.gravity[..., 0], params.gravity[..., 1]
         # slider: translation gamma10 along u; centre of mass c1 u from A1
-        m1, c1 = params.slider_mass, params.slider_com
+        m1, c1 = params.slider_mass[..., i], params.slider_com[..., i]
         f1x = m1 * (accs.gamma10 * g.ux - gx)
         f1y = m1 * (accs.gamma10 * g.uy - gy)
         # rod: rotation omega21, eps21 (the slider does not turn); centre of mass c2 e from A2
-        m2, c2, j2 = params.rod_mass, params.rod_com, params.rod_inertia
+        m2, c2, j2 = params.rod_mass[..., i], params.rod_com[..., i], params.rod_inertia[..., i]
         w2, e2 = rates.omega21, accs.eps21
         f2x = m2 * (accs.gamma10 * g.ux - c2 * (e2 * g.ey + w2 * w2 * g.ex) - gx)
         f2y = m2 * (accs.gamma10 * g.uy + c2 * (e2 * g.ex - w2 * w2 * g.ey) - gy)
@@ -173,7 +167,7 @@ class PRRLeg:
         )
 
     def loads(self, g: LegGeometry, w: LegWrench, rod, virtual, platform):
-        """Eqs. (12)-(17) for each leg: with ``F1 = F_slider + F2`` and ``M1 = M_slider + M2 + l1 u
+        """Eqs. (12)-(17) for the leg: with ``F1 = F_slider + F2`` and ``M1 = M_slider + M2 + l1 u
         x F2`` (eq. 11, about A1), ``f10 = u . (W + F1)``, ``f10y = n . (W + F1)`` (12), ``m10 = l1
         n . W + M1 - M2`` (13), ``f21 = W + F2`` (14, 15) and ``f32 = W + F3`` (16, 17)."""
         F2x, F2y, M2 = rod
@@ -191,13 +185,13 @@ class PRRLeg:
             wy + p3y,
         )
 
-    def residual(self, g: LegGeometry, w: LegWrench, loads):
+    def residual(self, g: LegGeometry, w: LegWrench, loads, i: int):
         """The slider's and the rod's balance under ``loads``: the rod on the slider is ``-f21`` at
         ``A2 = A1 + l1 u``, the platform on the rod ``-f32`` at ``A3 = A2 + l2 e``; the guide acts
         by ``f10 u + f10y n`` and ``m10`` at A1. Returns the residual wrenches and ``f32``."""
-        f10, f10y, m10 = loads.actuator, loads.guide_normal, loads.guide_moment
-        f21x, f21y = loads.slider_rod[..., 0], loads.slider_rod[..., 1]
-        f32x, f32y = loads.rod_platform[..., 0], loads.rod_platform[..., 1]
+        f10, f10y, m10 = loads.actuator[..., i], loads.guide_normal[..., i], loads.guide_moment[..., i]
+        f21x, f21y = loads.slider_rod[..., i, 0], loads.slider_rod[..., i, 1]
+        f32x, f32y = loads.rod_platform[..., i, 0], loads.rod_platform[..., i, 1]
         balance = LegWrench(
             w.slider_fx - (f10 * g.ux - f10y * g.uy - f21x),
             w.slider_fy - (f10 * g.uy + f10y * g.ux - f21y),

@@ -196,25 +196,3 @@ def test_identify_command_bad_file(data, tmp_path, capsys, edit, message):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0] and str(path) in err[0]
     assert not out.exists()
-
-
-def test_the_excitation_objective_has_exact_gradients():
-    """What excitation_trajectory descends, the log condition number of the column-scaled base
-    regressor along a Fourier motion, has a reverse-mode gradient in the coefficients (through
-    the regressor, a forward-mode derivative of the loads whose own derivative is the implicit
-    one of the balance) equal to central differences."""
-    from jax.test_util import check_grads
-
-    params = pj.paper_params()
-    t = np.linspace(0.0, DURATION, 24, endpoint=False)
-    c0 = 0.5 * np.random.default_rng(3).normal(size=(3, 2, 2))
-    motion = ident.fourier_motion(c0, t, DURATION)
-    lead = np.asarray(pj.base_parameters(params, pj.PlatformMotion(*motion)).leading)
-
-    @jax.jit
-    def objective(c):
-        y = pj.load_regressor(params, ident.fourier_motion(c, t, DURATION))[:, :3, :]
-        return jax.numpy.log(ident.scaled_condition(y[..., lead].reshape(-1, lead.size)))
-
-    assert np.isfinite(float(objective(c0)))
-    check_grads(objective, (c0,), order=1, modes=["rev"], eps=1e-6, atol=1e-7, rtol=1e-6)

@@ -253,7 +253,7 @@ def test_balance_residual_vanishes_at_the_loads():
 
     def largest_residual(loads):
         legs, platform = dyn.balance_residual(params, motion, jnp.asarray(wrench), loads)
-        parts = list(legs) + list(platform)
+        parts = [x for leg in legs for x in leg] + list(platform)
         return max(float(np.max(np.abs(np.asarray(x)))) for x in parts)
 
     assert largest_residual(loads) < 1e-12 * scale

@@ -25,7 +25,7 @@ class MasslessPRR(PRRLeg):
     def __repr__(self) -> str:
         return "MasslessPRR"
 
-    def body_wrenches(self, params, g, vel, acc):
+    def body_wrenches(self, params, i, g, vel, acc):
         zero = jnp.zeros_like(g.ex)
         return LegWrench(zero, zero, zero, zero, zero, zero)
 

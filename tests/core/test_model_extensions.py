@@ -125,7 +125,7 @@ def test_platform_body_wrench_balances_the_rod_forces():
     np.testing.assert_allclose(jnp.stack([bw.platform_fx, bw.platform_fy], -1), want, atol=1e-12 * scale)
     geo = kinematics.leg_geometry(params, motion.pose)
     f32 = loads.rod_platform
-    moment = jnp.sum(geo.sx * f32[..., 1] - geo.sy * f32[..., 0], -1)
+    moment = sum(g.sx * f32[:, i, 1] - g.sy * f32[:, i, 0] for i, g in enumerate(geo))
     np.testing.assert_allclose(moment, bw.platform_m, rtol=0, atol=1e-12 * np.max(np.abs(bw.platform_m)))
 
 
@@ -306,11 +306,11 @@ def test_the_figure_draws_the_working_mode():
     fig, ax = plt.subplots()
     plots.draw_robot(ax, params, pose, labels=False)
     lines = ax.lines[1:7]  # after the base: slider, rod for each leg
-    g = kinematics.leg_geometry(params, pose)
-    for i in range(3):
+    geo = kinematics.leg_geometry(params, pose)
+    for i, g in enumerate(geo):
         slider, rod = lines[2 * i].get_xydata(), lines[2 * i + 1].get_xydata()
-        np.testing.assert_allclose(slider[0], [g.a1x[i], g.a1y[i]], atol=1e-12)
-        np.testing.assert_allclose(rod[1], [pose[0] + g.sx[i], pose[1] + g.sy[i]], atol=1e-12)
+        np.testing.assert_allclose(slider[0], [g.a1x, g.a1y], atol=1e-12)
+        np.testing.assert_allclose(rod[1], [pose[0] + g.sx, pose[1] + g.sy], atol=1e-12)
     plt.close(fig)
 
 

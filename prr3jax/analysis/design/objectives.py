@@ -12,7 +12,7 @@ import jax
 import jax.numpy as jnp
 
 from ...core.dynamics import inverse_dynamics
-from ...core.kinematics import diagnostics, leg_geometry, relative_velocities
+from ...core.kinematics import diagnostics, leg_geometry, relative_velocities, stack_legs
 from ...core.model import RobotParams
 from ...core.motion import PlatformMotion
 
@@ -47,22 +47,24 @@ def quantities(params: RobotParams, motion: PlatformMotion) -> _Quantities:
     pose, vel = motion.pose, motion.vel
     loads = inverse_dynamics(params, motion)
     ok = loads.valid
-    g = leg_geometry(params, pose)
+    geo = leg_geometry(params, pose)
     f32 = jnp.where(ok[..., None, None], loads.rod_platform, 0.0)
-    e = jnp.stack([g.ex, g.ey], -1)
+    e = jnp.stack([stack_legs([g.ex for g in geo]), stack_legs([g.ey for g in geo])], -1)
     # A1 - A0 is along u, so the distance of A3 = G + sigma from the guide line is |(A3 - A1) x u|
-    h = ((pose[..., 0:1] + g.sx - g.a1x) * g.uy - (pose[..., 1:2] + g.sy - g.a1y) * g.ux) / g.l2
+    h = stack_legs(
+        [((pose[..., 0] + g.sx - g.a1x) * g.uy - (pose[..., 1] + g.sy - g.a1y) * g.ux) / g.l2 for g in geo]
+    )
     pm = diagnostics(params, pose).parallel_margin
     n2 = loads.guide_moment / params.slider_length  # guide bearing at A2; at A1: f10y - N2
     guide = jnp.maximum(jnp.abs(loads.guide_normal - n2), jnp.abs(n2))
     # K = diag(1/(u.e)) J_p diag(1, 1, 1/r): slider rates per (x', y', r phi')
     r = params.platform_radius
-    rows = jnp.stack([g.ex, g.ey, (g.sx * g.ey - g.sy * g.ex) / r[..., None]], -1) / g.ue[..., None]
-    k = jnp.where(ok[..., None, None], rows, jnp.eye(3))
+    rows = [jnp.stack([g.ex, g.ey, (g.sx * g.ey - g.sy * g.ex) / r], -1) / g.ue[..., None] for g in geo]
+    k = jnp.where(ok[..., None, None], jnp.stack(rows, -2), jnp.eye(3))
     s = jnp.linalg.svd(k, compute_uv=False)
-    a1 = jnp.stack([g.a1x, g.a1y], -1)
-    a2 = a1 + g.l1[..., None] * jnp.stack([g.ux, g.uy], -1)
-    extent = jnp.maximum(_norm(a1), _norm(a2))
+    a1 = [jnp.stack([g.a1x, g.a1y], -1) for g in geo]
+    a2 = [a + g.l1[..., None] * jnp.stack([g.ux, g.uy], -1) for a, g in zip(a1, geo, strict=True)]
+    extent = stack_legs([jnp.maximum(_norm(a), _norm(b)) for a, b in zip(a1, a2, strict=True)])
     return _Quantities(
         valid=ok,
         f10=jnp.where(ok[..., None], loads.actuator, 0.0),
