@@ -74,13 +74,14 @@ from .capability import (
 )
 from .distributed import gather_shares, process_share, split_devices
 from .region import HOME, usable_region
+from .stiffness import FLAG_NO_EQUILIBRIUM, FLAG_UNSTABLE, Stiffness, check_stiffness, deflection_with_diagnostics, softest
 
 __all__ = ["LoadMap", "PeakMap", "Envelope", "REGIONS", "load_map", "peak_map", "dynamic_envelope"]
 
 #: What the peaks are taken over: ``"usable"`` (the default), the usable region that holds the
 #: home pose (:func:`~prr3jax.usable_region`); ``"all"``, every usable pose of the grid.
 REGIONS = ("usable", "all")
-__all__ += ["CapacityMap", "AccelerationMap", "capacity_map", "acceleration_map"]
+__all__ += ["CapacityMap", "AccelerationMap", "capacity_map", "acceleration_map", "StiffnessMap", "stiffness_map"]
 
 #: Working memory per pose of a compiled chunk (float64, XLA temporaries included): about 560 B
 #: measured with ``compiled.memory_analysis()`` (900 B for a 16-direction envelope), doubled.
@@ -1005,3 +1006,95 @@ def acceleration_map(
     guard = _output_guard("acceleration_map()", g, max_output_bytes)
     cap, diag = _lay_out(_evaluate(g, "acceleration", extra, chunk_size, progress, 4, guard), g)
     return AccelerationMap(*_axes(g), jnp.all(diag.reachable, axis=-1), *cap[:8], diag)
+
+
+# -- stiffness ----------------------------------------------------------------------------------
+
+
+class StiffnessMap(NamedTuple):
+    """:func:`stiffness_map`: per pose of ``meshgrid(x, y, phi, indexing="ij")`` (``(..., nx, ny,
+    nphi)``), from the stiffness ``matrix`` (..., 3, 3) ``K`` (at the balance under the map's
+    wrench, unloaded without one): ``translational`` [N/m], the smallest eigenvalue of the inverse
+    of the compliance's translational block (``C = K^-1``), the stiffness in the softest direction
+    ``softest_direction`` (..., 2) (unit, ``x >= 0``) with the rotation free; ``rotational`` [N m/rad],
+    ``1 / C_phiphi``; ``displacement`` (..., 3) ``X - X0`` under the wrench (None without one).
+    NaN at flagged poses (``diagnostics.flags``, with :data:`~prr3jax.FLAG_NO_EQUILIBRIUM` and
+    :data:`~prr3jax.FLAG_UNSTABLE`)."""
+
+    x: jax.Array
+    y: jax.Array
+    phi: jax.Array
+    reachable: jax.Array
+    translational: jax.Array
+    rotational: jax.Array
+    softest_direction: jax.Array
+    matrix: jax.Array
+    displacement: jax.Array | None
+    diagnostics: Diagnostics
+    tolerances: jax.Array | None = None
+
+    def usable(self) -> np.ndarray:
+        """As :meth:`LoadMap.usable`: by the geometry (reach and margins); a pose whose balance
+        fails under the wrench is NaN but does not cut the region."""
+        loaded = FLAG_OVERFLOW | FLAG_NO_EQUILIBRIUM | FLAG_UNSTABLE
+        return np.asarray(jnp.all(self.diagnostics.flags & ~loaded == 0, axis=-1))
+
+    def usable_region(self, home=HOME) -> np.ndarray:
+        """As :meth:`LoadMap.usable_region`."""
+        return usable_region(self.usable(), self.x, self.y, home)
+
+
+def _stiffness(params, pose, vel, extra, wrench, tols):
+    out, diag = deflection_with_diagnostics(
+        params, pose, wrench, extra, serial_tol=tols[0], parallel_tol=tols[1]
+    )
+    translational, direction, rotational = softest(out.stiffness)
+    return (translational, rotational, direction, out.stiffness, out.displacement), diag
+
+
+_KERNELS.update(stiffness=_stiffness)
+
+
+def stiffness_map(
+    params: RobotParams,
+    x,
+    y,
+    phi,
+    stiffness: Stiffness,
+    wrench=None,
+    *,
+    margin: float = MARGIN,
+    chunk_size: int | None = None,
+    devices: Sequence[jax.Device] | None = None,
+    progress: bool | None = None,
+    serial_tol: float | None = None,
+    parallel_tol: float | None = None,
+    max_output_bytes: int = MAX_OUTPUT_BYTES,
+) -> StiffnessMap:
+    """The stiffness of the springs ``stiffness`` (:class:`~prr3jax.Stiffness`, scalars or ``(3,)``
+    per leg) at every pose of the grid of :func:`load_map` (docs/conventions.md, Stiffness):
+    unloaded, or at the balance under ``wrench`` ``(3,)`` = (Fx, Fy, Mz about G) with the deflection
+    there. Chunked, on ``devices`` and split over processes like :func:`load_map`; ``margin``,
+    ``serial_tol``, ``parallel_tol`` as there. Not differentiable (host chunks); differentiate
+    :func:`~prr3jax.stiffness_matrix` or :func:`~prr3jax.deflection` at the poses that matter."""
+    max_output_bytes = _check_output_bytes(max_output_bytes)
+    g = plan_grid(params, x, y, phi, None, None, wrench, devices, serial_tol, parallel_tol, margin)
+    k = check_stiffness(stiffness)
+    for name in Stiffness._fields:
+        if getattr(k, name).shape != (3,):
+            raise ValueError(f"stiffness.{name}: expected a scalar or shape (3,) for a map, got {getattr(k, name).shape}")
+    k = Stiffness(*(np.asarray(v, g.x.dtype) for v in k))
+    guard = _output_guard("stiffness_map()", g, max_output_bytes)
+    fields, diag = _lay_out(_evaluate(g, "stiffness", k, chunk_size, progress, 4, guard), g)
+    translational, rotational, direction, matrix, displacement = fields
+    return StiffnessMap(
+        *_axes(g),
+        jnp.all(diag.reachable, axis=-1),
+        translational,
+        rotational,
+        direction,
+        matrix,
+        None if wrench is None else displacement,
+        diag,
+        jnp.asarray(g.tols),
+    )
