@@ -1,12 +1,14 @@
 """``prr3jax loadmap``: every joint load over an x-y grid of poses at given orientations, the
 peak-load heatmaps and where the peaks occur; with ``--force-limit``, the payload-capacity and
-acceleration-capability maps too.
+acceleration-capability maps too; with ``--stiffness``, the stiffness map (and the deflection under
+``--wrench``).
 """
 
 from __future__ import annotations
 
 import math
 import os
+from typing import NamedTuple
 
 import numpy as np
 
@@ -18,7 +20,15 @@ from .files import write_atomically
 from .formats import run_record, write_run_json
 from .options import EXIT_OK, add_output_options, command_argv, int_at_least, numbers_option, robot_params
 
-__all__ = ["MAX_GRID", "add_loadmap_parser", "run_loadmap", "CapabilityOutputs", "capability_maps"]
+__all__ = [
+    "MAX_GRID",
+    "add_loadmap_parser",
+    "run_loadmap",
+    "CapabilityOutputs",
+    "capability_maps",
+    "StiffnessOutputs",
+    "stiffness_maps",
+]
 
 #: Upper limit of the points along one axis of a load map (the map's size is checked as well).
 MAX_GRID = 100_000
@@ -99,6 +109,18 @@ def add_loadmap_parser(subparsers) -> None:
     )
     add_capability_options(parser)
     parser.add_argument(
+        "--wrench",
+        metavar="FX,FY,MZ",
+        help="external wrench on the platform at G at every pose, N and N m (base frame): in the loads, "
+        "the capability maps and the deflection of --stiffness (default: none)",
+    )
+    parser.add_argument(
+        "--stiffness",
+        metavar="KA,KR",
+        help="actuator and rod stiffness in N/m: adds the stiffness map (stiffness.png; arrays stiffness_* "
+        "in loadmap.npz), at the balance under --wrench if given (with the deflection), else unloaded",
+    )
+    parser.add_argument(
         "--params", metavar="FILE.toml", help="TOML file overriding fields of the paper's robot (as simulate)"
     )
     add_output_options(parser, "prr3jax-loadmap", figures="the heatmaps")
@@ -121,6 +143,13 @@ def _check_loadmap_args(args) -> None:
     if not all(math.isfinite(v) for v in args.home):
         raise UserError(f"--home: expected finite X Y in m, got {args.home}")
     check_capability_options(args)
+    if args.wrench is not None:
+        args.wrench = numbers_option("--wrench", args.wrench, (3,), "FX,FY,MZ")
+    if args.stiffness is not None:
+        k = numbers_option("--stiffness", args.stiffness, (2,), "KA,KR")
+        if min(k) <= 0:
+            raise UserError(f"--stiffness: expected spring rates > 0 N/m, got {args.stiffness!r}")
+        args.stiffness = k
 
 
 def run_loadmap(args) -> int:
@@ -132,7 +161,7 @@ def run_loadmap(args) -> int:
     x, y = np.linspace(xmin, xmax, args.grid[0]), np.linspace(ymin, ymax, args.grid[1])
     phi = np.radians(args.phi)
     try:
-        result = workspace.load_map(params, x, y, phi, acc=args.acc, margin=args.margin)
+        result = workspace.load_map(params, x, y, phi, acc=args.acc, wrench=args.wrench, margin=args.margin)
     except ValueError as exc:  # a grid too large for a full map
         raise UserError(f"--grid/--phi: {exc}") from exc
     over = "all" if args.whole_grid else "usable"
@@ -156,6 +185,8 @@ def run_loadmap(args) -> int:
 
     capability = capability_maps(args, params, x, y, phi, peaks)
     arrays.update(capability.arrays)
+    stiffness = stiffness_maps(args, params, x, y, phi, peaks)
+    arrays.update(stiffness.arrays)
 
     motion_record = {
         "kind": "static" if args.acc is None else "constant platform acceleration",
@@ -170,14 +201,17 @@ def run_loadmap(args) -> int:
     }
     if capability.record:
         motion_record["capability"] = capability.record
-    units = {k: capability.units.get(k) or _loadmap_unit(k) for k in arrays}
-    record = run_record(command_argv(args), params, motion_record, units, file="loadmap.npz")
+    if stiffness.record:
+        motion_record["stiffness"] = stiffness.record
+    units = {k: capability.units.get(k) or stiffness.UNITS.get(k) or _loadmap_unit(k) for k in arrays}
+    wrench = None if args.wrench is None else {"value": list(args.wrench), "units": ["N", "N", "N m"], "at": "G"}
+    record = run_record(command_argv(args), params, motion_record, units, file="loadmap.npz", wrench=wrench)
 
     def write(staging):
         np.savez(staging / "loadmap.npz", **{k: np.asarray(v) for k, v in arrays.items()})
         write_run_json(record, staging)
         figures = plots.save_load_map_figures(peaks, staging, "png", args.dpi)
-        for stem, fig in capability.figures().items():
+        for stem, fig in {**capability.figures(), **stiffness.figures()}.items():
             fig.savefig(staging / f"{stem}.png", dpi=args.dpi, format="png")
             figures.append(staging / f"{stem}.png")
         return ["loadmap.npz", "run.json"] + [p.name for p in figures]
@@ -209,7 +243,7 @@ def run_loadmap(args) -> int:
             f"  peak {name:<16}{values[i, j]:12.4f} N at x = {x[i]:.4f} m, y = {y[j]:.4f} m, "
             f"phi = {np.degrees(at[i, j]):.2f} deg"
         )
-    for line in capability.summary:
+    for line in capability.summary + stiffness.summary:
         print(line)
     print(f"-> {os.path.relpath(paths[0].parent)}/ ({', '.join(p.name for p in paths)})")
     return EXIT_OK
@@ -326,6 +360,7 @@ def capability_maps(args, params, x, y, phi, peaks) -> CapabilityOutputs:
         force_limit=args.force_limit,
         payload_com=args.payload_com,
         acc=args.acc,
+        wrench=args.wrench,
         joint_force_limit=args.joint_force_limit,
         **tols,
     )
@@ -337,6 +372,7 @@ def capability_maps(args, params, x, y, phi, peaks) -> CapabilityOutputs:
         force_limit=args.force_limit,
         payload_mass=args.payload_mass,
         payload_com=args.payload_com,
+        wrench=args.wrench,
         **tols,
     )
     payload = np.asarray(cap.payload)
@@ -362,7 +398,7 @@ def capability_maps(args, params, x, y, phi, peaks) -> CapabilityOutputs:
         "joint_force_limit_N": args.joint_force_limit,
         "payload_com_m": list(args.payload_com),
         "payload_inertia_kg_m2": 0.0,
-        "capacity_at": "the map's acc" if args.acc is not None else "static (zero velocity and acceleration)",
+        "capacity_at": "the map's acc and wrench" if args.acc is not None or args.wrench is not None else "static (zero velocity and acceleration)",
         "acc_capability_payload_kg": args.payload_mass,
         "acc_capability_velocity": "rest",
         "acc_capability_length_m": float(np.asarray(params.platform_radius)),
@@ -399,3 +435,93 @@ def capability_maps(args, params, x, y, phi, peaks) -> CapabilityOutputs:
                 f"(max {np.nanmax(values):.4f} {unit}; over the valid grid, every orientation)"
             )
     return CapabilityOutputs(arrays, record, figures, summary)
+
+
+# -- loadmap --stiffness: the stiffness map -------------------------------------------------------
+
+
+class StiffnessOutputs(NamedTuple):
+    """What ``loadmap --stiffness`` adds: arrays, the run record, figures, lines."""
+
+    arrays: dict = {}
+    record: dict | None = None
+    figures: object = dict
+    summary: list = []
+    UNITS = {
+        "stiffness_translational": "N/m",
+        "stiffness_translational_over_phi": "N/m",
+        "stiffness_rotational": "N m/rad",
+        "stiffness_rotational_over_phi": "N m/rad",
+        "stiffness_softest_direction": "1 (unit vector, x >= 0)",
+        "stiffness_matrix": "N/m, N/rad; N m/m, N m/rad (rows Fx, Fy, Mz; columns x, y, phi)",
+        "stiffness_flags": "1 (bit flags, docs/conventions.md, Stiffness)",
+        "deflection": "m, m, rad",
+    }
+
+
+def stiffness_maps(args, params, x, y, phi, peaks) -> StiffnessOutputs:
+    """:func:`~prr3jax.stiffness_map` on the load map's grid (``--stiffness KA,KR``)."""
+    # here, not at import: keeps `prr3jax --help` quick
+    from ..analysis import maps as workspace
+    from ..analysis.stiffness import Stiffness
+
+    if args.stiffness is None:
+        return StiffnessOutputs()
+    ka, kr = args.stiffness
+    m = workspace.stiffness_map(params, x, y, phi, Stiffness(ka, kr), args.wrench, margin=args.margin, progress=False)
+    translational, rotational = np.asarray(m.translational), np.asarray(m.rotational)
+    over_phi = _nan_min(translational)
+    # the softest direction at the orientation where the translational stiffness is smallest
+    k = np.argmin(np.where(np.isnan(translational), np.inf, translational), axis=-1)
+    direction = np.take_along_axis(np.asarray(m.softest_direction), k[..., None, None], -2)[..., 0, :]
+    arrays = {
+        "stiffness_translational": translational,
+        "stiffness_translational_over_phi": over_phi,
+        "stiffness_rotational": rotational,
+        "stiffness_rotational_over_phi": _nan_min(rotational),
+        "stiffness_softest_direction": np.asarray(m.softest_direction),
+        "stiffness_matrix": np.asarray(m.matrix),
+        "stiffness_flags": np.asarray(m.diagnostics.flags),
+    }
+    if m.displacement is not None:
+        arrays["deflection"] = np.asarray(m.displacement)
+    record = {
+        "actuator_stiffness_N_per_m": ka,
+        "rod_stiffness_N_per_m": kr,
+        "at": "the balance under the map's wrench" if args.wrench is not None else "unloaded",
+    }
+    loaded = f"under wrench {tuple(args.wrench)}" if args.wrench is not None else "unloaded"
+
+    def figures():
+        return {
+            "stiffness": plots.stiffness_map_figure(
+                peaks,
+                over_phi,
+                arrays["stiffness_rotational_over_phi"],
+                direction,
+                title=f"Stiffness, $k_a$ = {ka:g} N/m, $k_r$ = {kr:g} N/m, {loaded}",
+            )
+        }
+
+    summary = []
+    for name, values, unit in (
+        ("transl. stiffness", over_phi, "N/m"),
+        ("rot. stiffness", arrays["stiffness_rotational_over_phi"], "N m/rad"),
+    ):
+        if np.any(np.isfinite(values)):
+            i, j = np.unravel_index(np.nanargmin(values), values.shape)
+            summary.append(
+                f"  min {name:<17}{values[i, j]:12.4g} {unit} at x = {x[i]:.4f} m, y = {y[j]:.4f} m "
+                f"(max {np.nanmax(values):.4g} {unit}; over the valid grid, every orientation)"
+            )
+    if m.displacement is not None:
+        moved = np.hypot(arrays["deflection"][..., 0], arrays["deflection"][..., 1])
+        if np.any(np.isfinite(moved)):
+            summary.append(f"  max deflection of G    {np.nanmax(moved):12.4g} m under the wrench")
+    return StiffnessOutputs(arrays, record, figures, summary)
+
+
+def _nan_min(values):
+    """Minimum over the orientations (last axis), NaN where none is valid."""
+    filled = np.where(np.isnan(values), np.inf, values)
+    return np.where(np.all(np.isnan(values), axis=-1), np.nan, filled.min(axis=-1))

@@ -616,6 +616,33 @@ def acceleration_map_figure(
     return fig
 
 
+def stiffness_map_figure(
+    peaks: PeakMap, translational, rotational, direction, *, title: str = "Stiffness", arrows: int = 12
+) -> Figure:
+    """Two heatmaps over the workspace: the translational stiffness [N/m] (``translational`` (nx,
+    ny), the minimum over the orientations) with its softest direction (``direction`` (nx, ny, 2),
+    at that orientation) as arrows on a coarse subgrid of about ``arrows`` per axis, and the
+    rotational stiffness [N m/rad] (``rotational`` (nx, ny))."""
+    fig = Figure(figsize=(13, 6.2), layout="constrained")
+    ax, bx = fig.subplots(1, 2, sharex=True, sharey=True)
+    translational, rotational = np.asarray(translational), np.asarray(rotational)
+    mesh = plot_load_map(ax, peaks, translational, label="translational stiffness, softest direction", unit="N/m")
+    fig.colorbar(mesh, ax=ax, label="stiffness [N/m]", shrink=0.8)
+    x, y, direction = np.asarray(peaks.x), np.asarray(peaks.y), np.asarray(direction)
+    si, sj = max(1, x.size // arrows), max(1, y.size // arrows)
+    gx, gy = np.meshgrid(x[::si], y[::sj], indexing="ij")
+    d = direction[::si, ::sj]
+    # a direction has no sense: the arrows are drawn both ways from the point
+    for sense in (1, -1):
+        ax.quiver(gx, gy, sense * d[..., 0], sense * d[..., 1], color="w", pivot="tail", scale=2 * arrows,
+                  width=0.003, headwidth=0, headlength=0, headaxislength=0)
+    mesh = plot_load_map(bx, peaks, rotational, label="rotational stiffness", unit="N m/rad")
+    fig.colorbar(mesh, ax=bx, label="stiffness [N m/rad]", shrink=0.8)
+    fig.suptitle(title)
+    _over_phi_title(fig, peaks)
+    return fig
+
+
 # -- tracking (prr3jax track, notebook 06) ---------------------------------------------------------
 
 

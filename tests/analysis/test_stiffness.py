@@ -8,6 +8,10 @@ wrench. The rigid geometry at the commanded pose comes from ``pj.platform_jacobi
 
 from __future__ import annotations
 
+import contextlib
+import io
+import json
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -16,6 +20,7 @@ from jax.test_util import check_grads
 from scipy import optimize
 
 import prr3jax as pj
+from prr3jax.cli.main import main
 
 PARAMS = pj.paper_params()
 RNG = np.random.default_rng(29)
@@ -389,3 +394,30 @@ def test_map_against_pointwise_calls():
     k0 = pj.stiffness_matrix(PARAMS, poses, k, serial_tol=0.1, parallel_tol=0.1)
     np.testing.assert_allclose(unloaded.matrix, k0, rtol=1e-9, atol=1e-6)
     assert unloaded.usable_region().sum() > 0
+
+
+def test_loadmap_command_writes_the_stiffness_map(tmp_path):
+    out = tmp_path / "map"
+    argv = ["loadmap", "--grid", "5", "4", "--extent", "-0.12", "0.12", "-0.1", "0.14", "--phi", "0", "10"]
+    argv += ["--margin", "0.1", "--stiffness", "2e6,8e7", "--wrench", "0,-19.62,0", "--out", str(out), "--dpi", "40"]
+    assert main(argv) == 0
+    data = np.load(out / "loadmap.npz")
+    record = json.loads((out / "run.json").read_text())
+    m = pj.stiffness_map(
+        PARAMS, data["x"], data["y"], data["phi"], pj.Stiffness(2e6, 8e7), [0, -19.62, 0], margin=0.1
+    )
+    np.testing.assert_array_equal(data["stiffness_translational"], m.translational)
+    np.testing.assert_array_equal(data["deflection"], m.displacement)
+    assert record["columns"]["stiffness_translational"] == "N/m"
+    assert record["columns"]["stiffness_rotational"] == "N m/rad"
+    assert record["wrench"]["value"] == [0.0, -19.62, 0.0]
+    assert (out / "stiffness.png").stat().st_size > 0
+    # the wrench is in the loads too
+    loads = pj.load_map(PARAMS, data["x"], data["y"], data["phi"], wrench=[0, -19.62, 0], margin=0.1).loads
+    np.testing.assert_array_equal(data["actuator"], loads.actuator)
+    for bad, words in (("--stiffness=0,1e7", "--stiffness: expected spring rates > 0"), ("--wrench=1,2", "--wrench: expected FX,FY,MZ")):
+        err = io.StringIO()
+        with contextlib.redirect_stderr(err):
+            assert main(["loadmap", bad, "--out", str(tmp_path / "bad")]) == 2
+        assert words in err.getvalue()
+        assert not (tmp_path / "bad").exists()
