@@ -1044,15 +1044,15 @@ class StiffnessMap(NamedTuple):
         return usable_region(self.usable(), self.x, self.y, home)
 
 
-def _stiffness(params, pose, vel, extra, wrench, tols):
+def _stiffness(params, pose, vel, extra, wrench, tols, loaded=True):
     out, diag = deflection_with_diagnostics(
-        params, pose, wrench, extra, serial_tol=tols[0], parallel_tol=tols[1]
+        params, pose, wrench, extra, serial_tol=tols[0], parallel_tol=tols[1], loaded=loaded
     )
     translational, direction, rotational = softest(out.stiffness)
     return (translational, rotational, direction, out.stiffness, out.displacement), diag
 
 
-_KERNELS.update(stiffness=_stiffness)
+_KERNELS.update(stiffness=_stiffness, unloaded_stiffness=functools.partial(_stiffness, loaded=False))
 
 
 def stiffness_map(
@@ -1085,7 +1085,8 @@ def stiffness_map(
             raise ValueError(f"stiffness.{name}: expected a scalar or shape (3,) for a map, got {getattr(k, name).shape}")
     k = Stiffness(*(np.asarray(v, g.x.dtype) for v in k))
     guard = _output_guard("stiffness_map()", g, max_output_bytes)
-    fields, diag = _lay_out(_evaluate(g, "stiffness", k, chunk_size, progress, 4, guard), g)
+    kind = "unloaded_stiffness" if wrench is None else "stiffness"
+    fields, diag = _lay_out(_evaluate(g, kind, k, chunk_size, progress, 4, guard), g)
     translational, rotational, direction, matrix, displacement = fields
     return StiffnessMap(
         *_axes(g),

@@ -66,8 +66,9 @@ NEWTON_ITERATIONS = 40
 #: "Near X0": the balance moves G and the platform's vertices (``r dphi``) by at most this fraction
 #: of the shortest rod; one farther away is another configuration of the robot, not its deflection.
 NEAR = 0.25
-#: Newton stops when its step (lengths, and ``r dphi``) is below this many ``eps`` of the robot's size.
-STEP_TOL_FACTOR = 16.0
+#: Newton stops when the residual forces (moments over ``r``) are within this many ``eps`` of
+#: ``(max k_r + max k_a) * size + max |W|``, the rounding of the tensions (``size = l0 + r + max(l1 + l2)``).
+RESIDUAL_TOL_FACTOR = 16.0
 
 
 class Stiffness(NamedTuple):
@@ -226,25 +227,76 @@ def _schur(h):
     return h[:3, :3] - (h_xs / jnp.diagonal(h[3:, 3:])) @ h_xs.T
 
 
-def _newton(params, k, s0, wrench, z0):
+def _adjugate3(m):
+    """The adjugate of 3x3 matrices ``(..., 3, 3)`` (``m adj(m) = det(m) I``), in closed form: XLA
+    on a CPU runs small batched LAPACK calls one matrix at a time."""
+    c = [[None] * 3 for _ in range(3)]
+    for i in range(3):
+        for j in range(3):
+            a, b = [r for r in range(3) if r != i], [q for q in range(3) if q != j]
+            minor = m[..., a[0], b[0]] * m[..., a[1], b[1]] - m[..., a[0], b[1]] * m[..., a[1], b[0]]
+            c[j][i] = (-1) ** (i + j) * minor  # transposed cofactor
+    return jnp.stack([jnp.stack(row, -1) for row in c], -2)
+
+
+def _inv3(m):
+    adj = _adjugate3(m)
+    det = jnp.sum(m[..., 0, :] * adj[..., :, 0], -1)
+    return adj / det[..., None, None]
+
+
+def _solve(h, r):
+    """``H^-1 r`` for the Hessian of :func:`_hessian` by its diagonal slider block: ``K dX = r_X -
+    H_Xs H_ss^-1 r_s``, then ``ds = H_ss^-1 (r_s - H_sX dX)``."""
+    h_xs, d = h[:3, 3:], jnp.diagonal(h[3:, 3:])
+    dx = _inv3(_schur(h)) @ (r[:3] - h_xs @ (r[3:] / d))
+    return jnp.concatenate([dx, (r[3:] - h_xs.T @ dx) / d])
+
+
+def _positive_definite(h):
+    """Whether ``H`` is positive definite, beyond rounding: its diagonal slider block positive and
+    the leading minors of ``K`` scaled by its diagonal above ``64 eps`` (Sylvester's criterion)."""
+    floor = 64 * jnp.finfo(h.dtype).eps
+    k = _schur(h)
+    diag = jnp.diagonal(k)
+    scale = 1.0 / jnp.sqrt(jnp.abs(diag))
+    ks = k * scale[:, None] * scale[None, :]
+    minor2 = ks[0, 0] * ks[1, 1] - ks[0, 1] * ks[1, 0]
+    det = jnp.sum(ks[0, :] * _adjugate3(ks)[:, 0])
+    return (
+        jnp.all(jnp.diagonal(h[3:, 3:]) > 0) & jnp.all(diag > 0) & (minor2 > floor) & (det > floor)
+    )
+
+
+def _newton(params, k, s0, wrench, z0, active):
     """Newton's method on :func:`_balance` with the Hessian of :func:`_hessian`, from ``z0``, until
-    the step is at rounding level; returns the state and its last step, NaN where it did not
-    converge (a float: ``custom_root`` gives its auxiliary output a tangent)."""
-    scale = jnp.asarray([1.0, 1.0, params.platform_radius, 1.0, 1.0, 1.0])
+    the residual is at rounding level (:data:`RESIDUAL_TOL_FACTOR`); returns the state and its
+    residual, NaN where it did not converge (a float: ``custom_root`` gives its auxiliary output
+    a tangent). A pose not ``active`` (flagged) takes no step, so that under ``vmap`` it does not
+    hold the others back."""
     size = params.base_radius + params.platform_radius + jnp.max(params.rod_length + params.slider_length)
-    tol = STEP_TOL_FACTOR * jnp.finfo(z0.dtype).eps * size
+    # T = k_r (L - l2) keeps L's rounding, eps L, times k_r; each balance sums a few such terms
+    floor = RESIDUAL_TOL_FACTOR * jnp.finfo(z0.dtype).eps * (
+        (jnp.max(k.rod) + jnp.max(k.actuator)) * size + jnp.max(jnp.abs(wrench))
+    )
+    scale = jnp.concatenate([jnp.ones(2), params.platform_radius[None] ** -1, jnp.ones(3)])
+
+    def size_of(r):  # moments per platform radius: forces
+        return jnp.max(jnp.abs(r * scale))
 
     def body(carry):
-        z, _, i = carry
-        dz = jnp.linalg.solve(_hessian(params, k, z), _balance(params, k, s0, wrench, z))
-        return z - dz, jnp.max(jnp.abs(dz * scale)), i + 1
+        z, r, i = carry
+        z = z - _solve(_hessian(params, k, z), r)
+        return z, _balance(params, k, s0, wrench, z), i + 1
 
     def going(carry):
-        _, step, i = carry
-        return (i < NEWTON_ITERATIONS) & (step > tol)  # a NaN step stops
+        _, r, i = carry
+        return (i < NEWTON_ITERATIONS) & (size_of(r) > floor)  # a NaN residual stops
 
-    z, step, _ = jax.lax.while_loop(going, body, (z0, jnp.asarray(jnp.inf, z0.dtype), 0))
-    return z, jnp.where(step <= tol, step, jnp.nan)
+    r0 = jnp.where(active, _balance(params, k, s0, wrench, z0), 0.0)
+    z, r, _ = jax.lax.while_loop(going, body, (z0, r0, 0))
+    residual = size_of(r)
+    return z, jnp.where(residual <= floor, residual, jnp.nan)
 
 
 def _tangent_solve(g, y):
@@ -263,9 +315,9 @@ def _one(params, pose, wrench, k, serial_tol, parallel_tol, loaded: bool):
     if loaded:
 
         def solve(f, z):
-            return _newton(params, k, safe_s0, wrench, z)
+            return _newton(params, k, safe_s0, wrench, z, ok)
 
-        z, last_step = jax.lax.custom_root(
+        z, residual = jax.lax.custom_root(
             lambda z: _balance(params, k, safe_s0, wrench, z), z0, solve, _tangent_solve, has_aux=True
         )
         # the same working mode as the commanded pose: no rod snapped through its guide
@@ -273,16 +325,13 @@ def _one(params, pose, wrench, k, serial_tol, parallel_tol, loaded: bool):
         same_mode = jnp.all(jnp.sign(jnp.sum(g.e * g.u, -1)) == jnp.asarray(params.working_modes, z.dtype))
         moved = jnp.abs((z[:3] - z0[:3]) * jnp.asarray([1.0, 1.0, 1.0]).at[2].set(params.platform_radius))
         near = jnp.max(moved) <= NEAR * jnp.min(params.rod_length)
-        found = ~jnp.isnan(jax.lax.stop_gradient(last_step)) & same_mode & near & jnp.all(jnp.isfinite(z))
+        found = ~jnp.isnan(jax.lax.stop_gradient(residual)) & same_mode & near & jnp.all(jnp.isfinite(z))
         flags = flags | jnp.where(ok & ~found, FLAG_NO_EQUILIBRIUM, 0)
     else:
         z = z0
     h = _hessian(params, k, z)
-    # a stable balance is a minimum of U - W.X: H positive definite (scaled, so the rotation's
-    # units do not matter)
-    d = 1.0 / jnp.sqrt(jnp.abs(jnp.diagonal(h)))
-    lowest = jnp.linalg.eigvalsh(h * d[:, None] * d[None, :])[0]
-    unstable = ~(lowest > 64 * jnp.finfo(h.dtype).eps)
+    # a stable balance is a minimum of U - W.X: H positive definite
+    unstable = ~_positive_definite(h)
     flags = flags | jnp.where((flags == 0) & unstable, FLAG_UNSTABLE, 0)
     g = _legs(params, z[:3], z[3:])
     tension = k.rod * (g.length - params.rod_length)
@@ -363,9 +412,12 @@ def stiffness_matrix(
 def softest(k):
     """From ``K`` (..., 3, 3): the translational stiffness (the smallest eigenvalue of the inverse
     of the compliance's translational block, N/m), its direction (..., 2) (unit, ``x >= 0``), and
-    the rotational stiffness ``1 / C_phiphi`` (N m/rad), ``C = K^-1``."""
-    c = jnp.linalg.inv(k)
-    values, vectors = jnp.linalg.eigh(jnp.linalg.inv(c[..., :2, :2]))
-    direction = vectors[..., :, 0]
+    the rotational stiffness ``1 / C_phiphi`` (N m/rad), ``C = K^-1``; in closed form."""
+    c = _inv3(k)
+    a, b, d = c[..., 0, 0], c[..., 0, 1], c[..., 1, 1]
+    # the softest direction is the compliance block's largest eigenvector, at angle theta
+    theta = 0.5 * jnp.arctan2(2 * b, a - d)
+    largest = 0.5 * (a + d) + jnp.sqrt(0.25 * (a - d) ** 2 + b * b)
+    direction = jnp.stack([jnp.cos(theta), jnp.sin(theta)], -1)
     sign = jnp.where(direction[..., :1] < 0, -1.0, 1.0)
-    return values[..., 0], direction * sign, 1.0 / c[..., 2, 2]
+    return 1.0 / largest, direction * sign, 1.0 / c[..., 2, 2]
