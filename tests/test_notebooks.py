@@ -28,6 +28,7 @@ def test_there_are_notebooks():
         "04_own_robot.ipynb",
         "05_identification.ipynb",
         "06_forward_dynamics_and_control.ipynb",
+        "07_stiffness.ipynb",
     ]
 
 

@@ -74,14 +74,28 @@ from .capability import (
 )
 from .distributed import gather_shares, process_share, split_devices
 from .region import HOME, usable_region
-from .stiffness import FLAG_NO_EQUILIBRIUM, FLAG_UNSTABLE, Stiffness, check_stiffness, deflection_with_diagnostics, softest
+from .stiffness import (
+    FLAG_NO_EQUILIBRIUM,
+    FLAG_UNSTABLE,
+    Stiffness,
+    check_stiffness,
+    deflection_with_diagnostics,
+    softest,
+)
 
 __all__ = ["LoadMap", "PeakMap", "Envelope", "REGIONS", "load_map", "peak_map", "dynamic_envelope"]
 
 #: What the peaks are taken over: ``"usable"`` (the default), the usable region that holds the
 #: home pose (:func:`~prr3jax.usable_region`); ``"all"``, every usable pose of the grid.
 REGIONS = ("usable", "all")
-__all__ += ["CapacityMap", "AccelerationMap", "capacity_map", "acceleration_map", "StiffnessMap", "stiffness_map"]
+__all__ += [
+    "CapacityMap",
+    "AccelerationMap",
+    "capacity_map",
+    "acceleration_map",
+    "StiffnessMap",
+    "stiffness_map",
+]
 
 #: Working memory per pose of a compiled chunk (float64, XLA temporaries included): about 560 B
 #: measured with ``compiled.memory_analysis()`` (900 B for a 16-direction envelope), doubled.
@@ -1082,7 +1096,9 @@ def stiffness_map(
     k = check_stiffness(stiffness)
     for name in Stiffness._fields:
         if getattr(k, name).shape != (3,):
-            raise ValueError(f"stiffness.{name}: expected a scalar or shape (3,) for a map, got {getattr(k, name).shape}")
+            raise ValueError(
+                f"stiffness.{name}: expected a scalar or shape (3,) for a map, got {getattr(k, name).shape}"
+            )
     k = Stiffness(*(np.asarray(v, g.x.dtype) for v in k))
     guard = _output_guard("stiffness_map()", g, max_output_bytes)
     kind = "unloaded_stiffness" if wrench is None else "stiffness"

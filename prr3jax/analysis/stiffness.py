@@ -153,7 +153,9 @@ def rod_stiffness(params: RobotParams, youngs_modulus, diameter, wall=None) -> j
     else:
         w = _positive("wall", wall, "a wall thickness > 0 [m]")
         if _is_concrete(w) and _is_concrete(d) and np.any(2 * np.asarray(w) > np.asarray(d)):
-            raise ValueError(f"wall: a tube wall of {np.asarray(w)} m is over half its diameter {np.asarray(d)} m")
+            raise ValueError(
+                f"wall: a tube wall of {np.asarray(w)} m is over half its diameter {np.asarray(d)} m"
+            )
         inner = d - 2 * w
         area = math.pi * (d * d - inner * inner) / 4
     return e * area / params.rod_length
@@ -263,9 +265,7 @@ def _positive_definite(h):
     ks = k * scale[:, None] * scale[None, :]
     minor2 = ks[0, 0] * ks[1, 1] - ks[0, 1] * ks[1, 0]
     det = jnp.sum(ks[0, :] * _adjugate3(ks)[:, 0])
-    return (
-        jnp.all(jnp.diagonal(h[3:, 3:]) > 0) & jnp.all(diag > 0) & (minor2 > floor) & (det > floor)
-    )
+    return jnp.all(jnp.diagonal(h[3:, 3:]) > 0) & jnp.all(diag > 0) & (minor2 > floor) & (det > floor)
 
 
 def _newton(params, k, s0, wrench, z0, active):
@@ -276,8 +276,10 @@ def _newton(params, k, s0, wrench, z0, active):
     hold the others back."""
     size = params.base_radius + params.platform_radius + jnp.max(params.rod_length + params.slider_length)
     # T = k_r (L - l2) keeps L's rounding, eps L, times k_r; each balance sums a few such terms
-    floor = RESIDUAL_TOL_FACTOR * jnp.finfo(z0.dtype).eps * (
-        (jnp.max(k.rod) + jnp.max(k.actuator)) * size + jnp.max(jnp.abs(wrench))
+    floor = (
+        RESIDUAL_TOL_FACTOR
+        * jnp.finfo(z0.dtype).eps
+        * ((jnp.max(k.rod) + jnp.max(k.actuator)) * size + jnp.max(jnp.abs(wrench)))
     )
     scale = jnp.concatenate([jnp.ones(2), params.platform_radius[None] ** -1, jnp.ones(3)])
 
@@ -365,10 +367,10 @@ def deflection_with_diagnostics(
     batch = check_batch_shapes("pose", pose.shape[:-1], "wrench", wrench.shape[:-1])
     batch = check_batch_shapes("params (a stack of designs)", design, "pose and wrench", batch)
     for name in Stiffness._fields:
-        batch = check_batch_shapes(f"stiffness.{name}", getattr(stiffness, name).shape[:-1], "the poses", batch)
-    one = functools.partial(
-        _one, serial_tol=serial_tol, parallel_tol=parallel_tol, loaded=loaded
-    )
+        batch = check_batch_shapes(
+            f"stiffness.{name}", getattr(stiffness, name).shape[:-1], "the poses", batch
+        )
+    one = functools.partial(_one, serial_tol=serial_tol, parallel_tol=parallel_tol, loaded=loaded)
     if not batch:
         return one(params, pose, wrench, stiffness)
     count = math.prod(batch)
@@ -382,8 +384,14 @@ def deflection_with_diagnostics(
 _CHECKS = dict(params=check_params, pose=functools.partial(check_vector3, "pose"), stiffness=check_stiffness)
 
 
-@entry(static_argnames=("serial_tol", "parallel_tol"), wrench=functools.partial(check_vector3, "wrench"), **_CHECKS)
-def deflection(params: RobotParams, pose, wrench, stiffness: Stiffness, *, serial_tol=None, parallel_tol=None) -> Deflection:
+@entry(
+    static_argnames=("serial_tol", "parallel_tol"),
+    wrench=functools.partial(check_vector3, "wrench"),
+    **_CHECKS,
+)
+def deflection(
+    params: RobotParams, pose, wrench, stiffness: Stiffness, *, serial_tol=None, parallel_tol=None
+) -> Deflection:
     """How far the platform gives under the static wrench ``W = (Fx, Fy, Mz about G)`` [N, N m]
     at the commanded pose ``X0`` (docs/conventions.md, Stiffness): the exact balance of the springs
     ``stiffness`` (:class:`Stiffness`) by Newton's method to rounding level, batched over ``pose``,
@@ -404,7 +412,13 @@ def stiffness_matrix(
     (``wrench`` None: unloaded, ``sum_i k_eff,i j_i j_i^T``) or at the balance under ``wrench``
     (:func:`deflection`); NaN at flagged poses. Symmetric: ``W`` is the gradient of the energy."""
     out = deflection_with_diagnostics(
-        params, pose, wrench, stiffness, serial_tol=serial_tol, parallel_tol=parallel_tol, loaded=wrench is not None
+        params,
+        pose,
+        wrench,
+        stiffness,
+        serial_tol=serial_tol,
+        parallel_tol=parallel_tol,
+        loaded=wrench is not None,
     )[0]
     return out.stiffness
 

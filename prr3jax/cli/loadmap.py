@@ -204,7 +204,9 @@ def run_loadmap(args) -> int:
     if stiffness.record:
         motion_record["stiffness"] = stiffness.record
     units = {k: capability.units.get(k) or stiffness.UNITS.get(k) or _loadmap_unit(k) for k in arrays}
-    wrench = None if args.wrench is None else {"value": list(args.wrench), "units": ["N", "N", "N m"], "at": "G"}
+    wrench = (
+        None if args.wrench is None else {"value": list(args.wrench), "units": ["N", "N", "N m"], "at": "G"}
+    )
     record = run_record(command_argv(args), params, motion_record, units, file="loadmap.npz", wrench=wrench)
 
     def write(staging):
@@ -398,7 +400,9 @@ def capability_maps(args, params, x, y, phi, peaks) -> CapabilityOutputs:
         "joint_force_limit_N": args.joint_force_limit,
         "payload_com_m": list(args.payload_com),
         "payload_inertia_kg_m2": 0.0,
-        "capacity_at": "the map's acc and wrench" if args.acc is not None or args.wrench is not None else "static (zero velocity and acceleration)",
+        "capacity_at": "the map's acc and wrench"
+        if args.acc is not None or args.wrench is not None
+        else "static (zero velocity and acceleration)",
         "acc_capability_payload_kg": args.payload_mass,
         "acc_capability_velocity": "rest",
         "acc_capability_length_m": float(np.asarray(params.platform_radius)),
@@ -468,7 +472,9 @@ def stiffness_maps(args, params, x, y, phi, peaks) -> StiffnessOutputs:
     if args.stiffness is None:
         return StiffnessOutputs()
     ka, kr = args.stiffness
-    m = workspace.stiffness_map(params, x, y, phi, Stiffness(ka, kr), args.wrench, margin=args.margin, progress=False)
+    m = workspace.stiffness_map(
+        params, x, y, phi, Stiffness(ka, kr), args.wrench, margin=args.margin, progress=False
+    )
     translational, rotational = np.asarray(m.translational), np.asarray(m.rotational)
     over_phi = _nan_min(translational)
     # the softest direction at the orientation where the translational stiffness is smallest

@@ -626,7 +626,9 @@ def stiffness_map_figure(
     fig = Figure(figsize=(13, 6.2), layout="constrained")
     ax, bx = fig.subplots(1, 2, sharex=True, sharey=True)
     translational, rotational = np.asarray(translational), np.asarray(rotational)
-    mesh = plot_load_map(ax, peaks, translational, label="translational stiffness, softest direction", unit="N/m")
+    mesh = plot_load_map(
+        ax, peaks, translational, label="translational stiffness, softest direction", unit="N/m"
+    )
     fig.colorbar(mesh, ax=ax, label="stiffness [N/m]", shrink=0.8)
     x, y, direction = np.asarray(peaks.x), np.asarray(peaks.y), np.asarray(direction)
     si, sj = max(1, x.size // arrows), max(1, y.size // arrows)
@@ -634,8 +636,19 @@ def stiffness_map_figure(
     d = direction[::si, ::sj]
     # a direction has no sense: the arrows are drawn both ways from the point
     for sense in (1, -1):
-        ax.quiver(gx, gy, sense * d[..., 0], sense * d[..., 1], color="w", pivot="tail", scale=2 * arrows,
-                  width=0.003, headwidth=0, headlength=0, headaxislength=0)
+        ax.quiver(
+            gx,
+            gy,
+            sense * d[..., 0],
+            sense * d[..., 1],
+            color="w",
+            pivot="tail",
+            scale=2 * arrows,
+            width=0.003,
+            headwidth=0,
+            headlength=0,
+            headaxislength=0,
+        )
     mesh = plot_load_map(bx, peaks, rotational, label="rotational stiffness", unit="N m/rad")
     fig.colorbar(mesh, ax=bx, label="stiffness [N m/rad]", shrink=0.8)
     fig.suptitle(title)

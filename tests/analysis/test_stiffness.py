@@ -49,7 +49,11 @@ def _cases(modes, n=4):
         p = _design(RNG, modes)
         pose = np.array([*RNG.uniform(-0.04, 0.04, 2), RNG.uniform(-0.15, 0.15)])
         d = pj.diagnostics(p, pose)
-        if np.all(np.asarray(d.flags) == 0) and np.min(np.asarray(d.serial_margin)) > 0.2 and float(d.parallel_margin) > 0.2:
+        if (
+            np.all(np.asarray(d.flags) == 0)
+            and np.min(np.asarray(d.serial_margin)) > 0.2
+            and float(d.parallel_margin) > 0.2
+        ):
             designs.append(p)
             poses.append(pose)
     k = pj.Stiffness(10 ** RNG.uniform(5, 7, (n, 3)), 10 ** RNG.uniform(6, 8, (n, 3)))
@@ -106,7 +110,12 @@ def _wrench(q, ka, kr, s0, X):
 
 def _floor(q, kr):
     """The rounding floor of a wrench [N]: ``T = k_r (L - l2)`` loses ``eps L`` to cancellation."""
-    return 8 * np.finfo(float).eps * np.max(kr) * (q["base_radius"] + q["platform_radius"] + q["rod_length"].max())
+    return (
+        8
+        * np.finfo(float).eps
+        * np.max(kr)
+        * (q["base_radius"] + q["platform_radius"] + q["rod_length"].max())
+    )
 
 
 def _reference(p, pose, ka, kr, wrench, start=(0.0, 0.0, 0.0)):
@@ -129,7 +138,10 @@ def _energy(z, p, pose, ka, kr, wrench):
     """``U - W . X`` at ``z = (X, s)`` (jax.numpy, for autodiff), ``s0`` the rigid sliders."""
     s0 = pj.inverse_kinematics(p, pose).lam
     u = jnp.stack([jnp.cos(p.guide_angles), jnp.sin(p.guide_angles)], -1)
-    a2 = p.base_radius * jnp.stack([jnp.cos(p.base_angles), jnp.sin(p.base_angles)], -1) + (z[3:] + p.slider_length)[:, None] * u
+    a2 = (
+        p.base_radius * jnp.stack([jnp.cos(p.base_angles), jnp.sin(p.base_angles)], -1)
+        + (z[3:] + p.slider_length)[:, None] * u
+    )
     ang = z[2] + p.platform_angles
     a3 = z[:2] + p.platform_radius * jnp.stack([jnp.cos(ang), jnp.sin(ang)], -1)
     stretch = jnp.linalg.norm(a3 - a2, axis=-1) - p.rod_length
@@ -226,16 +238,24 @@ def test_small_wrench_limit_and_the_rigid_loads():
     d = pj.deflection(PARAMS, pose, eps[:, None] * w, k)
     k0 = np.asarray(pj.stiffness_matrix(PARAMS, pose, k))
     linear = np.linalg.solve(k0, w)
-    errors = [np.abs(np.asarray(d.displacement[i]) / eps[i] - linear).max() / np.abs(linear).max() for i in range(2)]
+    errors = [
+        np.abs(np.asarray(d.displacement[i]) / eps[i] - linear).max() / np.abs(linear).max() for i in range(2)
+    ]
     assert errors[0] < 1e-3 and 8 < errors[0] / errors[1] < 12
     zero = jnp.zeros((2, 3))
-    loads = pj.inverse_dynamics(PARAMS, pj.PlatformMotion(jnp.stack([pose, pose]), zero, zero), wrench=jnp.stack([w, 0 * w]))
+    loads = pj.inverse_dynamics(
+        PARAMS, pj.PlatformMotion(jnp.stack([pose, pose]), zero, zero), wrench=jnp.stack([w, 0 * w])
+    )
     rigid = np.asarray(loads.actuator[0] - loads.actuator[1])
-    np.testing.assert_allclose(np.asarray(d.actuator_force[1]) / eps[1], rigid, rtol=3e-5 * 10, atol=3e-5 * np.abs(rigid).max())
+    np.testing.assert_allclose(
+        np.asarray(d.actuator_force[1]) / eps[1], rigid, rtol=3e-5 * 10, atol=3e-5 * np.abs(rigid).max()
+    )
     # the rod's force on the platform at A3 is -T e
     jp, _ = pj.platform_jacobian(PARAMS, pose)
     rod = -np.asarray(loads.rod_platform[0] - loads.rod_platform[1])
-    np.testing.assert_allclose(np.asarray(d.rod_tension[1]) / eps[1], np.sum(rod * np.asarray(jp)[:, :2], -1), rtol=1e-3)
+    np.testing.assert_allclose(
+        np.asarray(d.rod_tension[1]) / eps[1], np.sum(rod * np.asarray(jp)[:, :2], -1), rtol=1e-3
+    )
 
 
 def test_geometric_term_stiffens_under_tension_and_softens_under_compression():
@@ -294,7 +314,7 @@ def test_gradients_by_the_implicit_function_theorem(kind):
 def test_batched_equals_one_by_one_and_vmap(case):
     designs, poses, k, wrench, d, _ = case
     for n in (0, 2):
-        one = pj.deflection(designs[n], poses[n], wrench[n], jax.tree.map(lambda a: a[n], k))
+        one = pj.deflection(designs[n], poses[n], wrench[n], jax.tree.map(lambda a, n=n: a[n], k))
         for a, b in zip(one, d, strict=True):
             np.testing.assert_allclose(a, b[n], rtol=1e-13, atol=1e-13 * np.nanmax(np.abs(b[n])))
     mapped = jax.vmap(pj.deflection)(_stack(designs), jnp.asarray(poses), jnp.asarray(wrench), k)
@@ -319,7 +339,9 @@ def test_flags_of_the_failure_cases():
         ([0.0, 0.0, -2.0954], [10.0, 0, 0], soft),  # parallel margin 0.004
     ]
     poses, wrenches = (np.array([c[i] for c in cases], float) for i in (0, 1))
-    k = pj.Stiffness(*(np.stack([np.broadcast_to(getattr(c[2], f), (3,)) for c in cases]) for f in ("actuator", "rod")))
+    k = pj.Stiffness(
+        *(np.stack([np.broadcast_to(getattr(c[2], f), (3,)) for c in cases]) for f in ("actuator", "rod"))
+    )
     d = pj.deflection(PARAMS, poses, wrenches, k, parallel_tol=0.01)
     flags = np.asarray(d.flags)
     assert np.all(flags[0] == 0)
@@ -333,7 +355,10 @@ def test_flags_of_the_failure_cases():
     # start near it: the reduced reference does not converge there), is a saddle
     z = _stationary(PARAMS, near_serial, 1e3, 1e8, wrenches[2], start=(-0.01, 0.0, -0.07))
     assert np.abs(z[:2] - near_serial[:2]).max() < 0.02 and abs(z[2]) < 0.1
-    assert np.linalg.eigvalsh(np.asarray(jax.hessian(_energy)(z, PARAMS, near_serial, 1e3, 1e8, wrenches[2])))[0] < 0
+    assert (
+        np.linalg.eigvalsh(np.asarray(jax.hessian(_energy)(z, PARAMS, near_serial, 1e3, 1e8, wrenches[2])))[0]
+        < 0
+    )
     assert np.all(np.asarray(pj.deflection(PARAMS, zero, [np.nan, 0, 0], soft).flags) & pj.FLAG_NONFINITE)
 
 
@@ -350,15 +375,47 @@ def test_rod_stiffness():
 @pytest.mark.parametrize(
     "call, error, words",
     [
-        (lambda: pj.deflection(PARAMS, np.zeros(3), np.zeros(3), (1e6, 1e7)), TypeError, "stiffness: expected prr3jax.Stiffness"),
-        (lambda: pj.deflection(PARAMS, np.zeros(3), np.zeros(3), pj.Stiffness(1e6, -1.0)), ValueError, "stiffness.rod: expected a spring rate > 0"),
-        (lambda: pj.deflection(PARAMS, np.zeros(3), np.zeros(3), pj.Stiffness(np.ones(2), 1.0)), ValueError, "stiffness.actuator: expected a scalar or shape (..., 3)"),
-        (lambda: pj.deflection(PARAMS, np.zeros(3), np.zeros(2), pj.Stiffness(1.0, 1.0)), ValueError, "wrench: expected shape (..., 3)"),
-        (lambda: pj.deflection(PARAMS, np.zeros((2, 3)), np.zeros((3, 3)), pj.Stiffness(1.0, 1.0)), ValueError, "pose has batch shape (2,) and wrench"),
-        (lambda: pj.stiffness_matrix(PARAMS, np.zeros(2), pj.Stiffness(1.0, 1.0)), ValueError, "pose: expected shape (..., 3)"),
+        (
+            lambda: pj.deflection(PARAMS, np.zeros(3), np.zeros(3), (1e6, 1e7)),
+            TypeError,
+            "stiffness: expected prr3jax.Stiffness",
+        ),
+        (
+            lambda: pj.deflection(PARAMS, np.zeros(3), np.zeros(3), pj.Stiffness(1e6, -1.0)),
+            ValueError,
+            "stiffness.rod: expected a spring rate > 0",
+        ),
+        (
+            lambda: pj.deflection(PARAMS, np.zeros(3), np.zeros(3), pj.Stiffness(np.ones(2), 1.0)),
+            ValueError,
+            "stiffness.actuator: expected a scalar or shape (..., 3)",
+        ),
+        (
+            lambda: pj.deflection(PARAMS, np.zeros(3), np.zeros(2), pj.Stiffness(1.0, 1.0)),
+            ValueError,
+            "wrench: expected shape (..., 3)",
+        ),
+        (
+            lambda: pj.deflection(PARAMS, np.zeros((2, 3)), np.zeros((3, 3)), pj.Stiffness(1.0, 1.0)),
+            ValueError,
+            "pose has batch shape (2,) and wrench",
+        ),
+        (
+            lambda: pj.stiffness_matrix(PARAMS, np.zeros(2), pj.Stiffness(1.0, 1.0)),
+            ValueError,
+            "pose: expected shape (..., 3)",
+        ),
         (lambda: pj.rod_stiffness(PARAMS, 2e11, 0.01, wall=0.006), ValueError, "wall: a tube wall"),
-        (lambda: pj.rod_stiffness(PARAMS, 0.0, 0.01), ValueError, "youngs_modulus: expected a Young's modulus > 0"),
-        (lambda: pj.stiffness_map(PARAMS, [0.0], [0.0], [0.0], pj.Stiffness(np.ones((2, 3)), 1.0)), ValueError, "stiffness.actuator: expected a scalar or shape (3,) for a map"),
+        (
+            lambda: pj.rod_stiffness(PARAMS, 0.0, 0.01),
+            ValueError,
+            "youngs_modulus: expected a Young's modulus > 0",
+        ),
+        (
+            lambda: pj.stiffness_map(PARAMS, [0.0], [0.0], [0.0], pj.Stiffness(np.ones((2, 3)), 1.0)),
+            ValueError,
+            "stiffness.actuator: expected a scalar or shape (3,) for a map",
+        ),
     ],
 )
 def test_bad_input_is_named(call, error, words):
@@ -399,7 +456,18 @@ def test_map_against_pointwise_calls():
 def test_loadmap_command_writes_the_stiffness_map(tmp_path):
     out = tmp_path / "map"
     argv = ["loadmap", "--grid", "5", "4", "--extent", "-0.12", "0.12", "-0.1", "0.14", "--phi", "0", "10"]
-    argv += ["--margin", "0.1", "--stiffness", "2e6,8e7", "--wrench", "0,-19.62,0", "--out", str(out), "--dpi", "40"]
+    argv += [
+        "--margin",
+        "0.1",
+        "--stiffness",
+        "2e6,8e7",
+        "--wrench",
+        "0,-19.62,0",
+        "--out",
+        str(out),
+        "--dpi",
+        "40",
+    ]
     assert main(argv) == 0
     data = np.load(out / "loadmap.npz")
     record = json.loads((out / "run.json").read_text())
@@ -415,7 +483,10 @@ def test_loadmap_command_writes_the_stiffness_map(tmp_path):
     # the wrench is in the loads too
     loads = pj.load_map(PARAMS, data["x"], data["y"], data["phi"], wrench=[0, -19.62, 0], margin=0.1).loads
     np.testing.assert_array_equal(data["actuator"], loads.actuator)
-    for bad, words in (("--stiffness=0,1e7", "--stiffness: expected spring rates > 0"), ("--wrench=1,2", "--wrench: expected FX,FY,MZ")):
+    for bad, words in (
+        ("--stiffness=0,1e7", "--stiffness: expected spring rates > 0"),
+        ("--wrench=1,2", "--wrench: expected FX,FY,MZ"),
+    ):
         err = io.StringIO()
         with contextlib.redirect_stderr(err):
             assert main(["loadmap", bad, "--out", str(tmp_path / "bad")]) == 2
