@@ -127,6 +127,8 @@ _EXPORTS = {
         "sweep",
         "verify_design",
     ),
+    # cli: file formats other tools read
+    "cli.mjcf": ("MJCF_JOINTS", "MjcfState", "mjcf_state", "to_mjcf"),
 }
 
 _MODULE_OF = {name: module for module, names in _EXPORTS.items() for name in names}
