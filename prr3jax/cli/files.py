@@ -22,6 +22,7 @@ __all__ = [
     "OutputError",
     "read_toml",
     "write_atomically",
+    "write_file_atomically",
     "installed_outputs",
     "discard_staging",
     "current_umask",
@@ -81,6 +82,39 @@ def write_atomically(out: str | os.PathLike, write: Callable[[Path], Sequence[st
         shutil.rmtree(staging, ignore_errors=True)
 
 
+def write_file_atomically(path: str | os.PathLike, text: str) -> Path:
+    """Write one file whole or not at all: ``text`` goes to a temporary sibling of ``path``, which
+    then takes its place in one rename (SIGINT held back meanwhile); an earlier file keeps its
+    permissions, a new one gets the umask's. An ``OSError`` becomes :class:`OutputError`."""
+    path = Path(os.path.abspath(path))
+    if path.is_dir():
+        raise OutputError(f"cannot write to {path}: it is a directory, not a file")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, name = tempfile.mkstemp(prefix=f".{path.name}.tmp-", dir=path.parent)
+    except OSError as exc:
+        raise OutputError(f"cannot write to {path}: {_reason(exc)}") from exc
+    staging = Path(name)
+    _STAGING.add(staging)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as stream:
+            stream.write(text)
+        try:
+            mode = stat.S_IMODE(os.stat(path).st_mode)
+        except FileNotFoundError:
+            mode = 0o666 & ~current_umask()
+        os.chmod(staging, mode)
+        with _interrupts_held():
+            os.replace(staging, path)
+            _INSTALLED.append(path)
+        return path
+    except OSError as exc:
+        raise OutputError(f"cannot write to {path}: {_reason(exc)}") from exc
+    finally:
+        _STAGING.discard(staging)
+        staging.unlink(missing_ok=True)
+
+
 def _is_other_than_folder(out: Path) -> bool:
     """Whether ``out`` exists and is not a folder, from one ``stat``: another writer may be
     swapping ``out`` meanwhile (not locked here), and ``exists()`` then ``is_dir()`` could see it
@@ -91,21 +125,26 @@ def _is_other_than_folder(out: Path) -> bool:
         return False
 
 
-#: Output folders put in place by :func:`write_atomically` in this process, in order; and the
-#: staging folders of the writes under way (the command line removes them when interrupted).
+#: Outputs put in place by :func:`write_atomically` (folders) and :func:`write_file_atomically`
+#: (files) in this process, in order; and the staging folders and files of the writes under way
+#: (the command line removes them when interrupted).
 _INSTALLED: list[Path] = []
 _STAGING: set[Path] = set()
 
 
 def installed_outputs() -> tuple[Path, ...]:
-    """The output folders :func:`write_atomically` has completed in this process, in order."""
+    """The outputs (folders, files) put in place in this process, in order."""
     return tuple(_INSTALLED)
 
 
 def discard_staging() -> None:
-    """Remove the staging folders of writes under way (for an interrupt handler that exits)."""
+    """Remove the staging folders and files of writes under way (for an interrupt handler that
+    exits)."""
     for staging in list(_STAGING):
-        shutil.rmtree(staging, ignore_errors=True)
+        if staging.is_dir():
+            shutil.rmtree(staging, ignore_errors=True)
+        else:
+            staging.unlink(missing_ok=True)
 
 
 @contextlib.contextmanager

@@ -19,6 +19,7 @@ import warnings
 import jax
 
 from ..core.errors import UserError
+from .export import add_export_parser
 from .files import discard_staging, installed_outputs
 from .identify import add_identify_parser
 from .loadmap import add_loadmap_parser
@@ -49,6 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_optimize_parser(subparsers)
     add_identify_parser(subparsers)
     add_track_parser(subparsers)
+    add_export_parser(subparsers)
     return parser
 
 
@@ -143,7 +145,7 @@ def _interrupted(prefix: str, start: int) -> str:
     """The one line for an interrupt: what is on disk now (outputs are put in place whole)."""
     written = installed_outputs()[start:]
     if written:
-        where = ", ".join(f"{_relpath(p)}/" for p in written)
+        where = ", ".join(_relpath(p) + ("/" if p.is_dir() else "") for p in written)
         return (
             f"{prefix}: interrupted after the output was written: {where} holds this run's complete results"
         )

@@ -112,8 +112,9 @@ def to_mjcf(
     raises it to ``2 timestep`` at least).
 
     A ``rod_com`` of shape ``(3, 2)`` (along the rod, across it) puts the rod's centre of mass off
-    its axis. The inertias about x and y that MuJoCo needs are set equal to the one about z: the
-    bodies turn about z only (and the sliders not at all), so they cannot affect the motion.
+    its axis. The inertias about x and y that MuJoCo needs are set equal to the one about z (the
+    sliders, which do not turn, get ``m1 l1^2 / 12`` about each axis): the bodies turn about z
+    only, so these cannot affect the motion.
     """
     p = _single_design(params)
     timestep = _positive("timestep", timestep)
@@ -127,10 +128,11 @@ def to_mjcf(
         '<mujoco model="prr3jax 3-PRR">',
         "  <!-- Written by prr3jax.to_mjcf from a RobotParams (SI units). The robot moves in the",
         "       x-y plane; z is out of it. Masses, centres of mass and the inertias about z are the",
-        "       params' exactly. MuJoCo needs inertias about x and y too: they are set equal to the",
-        "       one about z, valid values that cannot affect the planar motion (the rods and the",
-        "       platform turn about z only, the sliders do not turn). The geoms only draw the",
-        "       robot: they have no mass and no contacts. -->",
+        "       params' exactly. MuJoCo needs inertias about x and y too: for the rods and the",
+        "       platform they are set equal to the one about z; the sliders, which do not turn, get",
+        "       m1 l1^2 / 12 about each axis. These are valid values that cannot affect the planar",
+        "       motion (the bodies turn about z only). The geoms only draw the robot: they have no",
+        "       mass and no contacts. -->",
         '  <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>',
         f'  <option timestep="{_num(timestep)}" integrator="{integrator}" gravity="{_vec(gx, gy, 0.0)}">',
         '    <flag contact="disable"/>',
