@@ -1,0 +1,293 @@
+"""The MuJoCo export (issue 30): ``to_mjcf``, ``mjcf_state`` and ``prr3jax export --mjcf``.
+
+The independent formulation is MuJoCo's own: its mass matrix, bias forces (gravity included) and
+constraint Jacobians of the exported model at a state of ``mjcf_state``; the actuator and loop
+forces are solved exactly from ``M qacc + bias = B f10 + J^T f`` (not by MuJoCo's soft solver),
+with ``B`` found by applying unit controls, and must equal ``inverse_dynamics``' loads on random
+designs (working modes -1, payload, ``platform_com``, gravity in any direction). MuJoCo is
+imported only here; the tests skip, saying why, where it is not installed.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import subprocess
+import sys
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+
+import prr3jax as pj
+from prr3jax.cli.formats import load_params
+from prr3jax.cli.main import main
+from tests.helpers import random_motion, random_params, well_posed
+
+mujoco = pytest.importorskip(
+    "mujoco", reason="MuJoCo is not installed (pip install '.[mujoco]', or the test extra)"
+)
+
+REPO = Path(__file__).resolve().parents[2]
+N = 12  # poses per design: one shape, so each working mode compiles once
+#: (seed, working modes, payload (mass, com, inertia) or None, platform_com)
+DESIGNS = (
+    (30, (1, 1, 1), None, (0.0, 0.0)),
+    (31, (-1, 1, -1), (1.2, (0.015, -0.01), 0.003), (0.01, 0.02)),
+    (32, (-1, -1, -1), None, (-0.02, 0.005)),
+    (33, (1, -1, 1), (0.5, (-0.01, 0.02), 0.0), (0.0, -0.01)),
+)
+
+
+def _design(seed, modes, payload, platform_com):
+    rng = np.random.default_rng(seed)
+    params = random_params(rng).replace(working_modes=modes, platform_com=np.array(platform_com))
+    if payload is not None:
+        params = pj.with_payload(params, payload[0], payload[1], payload[2])
+    kept = []
+    while sum(len(m.pose) for m in kept) < N:
+        motion = random_motion(rng, 4 * N)
+        keep = well_posed(params, motion.pose)
+        kept.append(pj.PlatformMotion(*(np.asarray(a)[keep] for a in motion)))
+    motion = pj.PlatformMotion(*(np.concatenate(parts)[:N] for parts in zip(*kept, strict=True)))
+    motion = motion._replace(acc=motion.acc.copy())
+    motion.vel[:2] = 0.0  # two poses standing still: the loads of gravity alone
+    motion.acc[:2] = 0.0
+    return params, motion
+
+
+def _model(params, **options):
+    model = mujoco.MjModel.from_xml_string(pj.to_mjcf(params, **options))
+    return model, mujoco.MjData(model)
+
+
+def _name(model, kind, i):
+    return mujoco.mj_id2name(model, kind, i)
+
+
+def _solve_loads(model, data, qpos, qvel, qacc):
+    """Actuator forces ``f10`` (3,) and connect forces (3, 2) (on the rod at its tip) from
+    ``M qacc + bias = B f10 + J^T f``, exactly; and the Jacobian rows along z (all zero)."""
+    data.qpos[:], data.qvel[:] = qpos, qvel
+    mujoco.mj_forward(model, data)
+    rhs = np.zeros(model.nv)
+    mujoco.mj_mulM(model, data, rhs, qacc)
+    rhs += data.qfrc_bias
+    actuation = np.zeros((model.nv, model.nu))
+    for k in range(model.nu):  # the actuators' generalised forces per unit control
+        data.ctrl[:] = 0.0
+        data.ctrl[k] = 1.0
+        mujoco.mj_fwdActuation(model, data)
+        actuation[:, k] = data.qfrc_actuator
+    data.ctrl[:] = 0.0
+    jac = np.zeros((data.nefc, model.nv))
+    if mujoco.mj_isSparse(model):
+        mujoco.mju_sparse2dense(jac, data.efc_J, data.efc_J_rownnz, data.efc_J_rowadr, data.efc_J_colind)
+    else:
+        jac[:] = np.asarray(data.efc_J).reshape(data.nefc, model.nv)
+    rows = {}
+    for row in range(data.nefc):
+        assert data.efc_type[row] == mujoco.mjtConstraint.mjCNSTR_EQUALITY
+        rows.setdefault(int(data.efc_id[row]), []).append(row)
+    loops = [_name(model, mujoco.mjtObj.mjOBJ_EQUALITY, e) for e in sorted(rows)]
+    assert loops == ["loop_A", "loop_B", "loop_C"]
+    planar = [r for e in sorted(rows) for r in rows[e][:2]]  # x and y of each connect
+    along_z = jac[[rows[e][2] for e in sorted(rows)]]
+    solution = np.linalg.solve(np.column_stack([actuation, jac[planar].T]), rhs)
+    return solution[:3], solution[3:].reshape(3, 2), along_z
+
+
+@pytest.fixture(scope="module")
+def cases():
+    """Per design: params, motion, the library's loads and state, MuJoCo's solved loads."""
+    out = []
+    for seed, modes, payload, com in DESIGNS:
+        params, motion = _design(seed, modes, payload, com)
+        loads = pj.inverse_dynamics(params, motion)
+        state = pj.mjcf_state(params, motion)
+        model, data = _model(params)
+        solved = [
+            _solve_loads(model, data, *(np.asarray(s[k]) for s in state)) for k in range(N)
+        ]
+        out.append((params, motion, loads, state, model, data, solved))
+    return out
+
+
+def _relative(a, b):
+    return np.max(np.abs(np.asarray(a) - np.asarray(b))) / np.max(np.abs(np.asarray(b)))
+
+
+def test_mujoco_loads_equal_inverse_dynamics(cases):
+    """Actuator forces and rod-platform forces, MuJoCo's against the paper's virtual work."""
+    for params, _, loads, _, _, _, solved in cases:
+        assert np.all(np.isfinite(np.asarray(loads.actuator)))
+        for k, (f10, connect, along_z) in enumerate(solved):
+            assert np.all(along_z == 0.0)  # the model is planar
+            assert _relative(f10, loads.actuator[k]) < 1e-12, (params.working_modes, k)
+            # the connect force acts on the rod at its tip; rod_platform is the rod's on the platform
+            assert _relative(-connect, loads.rod_platform[k]) < 1e-12, (params.working_modes, k)
+
+
+def test_mjcf_state_joint_order_and_closed_loops(cases):
+    for params, motion, _, state, model, data, _ in cases:
+        joints = tuple(_name(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(model.njnt))
+        assert joints == pj.MJCF_JOINTS
+        assert list(model.jnt_qposadr) == list(range(9)) and list(model.jnt_dofadr) == list(range(9))
+        actuators = [_name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a) for a in range(model.nu)]
+        assert actuators == ["f10_A", "f10_B", "f10_C"]
+        assert [model.joint(f"slide_{leg}").id for leg in "ABC"] == list(model.actuator_trnid[:, 0])
+        legs = pj.inverse_kinematics(params, motion.pose)
+        rates = pj.relative_velocities(params, motion.pose, motion.vel)
+        for k in range(N):
+            qpos, qvel = np.asarray(state.qpos[k]), np.asarray(state.qvel[k])
+            np.testing.assert_array_equal(qpos[0:6:2], legs.lam[k])
+            np.testing.assert_array_equal(qpos[1:6:2], legs.phi21[k])
+            np.testing.assert_array_equal(qvel[0:6:2], rates.v10[k])
+            np.testing.assert_array_equal(qpos[6:], motion.pose[k])
+            np.testing.assert_array_equal(qvel[6:], motion.vel[k])
+            np.testing.assert_array_equal(np.asarray(state.qacc[k])[6:], motion.acc[k])
+            data.qpos[:], data.qvel[:] = qpos, qvel
+            mujoco.mj_forward(model, data)
+            x, y, phi = motion.pose[k]
+            gamma = np.asarray(params.platform_angles)
+            vertex = np.column_stack([x + params.platform_radius * np.cos(phi + gamma),
+                                      y + params.platform_radius * np.sin(phi + gamma)])  # fmt: skip
+            for i, leg in enumerate("ABC"):
+                tip, vert = data.site(f"tip_{leg}").xpos, data.site(f"vert_{leg}").xpos
+                assert np.max(np.abs(tip - vert)) < 1e-12  # the loops close in MuJoCo
+                np.testing.assert_allclose(vert[:2], vertex[i], rtol=0, atol=1e-15)
+            np.testing.assert_allclose(data.efc_pos, 0.0, atol=1e-12)
+            # ... and stay closed: the equality rows' velocity J qvel vanishes
+            np.testing.assert_allclose(data.efc_vel, 0.0, atol=1e-12)
+
+
+def test_model_takes_every_value_exactly():
+    """Masses, centres of mass, inertias about z, gravity and the options, bit for bit."""
+    params = pj.with_payload(
+        random_params(np.random.default_rng(3)).replace(platform_com=np.array([0.01, -0.02])),
+        0.7, (0.02, 0.01), 0.001,
+    )  # fmt: skip
+    model, _ = _model(params, timestep=2e-4, integrator="implicitfast", constraint_timeconst=1e-3)
+    for i, leg in enumerate("ABC"):
+        slider, rod = model.body(f"slider_{leg}"), model.body(f"rod_{leg}")
+        assert slider.mass[0] == params.slider_mass[i] and rod.mass[0] == params.rod_mass[i]
+        assert list(slider.ipos) == [params.slider_com[i], 0.0, 0.0]
+        assert list(rod.ipos) == [params.rod_com[i], 0.0, 0.0]
+        assert rod.inertia[2] == params.rod_inertia[i]
+        assert np.all(np.isclose(rod.iquat, [1, 0, 0, 0], rtol=0, atol=1e-15))  # principal axes kept
+        assert list(model.site(f"tip_{leg}").pos) == [params.rod_length[i], 0.0, 0.0]
+        assert list(rod.pos) == [params.slider_length[i], 0.0, 0.0]
+    platform = model.body("platform")
+    assert platform.mass[0] == params.platform_mass and platform.inertia[2] == params.platform_inertia
+    assert list(platform.ipos[:2]) == list(params.platform_com) and platform.ipos[2] == 0.0
+    assert list(model.opt.gravity) == [*params.gravity, 0.0]
+    assert model.opt.timestep == 2e-4 and model.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    assert np.all(model.eq_solref[:, 0] == 1e-3) and np.all(model.eq_solimp[:, :2] == 0.9999)
+    assert model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT
+    assert mujoco.mj_getTotalmass(model) == pytest.approx(
+        float(np.sum(params.slider_mass) + np.sum(params.rod_mass) + params.platform_mass), rel=1e-15
+    )
+
+
+def _with_rod_com(params, rod_com):
+    """``params`` with ``rod_com`` replaced as given, past the checks of ``RobotParams`` (which
+    take only ``(3,)`` until the core takes the lateral offset)."""
+    leaves, treedef = jax.tree_util.tree_flatten(params)
+    leaves[pj.PARAM_FIELDS.index("rod_com")] = np.asarray(rod_com)
+    return jax.tree_util.tree_unflatten(treedef, leaves)
+
+
+def test_rod_centre_of_mass_off_its_axis_is_written():
+    """A ``rod_com`` of shape (3, 2), along and across the rod (to the left of e): the rod's
+    centre of mass in MuJoCo is there, in the world too; an offset of 0 across is the (3,) model."""
+    params = pj.paper_params()
+    com = np.array([[0.08, 0.01], [0.1, -0.02], [0.12, 0.0]])
+    model, data = _model(_with_rod_com(params, com))
+    assert pj.to_mjcf(_with_rod_com(params, np.column_stack([params.rod_com, np.zeros(3)]))) == pj.to_mjcf(
+        params
+    )
+    state = pj.mjcf_state(params, pj.paper_motion(np.array([1.0]), "general"))
+    data.qpos[:] = np.asarray(state.qpos[0])
+    mujoco.mj_kinematics(model, data)
+    for i, leg in enumerate("ABC"):
+        assert list(model.body(f"rod_{leg}").ipos) == [com[i, 0], com[i, 1], 0.0]
+        a2 = data.body(f"rod_{leg}").xpos[:2]
+        e = (data.site(f"tip_{leg}").xpos[:2] - a2) / params.rod_length[i]
+        expected = a2 + com[i, 0] * e + com[i, 1] * np.array([-e[1], e[0]])
+        np.testing.assert_allclose(data.body(f"rod_{leg}").xipos[:2], expected, rtol=0, atol=1e-15)
+
+
+def test_off_axis_rod_loads_equal_inverse_dynamics():
+    """Ready for the core's lateral rod offset (issue 30, second part): MuJoCo's loads against
+    ``inverse_dynamics`` with ``rod_com`` (3, 2)."""
+    params, motion = _design(34, (1, -1, 1), None, (0.0, 0.0))
+    com = np.column_stack([np.asarray(params.rod_com), np.array([0.01, -0.015, 0.02])])
+    try:
+        params = params.replace(rod_com=com)
+    except ValueError as exc:
+        pytest.skip(f"RobotParams does not take rod_com (3, 2) yet: {exc}")
+    loads = pj.inverse_dynamics(params, motion)
+    state = pj.mjcf_state(params, motion)
+    model, data = _model(params)
+    for k in range(N):
+        f10, connect, _ = _solve_loads(model, data, *(np.asarray(s[k]) for s in state))
+        assert _relative(f10, loads.actuator[k]) < 1e-12
+        assert _relative(-connect, loads.rod_platform[k]) < 1e-12
+
+
+def test_bad_arguments():
+    params = pj.paper_params()
+    with pytest.raises(ValueError, match="timestep must be finite and > 0"):
+        pj.to_mjcf(params, timestep=0.0)
+    with pytest.raises(ValueError, match="constraint_timeconst must be finite and > 0"):
+        pj.to_mjcf(params, constraint_timeconst=float("nan"))
+    with pytest.raises(ValueError, match="integrator must be one of"):
+        pj.to_mjcf(params, integrator="rk4")
+    stack = jax.tree_util.tree_map(lambda a: np.stack([a, a]), params)
+    with pytest.raises(ValueError, match="stack of designs"):
+        pj.to_mjcf(stack)
+    with pytest.raises(TypeError, match="RobotParams"):
+        pj.to_mjcf({"rod_mass": 1.0})
+
+
+def _run(argv):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main([str(a) for a in argv])
+    return code, out.getvalue(), err.getvalue()
+
+
+def test_export_command(tmp_path):
+    toml = tmp_path / "robot.toml"
+    toml.write_text("rod_length = [0.21, 0.2, 0.19]\nrod_com = 0.09\nrod_inertia = 0.006\nworking_modes = [1, -1, 1]\n")
+    path = tmp_path / "models" / "robot.xml"
+    code, stdout, stderr = _run(["export", "--mjcf", path, "--params", toml, "--payload", "0.5,0.01,0,0.001"])
+    assert code == 0, stderr
+    assert "robot.xml" in stdout
+    expected = pj.with_payload(load_params(toml), 0.5, (0.01, 0.0), 0.001)
+    assert path.read_text() == pj.to_mjcf(expected)
+    model = mujoco.MjModel.from_xml_path(str(path))
+    assert model.body("platform").mass[0] == expected.platform_mass
+    # bad input: one line, exit 2, the earlier file untouched and nothing else left behind
+    before = path.read_text()
+    for argv, words in (
+        (["--payload", "-1"], "--payload"),
+        (["--params", tmp_path / "missing.toml"], "missing.toml"),
+    ):
+        code, _, stderr = _run(["export", "--mjcf", path, *argv])
+        assert code == 2 and len(stderr.strip().splitlines()) == 1 and words in stderr, stderr
+        assert path.read_text() == before
+    code, _, stderr = _run(["export", "--mjcf", tmp_path])
+    assert code == 2 and "is a directory" in stderr, stderr
+    assert sorted(p.name for p in path.parent.iterdir()) == ["robot.xml"]
+
+
+def test_import_prr3jax_imports_no_mujoco():
+    code = (
+        "import sys, prr3jax as pj; text = pj.to_mjcf(pj.paper_params()); "
+        "pj.mjcf_state(pj.paper_params(), pj.paper_motion(0.5)); "
+        "assert 'mujoco' not in sys.modules, 'mujoco imported'; print(len(text))"
+    )
+    result = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
