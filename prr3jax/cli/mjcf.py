@@ -34,7 +34,11 @@ from ..core.motion import PlatformMotion
 __all__ = ["MJCF_INTEGRATORS", "MJCF_JOINTS", "MjcfState", "rod_com_components", "to_mjcf", "mjcf_state"]
 
 #: The model's joints in MuJoCo's order (its ``qpos``, ``qvel`` and ``qacc``).
-MJCF_JOINTS = tuple(f"{kind}_{leg}" for leg in LEG_NAMES for kind in ("slide", "hinge")) + ("px", "py", "pphi")
+MJCF_JOINTS = tuple(f"{kind}_{leg}" for leg in LEG_NAMES for kind in ("slide", "hinge")) + (
+    "px",
+    "py",
+    "pphi",
+)
 #: MuJoCo's integrators (``<option integrator=...>``).
 MJCF_INTEGRATORS = ("Euler", "RK4", "implicit", "implicitfast")
 #: The loop closures' impedance: MuJoCo's largest (it caps ``solimp`` at 0.9999), so the
@@ -101,7 +105,11 @@ def _positive(name: str, value) -> float:
 
 
 def to_mjcf(
-    params: RobotParams, *, timestep: float = 1e-4, integrator: str = "RK4", constraint_timeconst: float = 2e-4
+    params: RobotParams,
+    *,
+    timestep: float = 1e-4,
+    integrator: str = "RK4",
+    constraint_timeconst: float = 2e-4,
 ) -> str:
     """The MJCF text of the robot (module docstring): every length, mass, centre of mass and
     inertia of ``params`` exactly (written to round-trip), gravity in the x0-y0 plane, contacts
@@ -151,7 +159,8 @@ def to_mjcf(
             f'    <body name="slider_{leg}" pos="{_vec(l0 * math.cos(psi), l0 * math.sin(psi), 0.0)}" '
             f'quat="{_quat_z(alpha)}">',
             f'      <joint name="slide_{leg}" type="slide" axis="1 0 0"/>',
-            f'      <inertial pos="{_vec(c1, 0.0, 0.0)}" mass="{_num(m1)}" diaginertia="{_vec(j1, j1, j1)}"/>',
+            f'      <inertial pos="{_vec(c1, 0.0, 0.0)}" mass="{_num(m1)}" '
+            f'diaginertia="{_vec(j1, j1, j1)}"/>',
             f'      <geom type="box" pos="{_vec(l1 / 2, 0.0, 0.0)}" size="{_vec(l1 / 2, l1 / 8, l1 / 8)}"/>',
             f'      <body name="rod_{leg}" pos="{_vec(l1, 0.0, 0.0)}" quat="{_quat_z(math.pi / 6)}">',
             f'        <joint name="hinge_{leg}" type="hinge" axis="0 0 1"/>',
@@ -176,7 +185,9 @@ def to_mjcf(
     ]
     for k in range(3):
         (ax, ay), (bx, by) = vertices[k], vertices[(k + 1) % 3]
-        lines.append(f'      <geom type="capsule" fromto="{_vec(ax, ay, 0.0, bx, by, 0.0)}" size="{_num(r / 20)}"/>')
+        lines.append(
+            f'      <geom type="capsule" fromto="{_vec(ax, ay, 0.0, bx, by, 0.0)}" size="{_num(r / 20)}"/>'
+        )
     for leg, (vx, vy) in zip(LEG_NAMES, vertices, strict=True):
         lines.append(f'      <site name="vert_{leg}" pos="{_vec(vx, vy, 0.0)}"/>')
     lines += ["    </body>", "  </worldbody>", "  <equality>"]

@@ -30,13 +30,14 @@ mujoco = pytest.importorskip(
 )
 
 REPO = Path(__file__).resolve().parents[2]
-N = 12  # poses per design: one shape, so each working mode compiles once
-#: (seed, working modes, payload (mass, com, inertia) or None, platform_com)
+N = 12  # poses per design: one shape, so that each working mode compiles once
+#: (seed, working modes, payload (mass, com, inertia) or None, platform_com); two working modes,
+#: for the compile time (the model does not depend on them, the state does, leg by leg)
 DESIGNS = (
     (30, (1, 1, 1), None, (0.0, 0.0)),
-    (31, (-1, 1, -1), (1.2, (0.015, -0.01), 0.003), (0.01, 0.02)),
+    (31, (-1, -1, -1), (1.2, (0.015, -0.01), 0.003), (0.01, 0.02)),
     (32, (-1, -1, -1), None, (-0.02, 0.005)),
-    (33, (1, -1, 1), (0.5, (-0.01, 0.02), 0.0), (0.0, -0.01)),
+    (33, (1, 1, 1), (0.5, (-0.01, 0.02), 0.0), (0.0, -0.01)),
 )
 
 
@@ -107,9 +108,7 @@ def cases():
         loads = pj.inverse_dynamics(params, motion)
         state = pj.mjcf_state(params, motion)
         model, data = _model(params)
-        solved = [
-            _solve_loads(model, data, *(np.asarray(s[k]) for s in state)) for k in range(N)
-        ]
+        solved = [_solve_loads(model, data, *(np.asarray(s[k]) for s in state)) for k in range(N)]
         out.append((params, motion, loads, state, model, data, solved))
     return out
 
@@ -198,16 +197,14 @@ def _with_rod_com(params, rod_com):
     return jax.tree_util.tree_unflatten(treedef, leaves)
 
 
-def test_rod_centre_of_mass_off_its_axis_is_written():
+def test_rod_centre_of_mass_off_its_axis_is_written(cases):
     """A ``rod_com`` of shape (3, 2), along and across the rod (to the left of e): the rod's
     centre of mass in MuJoCo is there, in the world too; an offset of 0 across is the (3,) model."""
-    params = pj.paper_params()
+    params, _, _, state, _, _, _ = cases[1]
     com = np.array([[0.08, 0.01], [0.1, -0.02], [0.12, 0.0]])
     model, data = _model(_with_rod_com(params, com))
-    assert pj.to_mjcf(_with_rod_com(params, np.column_stack([params.rod_com, np.zeros(3)]))) == pj.to_mjcf(
-        params
-    )
-    state = pj.mjcf_state(params, pj.paper_motion(np.array([1.0]), "general"))
+    on_axis = _with_rod_com(params, np.column_stack([params.rod_com, np.zeros(3)]))
+    assert pj.to_mjcf(on_axis) == pj.to_mjcf(params)
     data.qpos[:] = np.asarray(state.qpos[0])
     mujoco.mj_kinematics(model, data)
     for i, leg in enumerate("ABC"):
@@ -221,7 +218,7 @@ def test_rod_centre_of_mass_off_its_axis_is_written():
 def test_off_axis_rod_loads_equal_inverse_dynamics():
     """Ready for the core's lateral rod offset (issue 30, second part): MuJoCo's loads against
     ``inverse_dynamics`` with ``rod_com`` (3, 2)."""
-    params, motion = _design(34, (1, -1, 1), None, (0.0, 0.0))
+    params, motion = _design(34, (-1, -1, -1), None, (0.0, 0.0))
     com = np.column_stack([np.asarray(params.rod_com), np.array([0.01, -0.015, 0.02])])
     try:
         params = params.replace(rod_com=com)
@@ -260,7 +257,9 @@ def _run(argv):
 
 def test_export_command(tmp_path):
     toml = tmp_path / "robot.toml"
-    toml.write_text("rod_length = [0.21, 0.2, 0.19]\nrod_com = 0.09\nrod_inertia = 0.006\nworking_modes = [1, -1, 1]\n")
+    toml.write_text(
+        "rod_length = [0.21, 0.2, 0.19]\nrod_com = 0.09\nrod_inertia = 0.006\nworking_modes = [1, -1, 1]\n"
+    )
     path = tmp_path / "models" / "robot.xml"
     code, stdout, stderr = _run(["export", "--mjcf", path, "--params", toml, "--payload", "0.5,0.01,0,0.001"])
     assert code == 0, stderr
@@ -283,11 +282,49 @@ def test_export_command(tmp_path):
     assert sorted(p.name for p in path.parent.iterdir()) == ["robot.xml"]
 
 
-def test_import_prr3jax_imports_no_mujoco():
+def test_prr3jax_imports_no_mujoco(tmp_path):
+    """Neither ``import prr3jax``, nor ``to_mjcf``, nor the command imports MuJoCo."""
     code = (
-        "import sys, prr3jax as pj; text = pj.to_mjcf(pj.paper_params()); "
-        "pj.mjcf_state(pj.paper_params(), pj.paper_motion(0.5)); "
-        "assert 'mujoco' not in sys.modules, 'mujoco imported'; print(len(text))"
+        "import sys, prr3jax as pj; from prr3jax.cli.main import main; pj.to_mjcf(pj.paper_params()); "
+        f"assert main(['export', '--mjcf', {str(tmp_path / 'robot.xml')!r}]) == 0; "
+        "assert 'mujoco' not in sys.modules, 'mujoco imported'"
     )
     result = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
+    assert (tmp_path / "robot.xml").read_text() == pj.to_mjcf(pj.paper_params())
+
+
+def _feedforward_run(params, forces, dt, steps, every, **options):
+    """MuJoCo from the rotation example's start under the forces ``forces[k]`` held over step
+    ``k``: the platform pose every ``every`` steps and the largest loop opening at any step."""
+    model, data = _model(params, timestep=dt, **options)
+    start = pj.mjcf_state(params, pj.paper_motion(np.array(0.0), "rotation"))
+    data.qpos[:], data.qvel[:] = np.asarray(start.qpos), np.asarray(start.qvel)
+    tips = [model.site(f"tip_{leg}").id for leg in "ABC"]
+    vertices = [model.site(f"vert_{leg}").id for leg in "ABC"]
+    poses, opening = [], 0.0
+    for k in range(steps):
+        data.ctrl[:] = forces[k]
+        mujoco.mj_step(model, data)
+        opening = max(opening, np.max(np.abs(data.site_xpos[tips] - data.site_xpos[vertices])))
+        if (k + 1) % every == 0:
+            poses.append(data.qpos[6:].copy())
+    return np.array(poses), opening
+
+
+def test_feedforward_in_mujoco_follows_the_motion():
+    """The library's actuator forces along the rotation example (eq. 3), applied in MuJoCo for
+    0.5 s from its start (RK4, the defaults), give back the motion they were computed for; the
+    loops' opening grows as the constraint time constant squared (MuJoCo's soft constraints)."""
+    params, dt, steps, every = pj.paper_params(), 1e-4, 5000, 500
+    midpoints = (np.arange(steps) + 0.5) * dt  # forces held over a step: its midpoint's
+    forces = np.asarray(pj.inverse_dynamics(params, pj.paper_motion(midpoints, "rotation")).actuator)
+    reference = np.asarray(pj.paper_motion(np.arange(1, steps // every + 1) * every * dt, "rotation").pose)
+    scale = np.array([1.0, 1.0, float(params.platform_radius)])  # phi as the vertices' arc, m
+    poses, opening = _feedforward_run(params, forces, dt, steps, every)
+    assert np.max(np.abs(poses - reference) * scale) < 1e-9  # m; measured 7.6e-11
+    assert opening < 1e-10  # m; measured 5.4e-11
+    openings = [
+        _feedforward_run(params, forces, dt, steps, steps, constraint_timeconst=tc)[1] for tc in (4e-3, 8e-3)
+    ]
+    assert 3.5 < openings[1] / openings[0] < 4.5  # measured 4.0
