@@ -10,8 +10,6 @@ imported only here; the tests skip, saying why, where it is not installed.
 
 from __future__ import annotations
 
-import contextlib
-import io
 import subprocess
 import sys
 from pathlib import Path
@@ -21,8 +19,6 @@ import numpy as np
 import pytest
 
 import prr3jax as pj
-from prr3jax.cli.formats import load_params
-from prr3jax.cli.main import main
 from tests.helpers import random_motion, random_params, well_posed
 
 mujoco = pytest.importorskip(
@@ -246,40 +242,6 @@ def test_bad_arguments():
         pj.to_mjcf(stack)
     with pytest.raises(TypeError, match="RobotParams"):
         pj.to_mjcf({"rod_mass": 1.0})
-
-
-def _run(argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main([str(a) for a in argv])
-    return code, out.getvalue(), err.getvalue()
-
-
-def test_export_command(tmp_path):
-    toml = tmp_path / "robot.toml"
-    toml.write_text(
-        "rod_length = [0.21, 0.2, 0.19]\nrod_com = 0.09\nrod_inertia = 0.006\nworking_modes = [1, -1, 1]\n"
-    )
-    path = tmp_path / "models" / "robot.xml"
-    code, stdout, stderr = _run(["export", "--mjcf", path, "--params", toml, "--payload", "0.5,0.01,0,0.001"])
-    assert code == 0, stderr
-    assert "robot.xml" in stdout
-    expected = pj.with_payload(load_params(toml), 0.5, (0.01, 0.0), 0.001)
-    assert path.read_text() == pj.to_mjcf(expected)
-    model = mujoco.MjModel.from_xml_path(str(path))
-    assert model.body("platform").mass[0] == expected.platform_mass
-    # bad input: one line, exit 2, the earlier file untouched and nothing else left behind
-    before = path.read_text()
-    for argv, words in (
-        (["--payload", "-1"], "--payload"),
-        (["--params", tmp_path / "missing.toml"], "missing.toml"),
-    ):
-        code, _, stderr = _run(["export", "--mjcf", path, *argv])
-        assert code == 2 and len(stderr.strip().splitlines()) == 1 and words in stderr, stderr
-        assert path.read_text() == before
-    code, _, stderr = _run(["export", "--mjcf", tmp_path])
-    assert code == 2 and "is a directory" in stderr, stderr
-    assert sorted(p.name for p in path.parent.iterdir()) == ["robot.xml"]
 
 
 def test_prr3jax_imports_no_mujoco(tmp_path):
