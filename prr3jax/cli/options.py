@@ -11,8 +11,10 @@ import argparse
 import math
 import sys
 
+import numpy as np
+
 from ..core.errors import UserError
-from ..core.model import RobotParams, paper_params
+from ..core.model import PARAM_FIELDS, RobotParams, paper_params
 from .formats import load_params
 
 __all__ = [
@@ -29,6 +31,8 @@ __all__ = [
     "payload_and_wrench",
     "robot_params",
     "command_argv",
+    "HUGE_INPUT",
+    "large_inputs",
 ]
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -120,3 +124,30 @@ def robot_params(path: str | None) -> RobotParams:
 def command_argv(args) -> list[str]:
     """The command line of this run (for ``run.json``)."""
     return list(getattr(args, "argv", None) or sys.argv[1:])
+
+
+#: An input at least this large in magnitude is named as a cause when loads overflow float64:
+#: every load is a sum of products of at most three inputs (mass x length x rate^2, mass x
+#: acceleration, ...), so finite inputs overflow (1.8e308) only if one of them is near
+#: ``1.8e308 ** (1/3) = 5.6e102`` or more.
+HUGE_INPUT = 1e100
+
+
+def large_inputs(options: dict, params: RobotParams | None = None, params_file: str | None = None) -> str:
+    """The inputs that make the loads overflow, for an error message: ``options`` (what to call an
+    input, e.g. ``"--payload"``, mapped to its numbers, None when not given) and, with ``params_file``,
+    the fields of ``params`` read from it; those of magnitude >= :data:`HUGE_INPUT`, largest first,
+    else the largest one."""
+    found = []
+    for option, values in options.items():
+        if values is not None and np.size(values):
+            found.append((float(np.max(np.abs(np.asarray(values, float)))), option))
+    if params is not None and params_file:
+        for field in PARAM_FIELDS:
+            size = float(np.max(np.abs(np.asarray(getattr(params, field), float))))
+            found.append((size, f"{field} in {params_file}"))
+    if not found:
+        return "the inputs are too large for float64"
+    found.sort(key=lambda item: -item[0])
+    named = [f"{what} (|value| up to {size:.3g})" for size, what in found if size >= HUGE_INPUT]
+    return "too large for float64: " + (", ".join(named) if named else f"{found[0][1]} (|value| up to {found[0][0]:.3g})")

@@ -21,6 +21,7 @@ import numpy as np
 from ..core.checks import WorkspaceError, check_motion
 from ..core.dynamics import inverse_dynamics, paper_components
 from ..core.errors import UserError
+from ..core.kinematics import describe_flags as kin_describe_flags
 from ..core.kinematics import inverse_kinematics, relative_velocities
 from ..core.model import LEG_NAMES, PARAM_FIELDS, STATIC_FIELDS, RobotParams, with_payload
 from ..core.motion import PAPER_DURATION, PlatformMotion, motion_from_samples, paper_motion
@@ -41,6 +42,7 @@ from .options import (
     add_output_options,
     command_argv,
     int_at_least,
+    large_inputs,
     payload_and_wrench,
     robot_params,
 )
@@ -76,12 +78,49 @@ MAX_SAMPLES = 100_000  # ~90 MB of CSV and figures of 1e5 points
 SimulationError = UserError
 
 
+class LoadOverflowError(UserError):
+    """The loads of a sample are not finite although the motion is in the workspace (they overflow
+    float64: ``FLAG_OVERFLOW``); ``sample`` is its index. The command adds the inputs to blame."""
+
+    def __init__(self, message: str, sample: int):
+        super().__init__(message)
+        self.sample = sample
+
+
+def _series(legs, paper, v10, flags, t, where: str, rows=None) -> dict[str, np.ndarray]:
+    """The columns of a simulation, or :class:`LoadOverflowError` naming the first sample whose
+    loads are flagged or not finite (what is written is never NaN or infinite)."""
+    series = {name: np.asarray(getattr(legs, name)) for name in COORDINATES}
+    series.update({k: np.asarray(v) for k, v in paper._asdict().items()})
+    series["p10"] = series["f10"] * np.asarray(v10)
+    flags = np.asarray(flags)
+    bad = np.any(flags != 0, axis=-1)
+    for values in series.values():
+        bad |= ~np.all(np.isfinite(values), axis=-1)
+    if np.any(bad):
+        k = int(np.flatnonzero(bad)[0])
+        legs_bad = np.flatnonzero(flags[k]) if np.any(flags[k]) else [0]
+        reason = (
+            kin_describe_flags(int(flags[k, legs_bad[0]]))
+            if np.any(flags[k])
+            else "non-finite result (overflow of float64)"
+        )
+        row = f"sample index {k} of {t.size}"
+        row = f"row {rows[k]} ({row})" if rows is not None else row
+        raise LoadOverflowError(
+            f"{where}: the loads overflow float64 at {row}, t = {t[k]:.6g} s (leg "
+            f"{LEG_NAMES[legs_bad[0]]}: {reason})",
+            k,
+        )
+    return series
+
+
 @jax.jit
 def _paper_quantities(params: RobotParams, motion: PlatformMotion, wrench=None):
     loads = inverse_dynamics(params, motion, wrench=wrench)
     legs = inverse_kinematics(params, motion.pose)
     v10 = relative_velocities(params, motion.pose, motion.vel).v10
-    return legs, paper_components(params, motion.pose, loads), v10
+    return legs, paper_components(params, motion.pose, loads), v10, loads.flags
 
 
 def simulate(params: RobotParams, example: str, samples: int = 301, *, wrench=None) -> Simulation:
@@ -108,11 +147,9 @@ def simulate(params: RobotParams, example: str, samples: int = 301, *, wrench=No
             f"pose x = {x:.6g} m, y = {y:.6g} m, phi = {phi:.6g} rad: leg {exc.leg} is {exc.reason}"
         ) from exc
     wrench = None if wrench is None else np.asarray(wrench, dtype=np.asarray(motion.pose).dtype)
-    legs, paper, v10 = jax.device_get(_paper_quantities(params, motion, wrench))
-    series = {name: getattr(legs, name) for name in COORDINATES}
-    series.update(paper._asdict())
-    series["p10"] = paper.f10 * v10
-    return Simulation(example, t, np.asarray(motion.pose), {k: np.asarray(v) for k, v in series.items()})
+    out = jax.device_get(_paper_quantities(params, motion, wrench))
+    series = _series(*out, t, f"example {example!r}")
+    return Simulation(example, t, np.asarray(motion.pose), series)
 
 
 def load_columns(sim: Simulation) -> dict[str, np.ndarray]:
@@ -125,6 +162,11 @@ def load_columns(sim: Simulation) -> dict[str, np.ndarray]:
     return columns
 
 
+def _number(value: float) -> str:
+    """A peak in 12 characters: fixed point, or with an exponent when that would be wider."""
+    return f"{value:>12.4f}" if abs(value) < 1e7 else f"{value:>12.5g}"
+
+
 def peak_table(sim: Simulation) -> str:
     """Peak ``|value|`` of each load and of the actuator power per leg, with its time."""
     header = f"{'load':<6}{'unit':<6}" + "".join(f"{'leg ' + leg:>21}" for leg in LEG_NAMES)
@@ -132,7 +174,7 @@ def peak_table(sim: Simulation) -> str:
     for name in LOADS + ("p10",):
         values = np.abs(sim.series[name])
         at = np.argmax(values, axis=0)
-        cells = "".join(f"{values[k, i]:>12.4f} @ {sim.t[k]:4.2f} s" for i, k in enumerate(at))
+        cells = "".join(f"{_number(values[k, i])} @ {sim.t[k]:4.2f} s" for i, k in enumerate(at))
         lines.append(f"{name:<6}{plots.QUANTITIES[name].unit:<6}{cells}")
     return "\n".join(lines)
 
@@ -185,7 +227,7 @@ def _motion_quantities(params: RobotParams, motion: PlatformMotion, wrench):
     loads = inverse_dynamics(params, motion, wrench=wrench)
     legs = inverse_kinematics(params, motion.pose)
     v10 = relative_velocities(params, motion.pose, motion.vel).v10
-    return legs, paper_components(params, motion.pose, loads), v10
+    return legs, paper_components(params, motion.pose, loads), v10, loads.flags
 
 
 def example_motion(
@@ -202,8 +244,14 @@ def example_motion(
         raise SimulationError(f"--scale: expected a positive factor, got {scale}")
     t = np.linspace(0.0, duration, samples)
     base = paper_motion(t * (PAPER_DURATION / duration), example)
-    k = PAPER_DURATION / duration
-    motion = PlatformMotion(*(scale * np.asarray(a) * k**n for n, a in enumerate(base)))
+    k = np.float64(PAPER_DURATION / duration)
+    with np.errstate(over="ignore", invalid="ignore"):
+        motion = PlatformMotion(*(scale * np.asarray(a) * k**n for n, a in enumerate(base)))
+    if not all(np.all(np.isfinite(a)) for a in motion):
+        raise SimulationError(
+            f"--duration {duration:g} s, --scale {scale:g}: the example's velocities or accelerations "
+            "overflow float64 (a longer --duration or a smaller --scale)"
+        )
     return t, motion
 
 
@@ -240,11 +288,9 @@ def simulate_motion(
     except ValueError as exc:  # a non-finite or misshapen motion
         raise SimulationError(f"{where}: {exc}") from exc
     wrench = np.zeros(3) if wrench is None else np.asarray(wrench, dtype=float)
-    legs, paper, v10 = jax.device_get(_motion_quantities(params, motion, wrench))
-    series = {n: getattr(legs, n) for n in COORDINATES}
-    series.update(paper._asdict())
-    series["p10"] = paper.f10 * v10
-    return Simulation(name, t, np.asarray(motion.pose), {k: np.asarray(v) for k, v in series.items()})
+    out = jax.device_get(_motion_quantities(params, motion, wrench))
+    series = _series(*out, t, where, rows)
+    return Simulation(name, t, np.asarray(motion.pose), series)
 
 
 #: Unit of each per-leg series of ``loads.csv`` (before the ``_A``, ``_B``, ``_C`` suffix).
@@ -391,15 +437,20 @@ def run_simulate(args) -> int:
 
 def _simulate_with(args, figure_format: str | None, worker: FigureWorker | None) -> int:
     payload, wrench = payload_and_wrench(args)
-    params = robot_params(args.params)
-    if payload is not None:
-        params = with_payload(params, payload[0], payload[1:3], payload[3])
+    base = robot_params(args.params)
+    params = base if payload is None else with_payload(base, payload[0], payload[1:3], payload[3])
     extra = _load_records(payload, wrench)
-    if args.motion is not None or args.duration is not None or args.scale is not None:
-        results, records, header = simulate_own_motion(args, params, wrench, extra)
-    else:
-        examples = (args.example,) if args.example else DEFAULT_EXAMPLES
-        results = [simulate(params, example, args.samples, wrench=wrench) for example in examples]
+    own = args.motion is not None or args.duration is not None or args.scale is not None
+    try:
+        if own:
+            results, records, header = simulate_own_motion(args, params, wrench, extra)
+        else:
+            examples = (args.example,) if args.example else DEFAULT_EXAMPLES
+            results = [simulate(params, example, args.samples, wrench=wrench) for example in examples]
+    except LoadOverflowError as exc:
+        inputs = {"--payload": payload, "--wrench": wrench} | getattr(exc, "inputs", {})
+        raise UserError(f"{exc}; {large_inputs(inputs, base, args.params)}") from exc
+    if not own:
         records = [
             run_record(
                 command_argv(args), params, example_record(r.example, args.samples), column_units(r), **extra
@@ -457,7 +508,11 @@ def simulate_own_motion(args, params, wrench=None, extra=None):
         for example in examples:
             t, motion = example_motion(example, args.samples, duration, scale)
             where = f"example {example!r} (duration {duration:g} s, scale {scale:g})"
-            result = simulate_motion(params, example, t, motion, wrench, where=where)
+            try:
+                result = simulate_motion(params, example, t, motion, wrench, where=where)
+            except LoadOverflowError as exc:
+                exc.inputs = {"the rates of --duration/--scale": np.stack([motion.vel, motion.acc])}
+                raise
             record = example_record(example, args.samples, duration, scale)
             results.append(result)
             records.append(run_record(command_argv(args), params, record, column_units(result), **extra))
@@ -472,15 +527,22 @@ def simulate_own_motion(args, params, wrench=None, extra=None):
     except ValueError as exc:
         raise UserError(f"{args.motion}: {exc}") from exc
     name = Path(args.motion).stem
-    result = simulate_motion(
-        params,
-        name,
-        data.t,
-        motion,
-        data.wrench if wrench is None else wrench,
-        where=f"motion file {args.motion}",
-        rows=data.lines,
-    )
+    try:
+        result = simulate_motion(
+            params,
+            name,
+            data.t,
+            motion,
+            data.wrench if wrench is None else wrench,
+            where=f"motion file {args.motion}",
+            rows=data.lines,
+        )
+    except LoadOverflowError as exc:
+        exc.inputs = {
+            f"the rates of {args.motion}": np.stack([motion.vel, motion.acc]),
+            f"the wrench columns of {args.motion}": data.wrench,
+        }
+        raise
     rates = (
         "from the file"
         if data.acc is not None and data.vel is not None
