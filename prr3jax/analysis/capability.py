@@ -63,6 +63,7 @@ from ..core.dynamics import inverse_dynamics_with_diagnostics
 from ..core.model import RobotParams, with_payload
 from ..core.motion import PlatformMotion
 from ..core.planar import cross
+from ..core.planar import norm as vector_norm
 from .forward import task_space_dynamics
 
 __all__ = [
@@ -225,7 +226,7 @@ def _capacity_from_affine(a_act, b_act, a_joint, b_joint, force_limit, joint_for
     if a_joint is not None:
         jl = jnp.broadcast_to(joint_force_limit, a_joint.shape[:-1])
         ends.append(_quadratic_end(a_joint, b_joint, jl))
-        ratios.append(jnp.linalg.norm(a_joint, axis=-1) / jl)
+        ratios.append(vector_norm(a_joint) / jl)
     ends, ratios = jnp.concatenate(ends, -1), jnp.concatenate(ratios, -1)
     feasible = jnp.all(ratios <= 1.0, -1)
     capacity = jnp.min(ends, -1)
@@ -381,7 +382,7 @@ def _acceleration_from_affine(A, b, force_limit, length):
     slack = jnp.maximum(slack, 0.0)
 
     def radius(rows):
-        norm = jnp.sqrt(jnp.sum(rows * rows, -1))
+        norm = vector_norm(rows)
         ok = norm > 0
         return jnp.where(ok, slack / jnp.where(ok, norm, 1.0), jnp.inf), norm
 
@@ -395,7 +396,7 @@ def _acceleration_from_affine(A, b, force_limit, length):
     # vertices s = R^-1 (sigma F - b): one solve with 8 right-hand sides
     rhs = jnp.asarray(_SIGNS, b.dtype) * F[..., None, :] - b[..., None, :]  # (..., 8, 3)
     vertices = jnp.swapaxes(jnp.linalg.solve(R, jnp.swapaxes(rhs, -1, -2)), -1, -2)
-    reach = jnp.sqrt(jnp.sum(vertices * vertices, -1))  # (..., 8)
+    reach = vector_norm(vertices)  # (..., 8)
     k = jnp.argmax(reach, -1)
     best = jnp.max(reach, -1)
     best_dir = (

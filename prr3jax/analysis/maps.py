@@ -65,6 +65,7 @@ from ..core.kinematics import (
 )
 from ..core.model import RobotParams
 from ..core.motion import PlatformMotion
+from ..core.planar import norm
 from ..core.progress import progress as progress_bar
 from ..core.results import JointLoads
 from .capability import (
@@ -238,9 +239,7 @@ def _select_phi(m, k: int):
 
 
 def _joint_force(loads: JointLoads) -> jax.Array:
-    mag = jnp.maximum(
-        jnp.linalg.norm(loads.slider_rod, axis=-1), jnp.linalg.norm(loads.rod_platform, axis=-1)
-    )
+    mag = jnp.maximum(norm(loads.slider_rod), norm(loads.rod_platform))  # overflow-safe magnitudes
     return jnp.max(mag, axis=-1)
 
 

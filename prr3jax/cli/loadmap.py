@@ -12,11 +12,20 @@ import numpy as np
 
 from ..analysis.region import HOME
 from ..core.errors import UserError
-from ..core.kinematics import MARGIN
+from ..core.kinematics import FLAG_OVERFLOW, MARGIN
 from . import plots
 from .files import write_atomically
 from .formats import run_record, write_run_json
-from .options import EXIT_OK, add_output_options, command_argv, int_at_least, numbers_option, robot_params
+from .options import (
+    EXIT_OK,
+    add_output_options,
+    command_argv,
+    int_at_least,
+    large_inputs,
+    number_cell,
+    numbers_option,
+    robot_params,
+)
 
 __all__ = ["MAX_GRID", "add_loadmap_parser", "run_loadmap", "CapabilityOutputs", "capability_maps"]
 
@@ -138,6 +147,7 @@ def run_loadmap(args) -> int:
     over = "all" if args.whole_grid else "usable"
     peaks = result.peaks(region=over, home=args.home)
     if not np.any(np.asarray(peaks.reachable)):
+        _refuse_overflow("the load map", result.loads.flags, {"--acc": args.acc}, params, args.params)
         raise UserError("--extent/--phi: no pose of the grid is reachable and away from singularities")
     if not np.any(np.isfinite(np.asarray(peaks.actuator))):
         raise UserError(
@@ -206,13 +216,23 @@ def run_loadmap(args) -> int:
         values, at = np.asarray(values), np.asarray(at)
         i, j = np.unravel_index(np.nanargmax(values), values.shape)
         print(
-            f"  peak {name:<16}{values[i, j]:12.4f} N at x = {x[i]:.4f} m, y = {y[j]:.4f} m, "
+            f"  peak {name:<16}{number_cell(values[i, j])} N at x = {x[i]:.4f} m, y = {y[j]:.4f} m, "
             f"phi = {np.degrees(at[i, j]):.2f} deg"
         )
     for line in capability.summary:
         print(line)
     print(f"-> {os.path.relpath(paths[0].parent)}/ ({', '.join(p.name for p in paths)})")
     return EXIT_OK
+
+
+def _refuse_overflow(what: str, flags, inputs: dict, params, params_file) -> None:
+    """A :class:`UserError` naming the inputs to blame when loads of ``what`` overflow float64
+    (``FLAG_OVERFLOW`` on some pose), for a map left with no valid pose."""
+    if np.any(np.asarray(flags) & FLAG_OVERFLOW):
+        raise UserError(
+            f"{what} has no valid pose: the loads overflow float64 at every pose in reach; "
+            + large_inputs(inputs, params, params_file)
+        )
 
 
 def _loadmap_unit(name: str) -> str:
@@ -341,6 +361,15 @@ def capability_maps(args, params, x, y, phi, peaks) -> CapabilityOutputs:
     )
     payload = np.asarray(cap.payload)
     over_phi = np.asarray(cap.over_orientations())
+    for name, values, flags, inputs in (
+        ("the payload-capacity map", payload, cap.diagnostics.flags, {"--force-limit": args.force_limit}),
+        ("the acceleration-capability map", np.asarray(accel.isotropic), accel.diagnostics.flags,
+         {"--payload-mass": args.payload_mass, "--force-limit": args.force_limit}),
+    ):
+        if not np.any(np.isfinite(values)):  # never an empty figure
+            inputs = inputs | {"--acc": args.acc, "--payload-com": args.payload_com}
+            _refuse_overflow(name, flags, inputs, params, args.params)
+            raise UserError(f"--force-limit: {name} has no valid pose (every pose is flagged)")
     # the limit that binds at the orientation where the capacity is smallest
     k = np.argmin(np.where(np.isnan(payload), np.inf, payload), axis=-1)
     binding = np.take_along_axis(np.asarray(cap.binding), k[..., None], -1)[..., 0]

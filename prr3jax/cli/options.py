@@ -33,6 +33,7 @@ __all__ = [
     "command_argv",
     "HUGE_INPUT",
     "large_inputs",
+    "number_cell",
 ]
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -151,3 +152,8 @@ def large_inputs(options: dict, params: RobotParams | None = None, params_file: 
     found.sort(key=lambda item: -item[0])
     named = [f"{what} (|value| up to {size:.3g})" for size, what in found if size >= HUGE_INPUT]
     return "too large for float64: " + (", ".join(named) if named else f"{found[0][1]} (|value| up to {found[0][0]:.3g})")
+
+
+def number_cell(value: float) -> str:
+    """A load in 12 characters: fixed point, or with an exponent where that would be wider."""
+    return f"{value:>12.4f}" if abs(value) < 1e7 else f"{value:>12.5g}"

@@ -43,6 +43,7 @@ from .options import (
     command_argv,
     int_at_least,
     large_inputs,
+    number_cell,
     payload_and_wrench,
     robot_params,
 )
@@ -162,11 +163,6 @@ def load_columns(sim: Simulation) -> dict[str, np.ndarray]:
     return columns
 
 
-def _number(value: float) -> str:
-    """A peak in 12 characters: fixed point, or with an exponent when that would be wider."""
-    return f"{value:>12.4f}" if abs(value) < 1e7 else f"{value:>12.5g}"
-
-
 def peak_table(sim: Simulation) -> str:
     """Peak ``|value|`` of each load and of the actuator power per leg, with its time."""
     header = f"{'load':<6}{'unit':<6}" + "".join(f"{'leg ' + leg:>21}" for leg in LEG_NAMES)
@@ -174,7 +170,7 @@ def peak_table(sim: Simulation) -> str:
     for name in LOADS + ("p10",):
         values = np.abs(sim.series[name])
         at = np.argmax(values, axis=0)
-        cells = "".join(f"{_number(values[k, i])} @ {sim.t[k]:4.2f} s" for i, k in enumerate(at))
+        cells = "".join(f"{number_cell(values[k, i])} @ {sim.t[k]:4.2f} s" for i, k in enumerate(at))
         lines.append(f"{name:<6}{plots.QUANTITIES[name].unit:<6}{cells}")
     return "\n".join(lines)
 

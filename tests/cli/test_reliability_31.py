@@ -7,6 +7,7 @@ from __future__ import annotations
 import contextlib
 import io
 
+import numpy as np
 import pytest
 
 from prr3jax.cli import main as cli
@@ -48,4 +49,44 @@ def test_simulate_refuses_overflowing_loads_naming_the_cause(tmp_path, extra, wo
     code, stdout, stderr = run(argv + extra + ["--out", str(out)])
     assert_one_line_error(code, stderr, *words)
     assert "sample index 0" in stderr or "--duration" in stderr
+    assert not out.exists() and stdout == ""
+
+
+# -- 2, 3, 9: loadmap: finite magnitudes of finite loads; overflow named, never an empty figure ----
+
+
+def test_loadmap_joint_force_magnitude_of_huge_finite_loads_is_finite(tmp_path):
+    out = tmp_path / "o"
+    code, stdout, stderr = run(["loadmap", "--grid", "21", "21", "--acc", "1e200", "0", "0", "--out", str(out)])
+    assert code == 0, stderr
+    line = next(x for x in stdout.splitlines() if "max joint force" in x)
+    assert "inf" not in line and "nan" not in line, line
+    with np.load(out / "loadmap.npz") as f:
+        peak = f["peak_joint_force"]
+        rod = np.stack([f["slider_rod"], f["rod_platform"]])
+    finite = np.isfinite(rod).all(-1)
+    exact = np.where(finite, np.hypot(*np.moveaxis(np.where(finite[..., None], rod, 0.0), -1, 0)), 0.0)
+    assert np.all(np.isfinite(exact[finite]))  # every magnitude fits float64
+    assert np.nanmax(peak) == pytest.approx(np.max(exact.max(axis=(0, -1))[np.isfinite(peak)]), rel=1e-14)
+
+
+@pytest.mark.parametrize(
+    "extra, words",
+    [
+        (["--acc", "1e308", "1e308", "0"], ["load map", "overflow", "--acc", "1e+308"]),
+        (["--params", "{gravity}"], ["load map", "overflow", "gravity in", "g.toml"]),
+        (
+            ["--force-limit", "100", "--payload-mass", "1e308"],
+            ["acceleration-capability map", "overflow", "--payload-mass", "1e+308"],
+        ),
+    ],
+)
+def test_loadmap_overflow_is_named_and_nothing_is_written(tmp_path, extra, words):
+    gravity = tmp_path / "g.toml"
+    gravity.write_text("gravity = [0.0, -1e308]\n")
+    extra = [str(gravity) if a == "{gravity}" else a for a in extra]
+    out = tmp_path / "o"
+    code, stdout, stderr = run(["loadmap", "--grid", "21", "21", *extra, "--out", str(out)])
+    assert_one_line_error(code, stderr, *words)
+    assert "no pose of the grid is reachable" not in stderr
     assert not out.exists() and stdout == ""
