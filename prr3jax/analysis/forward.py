@@ -86,7 +86,7 @@ class TaskSpaceDynamics(NamedTuple):
 class PlatformAcceleration(NamedTuple):
     """The result of :func:`forward_dynamics`: ``acc`` (..., 3) = (x'', y'', phi''), NaN where
     ``flags`` (..., 3) is non-zero; ``converged`` (...) is False where the friction solve did not
-    reach rounding level (always True without friction)."""
+    reach rounding level or the pose is flagged (always True otherwise without friction)."""
 
     acc: jax.Array
     flags: jax.Array
@@ -207,7 +207,17 @@ def _forward_one(params, pose, vel, actuator, wrench, friction) -> PlatformAccel
         scale = jnp.max(jnp.abs(actuator)) + jnp.max(jnp.abs(bias)) + 1.0
         eps = jnp.finfo(acc.dtype).eps
         converged = jnp.max(jnp.abs(residual(acc))) <= 1e3 * eps * scale
-    return PlatformAcceleration(jnp.where(ok, acc, jnp.nan), aff.flags, converged)
+    # as inverse_dynamics: non-finite actuator forces, and a non-finite result of finite inputs
+    # (overflow), are flagged on every leg
+    bad_input = ~jnp.all(jnp.isfinite(actuator))
+    overflow = ok & ~bad_input & ~jnp.all(jnp.isfinite(acc))
+    flags = (
+        aff.flags
+        | jnp.where(bad_input, kin.FLAG_NONFINITE, 0).astype(aff.flags.dtype)
+        | jnp.where(overflow, kin.FLAG_OVERFLOW, 0).astype(aff.flags.dtype)
+    )
+    valid = jnp.all(flags == 0)
+    return PlatformAcceleration(jnp.where(valid, acc, jnp.nan), flags, converged & valid)
 
 
 @entry(
