@@ -36,6 +36,8 @@ _EXPORTS = {
         "PlatformMotion",
         "motion_from_function",
         "motion_from_samples",
+        "RATE_TOLERANCE",
+        "RateWarning",
         "motion_from_waypoints",
         "paper_motion",
     ),

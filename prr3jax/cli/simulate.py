@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -24,7 +25,7 @@ from ..core.errors import UserError
 from ..core.kinematics import describe_flags as kin_describe_flags
 from ..core.kinematics import inverse_kinematics, relative_velocities
 from ..core.model import LEG_NAMES, PARAM_FIELDS, STATIC_FIELDS, RobotParams, with_payload
-from ..core.motion import PAPER_DURATION, PlatformMotion, motion_from_samples, paper_motion
+from ..core.motion import PAPER_DURATION, PlatformMotion, RateWarning, motion_from_samples, paper_motion
 from ..core.results import PaperLoads, Simulation
 from . import plots
 from .figure_worker import FigureWorker, save_figures
@@ -379,7 +380,9 @@ def add_motion_options(parser) -> None:
         metavar="FILE.csv",
         help="simulate a sampled motion instead of the paper's examples: a CSV file with header "
         "t, x, y, phi (s, m, m, rad) and optional columns vx, vy, vphi and ax, ay, aphi (used as "
-        "given; missing rates come from a cubic not-a-knot spline of the samples) and Fx, Fy, Mz "
+        "given, with a warning where they differ from the spline's derivatives by more than 5%% of "
+        "their largest value; accelerations need velocities; missing rates come from a cubic "
+        "not-a-knot spline of the samples) and Fx, Fy, Mz "
         "(N, N m: an external wrench on the platform at G, base frame, per sample). Writes "
         "<out>/<file stem>/ with one row of loads.csv per sample",
     )
@@ -518,10 +521,24 @@ def simulate_own_motion(args, params, wrench=None, extra=None):
     data = read_motion_csv(args.motion)
     if wrench is not None and data.wrench is not None:
         raise UserError(f"--wrench: {args.motion} has wrench columns Fx, Fy, Mz; give one or the other")
+    if data.acc is not None and data.vel is None:
+        raise UserError(
+            f"{args.motion}: columns ax, ay, aphi given without vx, vy, vphi; give both groups, or "
+            "neither (both then come from a cubic spline of the poses)"
+        )
     try:
-        motion = motion_from_samples(data.t, data.pose, data.vel, data.acc)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", RateWarning)
+            motion = motion_from_samples(data.t, data.pose, data.vel, data.acc)
     except ValueError as exc:
         raise UserError(f"{args.motion}: {exc}") from exc
+    for w in caught:  # the rates' warnings, by the file's row and column
+        m = w.message
+        if isinstance(m, RateWarning):
+            column = ("vx", "vy", "vphi")[m.component] if m.name == "vel" else ("ax", "ay", "aphi")[m.component]
+            warnings.warn(f"{args.motion}: row {data.lines[m.sample]}, column {column!r}: {m.detail}", stacklevel=1)
+        else:
+            warnings.warn_explicit(m, w.category, w.filename, w.lineno)
     name = Path(args.motion).stem
     try:
         result = simulate_motion(

@@ -7,6 +7,7 @@ orientation, with first and second time derivatives, each of shape ``(..., 3)``.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable
 from typing import NamedTuple
 
@@ -22,6 +23,8 @@ __all__ = [
     "motion_from_samples",
     "motion_from_waypoints",
     "WAYPOINT_VIA",
+    "RATE_TOLERANCE",
+    "RateWarning",
 ]
 
 #: Amplitudes (x*, y*, phi*) of eq. (3) for the paper's examples; "general" combines both.
@@ -129,6 +132,47 @@ def _check_times(name: str, t, minimum: int) -> np.ndarray:
     return t
 
 
+#: Given rates that differ from the derivative of the samples' spline by more than this share of
+#: the largest rate of their component warn (:class:`RateWarning`). The spline's error is far
+#: smaller for any motion sampled finely enough to be simulated (below 1e-4 of the largest rate
+#: for the paper's examples at 31 samples), so a larger difference is a mistake in the file: rates
+#: of another motion, of another unit, zeros, or rates left over after the poses were changed.
+RATE_TOLERANCE = 0.05
+
+
+class RateWarning(UserWarning):
+    """Given rates disagree with the samples (:data:`RATE_TOLERANCE`): ``name`` (``"vel"`` or
+    ``"acc"``), ``sample``, ``component`` (0, 1, 2 = x, y, phi) of the worst difference, and
+    ``detail`` (the message without the sample and component)."""
+
+    def __init__(self, name: str, sample: int, component: int, detail: str):
+        self.name, self.sample, self.component, self.detail = name, sample, component, detail
+        super().__init__(f"{name}: sample {sample}, component {('x', 'y', 'phi')[component]}: {detail}")
+
+
+def _compare_rates(name: str, t, given, spline, of: str) -> None:
+    """Warn (:class:`RateWarning`), once per component, at the worst sample where ``given``
+    differs from ``spline`` by more than :data:`RATE_TOLERANCE` of the component's largest
+    ``|rate|``."""
+    scale = np.maximum(np.max(np.abs(given), axis=0), np.max(np.abs(spline), axis=0))  # (3,)
+    diff = np.abs(given - spline)
+    share = diff / np.where(scale > 0, scale, 1.0)
+    for j, k in enumerate(np.argmax(share, axis=0)):
+        if share[k, j] <= RATE_TOLERANCE:
+            continue
+        warnings.warn(
+            RateWarning(
+                name,
+                int(k),
+                int(j),
+                f"{given[k, j]:.6g} at t = {t[k]:.6g} s, but the derivative of the cubic spline of the "
+                f"{of} is {spline[k, j]:.6g}: they differ by {diff[k, j]:.3g}, {share[k, j]:.0%} of the "
+                f"largest |rate| of the component ({scale[j]:.3g}; tolerance {RATE_TOLERANCE:.0%})",
+            ),
+            stacklevel=3,
+        )
+
+
 def motion_from_samples(t, pose, vel=None, acc=None) -> PlatformMotion:
     """A :class:`PlatformMotion` at the sample times ``t`` (N,) from sampled poses ``pose`` (N, 3).
 
@@ -142,21 +186,35 @@ def motion_from_samples(t, pose, vel=None, acc=None) -> PlatformMotion:
     sampled at 1 ms gives loads within about 1e-7 relative of the exact ones away from the two
     ends; the ends are less accurate, as every end condition guesses there). With fewer than four
     samples the spline is a parabola (three) or a line (two). Eager (NumPy), not traceable.
+
+    Given rates are checked against the spline: ``vel`` against the derivative of the poses',
+    ``acc`` against that of ``vel``'s; a difference beyond :data:`RATE_TOLERANCE` of the largest
+    rate of its component warns (:class:`RateWarning`, naming the sample and the component).
+    ``acc`` without ``vel`` is refused (``ValueError``): the velocities would come from the poses
+    and the accelerations from elsewhere.
     """
     from scipy.interpolate import CubicSpline
 
     t = _check_times("t", t, 2)
     pose = _sample_array("pose", pose, t.size).copy()
     pose[:, 2] = np.unwrap(pose[:, 2])
+    if vel is None and acc is not None:
+        raise ValueError(
+            "acc: accelerations given without velocities; give vel too, or neither (both then come "
+            "from the spline of the poses)"
+        )
+    spline = CubicSpline(t, pose, axis=0, bc_type="not-a-knot")
     if vel is None:
-        spline = CubicSpline(t, pose, axis=0, bc_type="not-a-knot")
-        vel = spline(t, 1)
-        if acc is None:
-            acc = spline(t, 2)
+        vel, acc = spline(t, 1), spline(t, 2)
     else:
         vel = _sample_array("vel", vel, t.size)
+        _compare_rates("vel", t, vel, spline(t, 1), "poses")
+        vel_spline = CubicSpline(t, vel, axis=0, bc_type="not-a-knot")(t, 1)
         if acc is None:
-            acc = CubicSpline(t, vel, axis=0, bc_type="not-a-knot")(t, 1)
+            acc = vel_spline
+        else:
+            acc = _sample_array("acc", acc, t.size)
+            _compare_rates("acc", t, acc, vel_spline, "velocities")
     acc = _sample_array("acc", acc, t.size)
     return PlatformMotion(jnp.asarray(pose), jnp.asarray(vel), jnp.asarray(acc))
 

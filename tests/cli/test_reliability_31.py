@@ -6,10 +6,12 @@ from __future__ import annotations
 
 import contextlib
 import io
+import warnings
 
 import numpy as np
 import pytest
 
+import prr3jax as pj
 from prr3jax.cli import main as cli
 
 
@@ -90,3 +92,65 @@ def test_loadmap_overflow_is_named_and_nothing_is_written(tmp_path, extra, words
     assert_one_line_error(code, stderr, *words)
     assert "no pose of the grid is reachable" not in stderr
     assert not out.exists() and stdout == ""
+
+
+# -- 5: rate columns are compared with the spline of the poses; accelerations need velocities -----
+
+T31 = np.linspace(0.0, 3.0, 31)
+
+
+def _rotation_file(path, vel=None, acc=None):
+    m = pj.paper_motion(T31, "rotation")
+    pose = np.asarray(m.pose)
+    columns = {"t": T31, "x": pose[:, 0], "y": pose[:, 1], "phi": pose[:, 2]}
+    for names, values in ((("vx", "vy", "vphi"), vel), (("ax", "ay", "aphi"), acc)):
+        if values is not None:
+            values = np.asarray(m.vel if values == "exact" and names[0] == "vx" else m.acc) if isinstance(
+                values, str
+            ) else np.broadcast_to(values, pose.shape)
+            columns.update(zip(names, values.T, strict=True))
+    np.savetxt(path, np.column_stack(list(columns.values())), delimiter=",", header=", ".join(columns),
+               comments="", fmt="%.17g")
+    return path
+
+
+@pytest.mark.parametrize(
+    "vel, acc, code, words",
+    [
+        ("exact", "exact", 0, []),
+        ([100.0, 100.0, 100.0], None, 0, [["column 'vx'", "differ by 100"], ["column 'vy'"], ["column 'vphi'"]]),
+        ([0.0, 0.0, 0.0], [0.0, 0.0, 0.0], 0, [["column 'vphi'", "row ", "100% of the largest"]]),
+        ("exact", [0.0, 0.0, 5.0], 0, [["column 'aphi'", "derivative of the cubic spline of the velocities"]]),
+        (None, "exact", 2, [["ax, ay, aphi given without vx, vy, vphi"]]),
+    ],
+)
+def test_motion_file_rates_are_checked_against_the_poses(tmp_path, vel, acc, code, words):
+    path = _rotation_file(tmp_path / "m.csv", vel, acc)
+    out = tmp_path / "o"
+    got, stdout, stderr = run(["simulate", "--motion", str(path), "--figure-format", "none", "--out", str(out)])
+    assert got == code, stderr
+    lines = stderr.strip().splitlines()
+    if not words:
+        assert stderr == ""
+        return
+    assert len(lines) == len(words), stderr  # one line per column that disagrees
+    for line, line_words in zip(lines, words, strict=True):
+        assert ("warning" in line) == (code == 0) and "m.csv" in line
+        for word in line_words + (["row ", "tolerance 5%"] if code == 0 else []):
+            assert word in line, (word, line)
+    assert out.exists() == (code == 0)
+
+
+def test_motion_from_samples_warns_names_the_sample_and_refuses_acc_alone():
+    m = pj.paper_motion(T31, "rotation")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        pj.motion_from_samples(T31, m.pose, m.vel, m.acc)  # the exact rates: no warning
+    vel = np.asarray(m.vel).copy()
+    vel[12, 2] *= 1.5  # one sample 50 % off
+    with pytest.warns(pj.RateWarning) as caught:
+        pj.motion_from_samples(T31, m.pose, vel)
+    w = caught[0].message
+    assert (w.name, w.sample, w.component) == ("vel", 12, 2) and "sample 12, component phi" in str(w)
+    with pytest.raises(ValueError, match="acc: accelerations given without velocities"):
+        pj.motion_from_samples(T31, m.pose, acc=m.acc)
