@@ -23,7 +23,7 @@ from .files import discard_staging, installed_outputs
 from .identify import add_identify_parser
 from .loadmap import add_loadmap_parser
 from .optimize import add_optimize_parser
-from .options import EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_USAGE
+from .options import EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_USAGE, Parser
 from .simulate import add_simulate_parser
 from .track import add_track_parser
 
@@ -39,7 +39,7 @@ __all__ = [
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="prr3jax",
         description="Joint forces of the 3-PRR planar parallel robot (Staicu), in JAX.",
     )

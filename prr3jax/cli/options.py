@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 import sys
 
 import numpy as np
@@ -34,11 +35,31 @@ __all__ = [
     "HUGE_INPUT",
     "large_inputs",
     "number_cell",
+    "Parser",
 ]
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 FIGURE_FORMATS = ("png", "pdf", "svg", "none")
 MAX_DPI = 1200  # a 1200 dpi figure is ~10^4 pixels wide
+
+
+#: A command-line token that is a (list of) negative number(s), e.g. ``-1,0,0``, ``-2e-1``: a value,
+#: never an option (no option of the commands starts with a digit).
+NEGATIVE_VALUE = re.compile(r"^-(\d|\.\d|inf|nan)", re.IGNORECASE)
+
+
+class Parser(argparse.ArgumentParser):
+    """The commands' argument parser: values may be negative numbers in their natural form
+    (``--wrench -1,0,0``, ``--extent -0.2 0.2 -0.2 0.2``), and a usage error is one line that
+    points to ``--help``, like every other error (exit 2)."""
+
+    def _parse_optional(self, arg_string):
+        if NEGATIVE_VALUE.match(arg_string):
+            return None  # a value (argparse would take "-1,0,0" or "-2e-1" for an unknown option)
+        return super()._parse_optional(arg_string)
+
+    def error(self, message):
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def int_at_least(minimum: int, why: str = "", maximum: int | None = None, limit_why: str = ""):

@@ -154,3 +154,39 @@ def test_motion_from_samples_warns_names_the_sample_and_refuses_acc_alone():
     assert (w.name, w.sample, w.component) == ("vel", 12, 2) and "sample 12, component phi" in str(w)
     with pytest.raises(ValueError, match="acc: accelerations given without velocities"):
         pj.motion_from_samples(T31, m.pose, acc=m.acc)
+
+
+# -- 10: negative values in their natural form; usage errors in one line -------------------------
+
+
+@pytest.mark.parametrize(
+    "argv, name, want",
+    [
+        (["simulate", "--wrench", "-1,0,0"], "wrench", "-1,0,0"),
+        (["simulate", "--payload", "-1"], "payload", "-1"),  # parsed, then refused by its own check
+        (["track", "--start-error", "-0.01,0,0"], "start_error", "-0.01,0,0"),
+        (["track", "--friction", "-0.1,2"], "friction", "-0.1,2"),
+        (["loadmap", "--extent", "-2e-1", "2e-1", "-2e-1", "2e-1"], "extent", [-0.2, 0.2, -0.2, 0.2]),
+        (["loadmap", "--phi", "-10", "-.5", "20"], "phi", [-10.0, -0.5, 20.0]),
+        (["loadmap", "--acc", "-inf", "0", "0"], "acc", [-np.inf, 0.0, 0.0]),
+    ],
+)
+def test_negative_values_are_values(argv, name, want):
+    args = cli.build_parser().parse_args(argv)
+    assert getattr(args, name) == want if not isinstance(want, list) else list(getattr(args, name)) == want
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["simulate", "--samples", "x"], ["--samples", "expected an integer", "prr3jax simulate --help"]),
+        (["simulate", "--wrench"], ["--wrench", "expected one argument"]),
+        (["loadmap", "--extent", "1", "2"], ["--extent", "expected 4 arguments"]),
+        (["simulate", "--nope"], ["unrecognized arguments: --nope", "--help"]),
+        (["nope"], ["invalid choice", "prr3jax --help"]),
+    ],
+)
+def test_usage_errors_are_one_line_pointing_to_help(tmp_path, argv, words):
+    code, stdout, stderr = run(argv + ["--out", str(tmp_path / "o")])
+    assert_one_line_error(code, stderr, *words)
+    assert "usage:" not in stderr
