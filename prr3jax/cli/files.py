@@ -36,7 +36,7 @@ def read_toml(path: str | os.PathLike, error: type[Exception], what: str) -> dic
     """The table of a TOML file, or ``error`` naming the file and why it cannot be read."""
     path = Path(path)
     try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
+        return tomllib.loads(path.read_text(encoding="utf-8-sig"))  # a byte-order mark is no TOML
     except OSError as exc:
         raise error(f"cannot read {what} {path}: {exc.strerror or exc}") from exc
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:

@@ -346,7 +346,7 @@ def _read_table(path) -> dict[str, np.ndarray]:
     """The columns of a CSV table with a header line, by name; a :class:`UserError` naming the
     file, the line and the column of the first cell that is not a number."""
     try:
-        with open(path, newline="", encoding="utf-8") as f:
+        with open(path, newline="", encoding="utf-8-sig") as f:  # a byte-order mark is not a column name
             lines = list(csv.reader(f))
     except OSError as exc:
         raise UserError(f"cannot read data file {path}: {exc.strerror or exc}") from exc

@@ -79,13 +79,25 @@ def int_at_least(minimum: int, why: str = "", maximum: int | None = None, limit_
     return parse
 
 
+def output_folder(text: str) -> str:
+    """An argparse ``type`` for ``--out``: a non-empty path (``""`` would mean the working directory
+    by accident; that is ``--out .``)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(
+            f"expected a folder, got an empty path {text!r} (for the working directory: --out .)"
+        )
+    return text
+
+
 def add_output_options(
     parser, out: str, *, figures: str = "raster figures", figure_format: bool = False, dpi: bool = True
 ) -> None:
     """The options the commands share: ``--out DIR`` (default ``out``), ``--figure-format`` (where
     the command writes its figures in a choice of formats), ``--dpi`` (at most ``MAX_DPI``) and
     ``--debug``."""
-    parser.add_argument("--out", default=out, metavar="DIR", help="output directory (default %(default)s)")
+    parser.add_argument(
+        "--out", default=out, type=output_folder, metavar="DIR", help="output directory (default %(default)s)"
+    )
     if figure_format:
         parser.add_argument(
             "--figure-format",

@@ -73,6 +73,8 @@ COORDINATES = ("lam", "phi21", "phi32")
 LOADS = PaperLoads._fields
 #: Upper limit of --samples (memory and time stay bounded; exit 2 beyond).
 MAX_SAMPLES = 100_000  # ~90 MB of CSV and figures of 1e5 points
+#: Default of --samples (the paper's figures at 10 ms).
+DEFAULT_SAMPLES = 301
 
 
 #: A user error (bad input, a motion out of the workspace, an unwritable output); the message says
@@ -333,9 +335,9 @@ def add_simulate_parser(subparsers) -> None:
     parser.add_argument(
         "--samples",
         type=int_at_least(2, " (the two ends of 0..3 s)", MAX_SAMPLES, " (the limit of this command)"),
-        default=301,
+        default=None,
         help=f"time samples, equally spaced over 0..3 s inclusive (2 to {MAX_SAMPLES:,}; "
-        "default %(default)s)",
+        f"default {DEFAULT_SAMPLES}; not with --motion, whose rows are the samples)",
     )
     parser.add_argument(
         "--params",
@@ -435,6 +437,11 @@ def run_simulate(args) -> int:
 
 
 def _simulate_with(args, figure_format: str | None, worker: FigureWorker | None) -> int:
+    if args.motion is not None and args.samples is not None:
+        raise UserError(
+            "--samples: a motion file's rows are its samples; leave --samples out with --motion"
+        )
+    args.samples = DEFAULT_SAMPLES if args.samples is None else args.samples
     payload, wrench = payload_and_wrench(args)
     base = robot_params(args.params)
     params = base if payload is None else with_payload(base, payload[0], payload[1:3], payload[3])

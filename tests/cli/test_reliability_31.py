@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import prr3jax as pj
+from prr3jax.cli import design_files, formats
 from prr3jax.cli import main as cli
 
 
@@ -190,3 +191,44 @@ def test_usage_errors_are_one_line_pointing_to_help(tmp_path, argv, words):
     code, stdout, stderr = run(argv + ["--out", str(tmp_path / "o")])
     assert_one_line_error(code, stderr, *words)
     assert "usage:" not in stderr
+
+
+# -- 13, 16, 17: a byte-order mark, an empty --out, --samples with --motion ----------------------
+
+
+def test_a_utf8_byte_order_mark_is_accepted_in_params_config_and_data_files(tmp_path):
+    bom = "\ufeff"
+    params = tmp_path / "p.toml"
+    params.write_text(bom + "gravity = [0.0, -9.0]\n", encoding="utf-8")
+    assert list(np.asarray(formats.load_params(params).gravity)) == [0.0, -9.0]
+    config = tmp_path / "c.toml"
+    config.write_text(bom + "steps = 3\n[task]\nsamples = 5\n", encoding="utf-8")
+    assert design_files.load_problem(config).task.t.shape == (5,)
+    m = pj.paper_motion(np.linspace(0.0, 3.0, 6), "rotation")
+    f10 = np.asarray(pj.inverse_dynamics(pj.paper_params(), m).actuator)
+    rows = np.column_stack([np.linspace(0.0, 3.0, 6), np.asarray(m.pose), f10])
+    text = "t,x,y,phi,f10_A,f10_B,f10_C\n" + "\n".join(",".join(f"{v:.17g}" for v in r) for r in rows) + "\n"
+    (tmp_path / "plain.csv").write_text(text, encoding="utf-8")
+    (tmp_path / "bom.csv").write_text(bom + text, encoding="utf-8")
+    plain = formats.read_measurements(tmp_path / "plain.csv", pj.paper_params())
+    marked = formats.read_measurements(tmp_path / "bom.csv", pj.paper_params())
+    np.testing.assert_array_equal(marked.t, plain.t)
+    np.testing.assert_array_equal(marked.measured, plain.measured)
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["simulate", "--out", ""], ["--out", "empty path", "--out ."]),
+        (["loadmap", "--out", " "], ["--out", "empty path"]),
+        (["simulate", "--motion", "{file}", "--samples", "7", "--out", "{out}"], ["--samples", "--motion"]),
+    ],
+)
+def test_empty_out_and_samples_with_a_motion_file_are_refused(tmp_path, argv, words):
+    path = _rotation_file(tmp_path / "m.csv")
+    out = tmp_path / "o"
+    argv = [str(path) if a == "{file}" else str(out) if a == "{out}" else a for a in argv]
+    before = sorted(p.name for p in tmp_path.iterdir())
+    code, stdout, stderr = run(argv)
+    assert_one_line_error(code, stderr, *words)
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
