@@ -113,6 +113,11 @@ def _scaled_svd(a: np.ndarray):
     return d, u, s, vt
 
 
+#: ``identify`` warns where the condition number times the machine epsilon exceeds this (about
+#: 4.5e12 in float64): the estimates then keep fewer than three significant digits.
+CONDITION_WARN_EPS = 1e-3
+
+
 def identify(
     params: RobotParams,
     motion: PlatformMotion,
@@ -165,6 +170,14 @@ def identify(
     if n <= nb:
         raise ValueError(f"identify: {n} equations for {nb} base parameters; more samples are needed")
     d, u, s, vt = _scaled_svd(a)
+    condition = float(s[0] / s[-1])
+    if condition * np.finfo(float).eps > CONDITION_WARN_EPS:
+        warnings.warn(
+            f"identify: the scaled regressor's condition number {condition:.3g} is near 1/eps "
+            f"({1 / np.finfo(float).eps:.3g}): the estimates are mostly rounding noise; a larger rtol "
+            f"(now {rtol:g}) groups the nearly dependent parameters",
+            stacklevel=2,
+        )
     beta = (vt.T @ ((u.T @ b) / s)) / d
     r = b - a @ beta
     sigma2 = float(r @ r) / (n - nb)
@@ -176,7 +189,7 @@ def identify(
         covariance=cov,
         sigma=math.sqrt(sigma2),
         residual_rms=float(np.sqrt(np.mean(r**2))),
-        condition=float(s[0] / s[-1]),
+        condition=condition,
         basis=basis,
         n_samples=int(keep.sum()),
         dropped=dropped,

@@ -280,9 +280,22 @@ def stacked_rows(y, rows) -> np.ndarray:
     return y[keep].reshape(-1, y.shape[-1])
 
 
+def check_rtol(rtol) -> float:
+    """``rtol`` as a float in (0, 1), or a ``ValueError`` naming it: 0 keeps every direction of a
+    rank-deficient regressor (a condition number of ~1e31, estimates that are rounding noise),
+    1 or more none."""
+    ok = isinstance(rtol, (int, float, np.integer, np.floating)) and not isinstance(rtol, bool)
+    if not (ok and math.isfinite(rtol) and 0 < rtol < 1):
+        raise ValueError(
+            f"rtol: expected a relative singular-value tolerance in (0, 1) (default 1e-8), got {rtol!r}"
+        )
+    return float(rtol)
+
+
 def base_parameters_from_regressor(y, rows="actuator", *, rtol: float = 1e-8) -> BaseParameters:
     """:func:`base_parameters` from a regressor ``Y`` ``(..., 21, 19)`` already computed."""
     idx = row_indices(rows)
+    rtol = check_rtol(rtol)
     a = stacked_rows(y, idx)
     if a.shape[0] == 0:
         raise ValueError("base_parameters: no finite sample (every pose is flagged)")
