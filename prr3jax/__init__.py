@@ -38,6 +38,7 @@ _EXPORTS = {
         "motion_from_samples",
         "RATE_TOLERANCE",
         "RateWarning",
+        "TimeScaleError",
         "motion_from_waypoints",
         "paper_motion",
     ),

@@ -25,7 +25,14 @@ from ..core.errors import UserError
 from ..core.kinematics import describe_flags as kin_describe_flags
 from ..core.kinematics import inverse_kinematics, relative_velocities
 from ..core.model import LEG_NAMES, PARAM_FIELDS, STATIC_FIELDS, RobotParams, with_payload
-from ..core.motion import PAPER_DURATION, PlatformMotion, RateWarning, motion_from_samples, paper_motion
+from ..core.motion import (
+    PAPER_DURATION,
+    PlatformMotion,
+    RateWarning,
+    TimeScaleError,
+    motion_from_samples,
+    paper_motion,
+)
 from ..core.results import PaperLoads, Simulation
 from . import plots
 from .figure_worker import FigureWorker, save_figures
@@ -537,6 +544,8 @@ def simulate_own_motion(args, params, wrench=None, extra=None):
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", RateWarning)
             motion = motion_from_samples(data.t, data.pose, data.vel, data.acc)
+    except TimeScaleError as exc:
+        raise UserError(f"{args.motion}: row {data.lines[exc.sample]}, column 't': {exc}") from exc
     except ValueError as exc:
         raise UserError(f"{args.motion}: {exc}") from exc
     for w in caught:  # the rates' warnings, by the file's row and column

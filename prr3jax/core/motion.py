@@ -25,6 +25,7 @@ __all__ = [
     "WAYPOINT_VIA",
     "RATE_TOLERANCE",
     "RateWarning",
+    "TimeScaleError",
 ]
 
 #: Amplitudes (x*, y*, phi*) of eq. (3) for the paper's examples; "general" combines both.
@@ -140,6 +141,15 @@ def _check_times(name: str, t, minimum: int) -> np.ndarray:
 RATE_TOLERANCE = 0.05
 
 
+class TimeScaleError(ValueError):
+    """The sample times make the derived rates overflow float64 (times in another unit than
+    seconds, or far too close together); ``sample`` is the first sample affected."""
+
+    def __init__(self, message: str, sample: int):
+        super().__init__(message)
+        self.sample = sample
+
+
 class RateWarning(UserWarning):
     """Given rates disagree with the samples (:data:`RATE_TOLERANCE`): ``name`` (``"vel"`` or
     ``"acc"``), ``sample``, ``component`` (0, 1, 2 = x, y, phi) of the worst difference, and
@@ -203,13 +213,34 @@ def motion_from_samples(t, pose, vel=None, acc=None) -> PlatformMotion:
             "acc: accelerations given without velocities; give vel too, or neither (both then come "
             "from the spline of the poses)"
         )
-    spline = CubicSpline(t, pose, axis=0, bc_type="not-a-knot")
+    # the splines are in the normalised time s = (t - t0) / span (the same cubic spline, as the
+    # spline is affine-invariant in its abscissa), so no time scale overflows inside SciPy
+    span = t[-1] - t[0]
+    if not np.isfinite(span):
+        raise TimeScaleError(f"t: the times span {t[0]:.6g} .. {t[-1]:.6g} s, more than float64 holds", 0)
+    u = (t - t[0]) / span
+
+    def rates(values, order):
+        out = CubicSpline(u, values, axis=0, bc_type="not-a-knot")(u, order)
+        with np.errstate(over="ignore", invalid="ignore"):
+            for _ in range(order):
+                out = out / span
+        bad = np.flatnonzero(~np.all(np.isfinite(out), axis=-1))
+        if bad.size:
+            k = int(bad[0])
+            raise TimeScaleError(
+                f"t: the rates of the samples overflow float64 at sample {k} (t = {t[k]:.6g} s): the "
+                f"times span {span:.3g} s with steps down to {np.min(np.diff(t)):.3g} s; are they in seconds?",
+                k,
+            )
+        return out
+
     if vel is None:
-        vel, acc = spline(t, 1), spline(t, 2)
+        vel, acc = rates(pose, 1), rates(pose, 2)
     else:
         vel = _sample_array("vel", vel, t.size)
-        _compare_rates("vel", t, vel, spline(t, 1), "poses")
-        vel_spline = CubicSpline(t, vel, axis=0, bc_type="not-a-knot")(t, 1)
+        _compare_rates("vel", t, vel, rates(pose, 1), "poses")
+        vel_spline = rates(vel, 1)
         if acc is None:
             acc = vel_spline
         else:

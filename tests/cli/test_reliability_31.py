@@ -232,3 +232,31 @@ def test_empty_out_and_samples_with_a_motion_file_are_refused(tmp_path, argv, wo
     code, stdout, stderr = run(argv)
     assert_one_line_error(code, stderr, *words)
     assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+# -- 11: motion-file times in another unit: a clear line naming the file, row and column 't' -------
+
+
+def test_spline_rates_do_not_depend_on_the_time_unit_and_overflow_is_named():
+    m = pj.paper_motion(T31, "rotation")
+    ref = pj.motion_from_samples(T31, m.pose)
+    for scale in (1e-100, 1e100, 1e300):
+        got = pj.motion_from_samples(T31 * scale, m.pose)
+        np.testing.assert_allclose(np.asarray(got.vel) * scale, ref.vel, rtol=0, atol=1e-14)
+        if scale < 1e150:  # at 1e300 the accelerations (1e-600) underflow to 0, as they should
+            np.testing.assert_allclose(np.asarray(got.acc) * scale**2, ref.acc, rtol=0, atol=1e-13)
+        assert np.all(np.isfinite(got.acc))
+    with pytest.raises(pj.TimeScaleError, match=r"t: the rates of the samples overflow float64 at sample 0") as info:
+        pj.motion_from_samples(T31 * 1e-300, m.pose)
+    assert info.value.sample == 0 and "seconds" in str(info.value)
+
+
+def test_motion_file_times_too_close_name_the_file_row_and_time_column(tmp_path):
+    path = tmp_path / "m.csv"
+    pose = np.asarray(pj.paper_motion(T31, "rotation").pose)
+    np.savetxt(path, np.column_stack([T31 * 1e-300, pose]), delimiter=",", header="t,x,y,phi", comments="",
+               fmt="%.17g")
+    out = tmp_path / "o"
+    code, stdout, stderr = run(["simulate", "--motion", str(path), "--figure-format", "none", "--out", str(out)])
+    assert_one_line_error(code, stderr, "m.csv: row 2, column 't'", "overflow", "seconds")
+    assert not out.exists()
