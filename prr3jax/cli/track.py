@@ -14,6 +14,7 @@ from ..analysis.forward import computed_torque, simulate_forward
 from ..core.dynamics import inverse_dynamics
 from ..core.errors import UserError
 from ..core.friction import Friction
+from ..core.kinematics import FLAG_OVERFLOW
 from ..core.model import with_payload
 from ..core.motion import PAPER_DURATION, PlatformMotion, paper_motion
 from ..core.progress import progress
@@ -25,6 +26,7 @@ from .options import (
     add_output_options,
     command_argv,
     int_at_least,
+    large_inputs,
     numbers_option,
     payload_option,
     robot_params,
@@ -176,8 +178,10 @@ def _track_options(args) -> dict:
         values = numbers_option("--friction", args.friction, (2, 3), "MU,B[,VS]")
         if len(values) == 2:
             values.append(TRACK_SMOOTHING)
-        if any(v < 0 for v in values):
-            raise UserError(f"--friction: MU, B and VS must be >= 0, got {args.friction!r}")
+        if any(v < 0 for v in values[:2]) or values[2] <= 0:
+            raise UserError(
+                f"--friction: MU and B must be >= 0 and VS (the smoothing velocity, m/s) > 0, got {args.friction!r}"
+            )
         out["friction"] = values
     return out
 
@@ -244,10 +248,17 @@ def run_track(args) -> int:
     ts = np.linspace(0.0, opts["duration"], args.samples)
     ref = reference(jnp.asarray(ts))
     where = f"example {args.example!r} (duration {opts['duration']:g} s)"
-    for name, params in (("model", model), ("robot", robot)):
-        legs_ok = np.asarray(inverse_dynamics(params, ref).valid)
+    for name, params, option in (("model", model, "--model-payload"), ("robot", robot, "--payload")):
+        loads = inverse_dynamics(params, ref)
+        legs_ok = np.asarray(loads.valid)
         if not legs_ok.all():
             k = int(np.argmin(legs_ok))
+            if np.any(np.asarray(loads.flags)[k] & FLAG_OVERFLOW):
+                inputs = {option: opts[option[2:].replace("-", "_")]}
+                raise UserError(
+                    f"{where}: the {name}'s loads along the reference overflow float64 at t = {ts[k]:.6g} s; "
+                    + large_inputs(inputs, base, args.params)
+                )
             raise UserError(
                 f"{where}: the reference leaves the workspace of the {name} or meets a singularity "
                 f"at t = {ts[k]:.6g} s"

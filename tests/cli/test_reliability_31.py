@@ -260,3 +260,21 @@ def test_motion_file_times_too_close_name_the_file_row_and_time_column(tmp_path)
     code, stdout, stderr = run(["simulate", "--motion", str(path), "--figure-format", "none", "--out", str(out)])
     assert_one_line_error(code, stderr, "m.csv: row 2, column 't'", "overflow", "seconds")
     assert not out.exists()
+
+
+# -- 9, 12: track names an overflowing payload; a zero smoothing velocity is refused up front -----
+
+
+@pytest.mark.parametrize(
+    "options, words",
+    [
+        (["--payload", "1e308"], ["robot's loads", "overflow", "--payload", "1e+308"]),
+        (["--model-payload", "1e308"], ["model's loads", "overflow", "--model-payload"]),
+        (["--friction", "0.1,2,0"], ["--friction", "VS", "> 0"]),
+    ],
+)
+def test_track_overflow_and_zero_smoothing_are_named_up_front(tmp_path, options, words):
+    out = tmp_path / "o"
+    code, stdout, stderr = run(["track", "--samples", "11", "--figure-format", "none", *options, "--out", str(out)])
+    assert_one_line_error(code, stderr, *words)
+    assert "leaves the workspace" not in stderr and not out.exists()
