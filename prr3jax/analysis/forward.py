@@ -127,11 +127,19 @@ def _affine_loads(params: RobotParams, pose, vel, wrench) -> _Affine:
     return _Affine(value[0, 0], linear[0], value[1, 0], linear[1], value[2, 0], linear[2], speed, L.flags[0])
 
 
-def _flat_batch(pose, *others):
-    """Broadcast ``pose`` and ``others`` (each (..., 3) or None) to one batch, flattened to rows."""
+def _flat_batch(pose, *others, names=("pose", "vel", "wrench")):
+    """Broadcast ``pose`` and ``others`` (each (..., 3) or None) to one batch, flattened to rows;
+    a ``ValueError`` naming the arguments (``names``) and their shapes when they do not broadcast."""
     arrays = [kin.check_vector3("pose", pose)] + [None if o is None else jnp.asarray(o) for o in others]
     present = [a for a in arrays if a is not None]
-    batch = jnp.broadcast_shapes(*(a.shape[:-1] for a in present))
+    try:
+        batch = jnp.broadcast_shapes(*(a.shape[:-1] for a in present))
+    except ValueError:
+        shapes = ", ".join(f"{n} {a.shape}" for n, a in zip(names, arrays, strict=True) if a is not None)
+        raise ValueError(
+            f"{shapes}: the batch shapes (all but the last axis) must broadcast, aligned at the right "
+            "(e.g. (N, 3) each, or (3,) for all N)"
+        ) from None
     dtype = jnp.result_type(*present)
     rows = [
         None if a is None else jnp.broadcast_to(a, batch + (3,)).astype(dtype).reshape(-1, 3) for a in arrays
@@ -237,7 +245,9 @@ def forward_dynamics(
     friction = check_friction(friction)
     vel = kin.check_vector3("vel", vel)
     actuator = kin.check_vector3("actuator", actuator)
-    batch, (pose, vel, actuator, wrench) = _flat_batch(pose, vel, actuator, wrench)
+    batch, (pose, vel, actuator, wrench) = _flat_batch(
+        pose, vel, actuator, wrench, names=("pose", "vel", "actuator", "wrench")
+    )
     one = lambda p, v, f, w: _forward_one(params, p, v, f, w, friction)  # noqa: E731
     if wrench is None:
         out = jax.vmap(lambda p, v, f: one(p, v, f, None))(pose, vel, actuator)

@@ -89,6 +89,12 @@ def check_motion(
 
     Returns the diagnostics of all poses.
     """
+    if any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree.leaves((params, pose))):
+        raise TypeError(
+            "check_motion: an eager check (it raises on concrete values) called under a JAX "
+            "transformation (jax.jit, jax.vmap, jax.grad); call it outside, or use the loads' flags "
+            "there (inverse_dynamics(...).flags, describe_flags)"
+        )
     named = (
         zip(("pose", "vel", "acc"), pose, strict=True)
         if isinstance(pose, PlatformMotion)

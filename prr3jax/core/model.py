@@ -313,6 +313,16 @@ def paper_params() -> RobotParams:
     )
 
 
+def _is_real_array(value) -> bool:
+    """``value`` is a (nested sequence of) real number(s) or a real array (no text, None, bools)."""
+    if isinstance(value, (str, bytes)) or value is None:
+        return False
+    try:
+        return np.asarray(value).dtype.kind in "iuf"
+    except (TypeError, ValueError):
+        return False
+
+
 def with_payload(params: RobotParams, mass, com=(0.0, 0.0), inertia=0.0) -> RobotParams:
     """``params`` with a rigid payload fixed to the platform (parallel-axis theorem).
 
@@ -323,6 +333,9 @@ def with_payload(params: RobotParams, mass, com=(0.0, 0.0), inertia=0.0) -> Robo
     arguments and in ``params``; they broadcast against a stack of designs. Concrete values must
     be finite with ``mass >= 0`` and ``inertia >= 0``.
     """
+    for name, value in (("mass", mass), ("com", com), ("inertia", inertia)):
+        if _is_concrete(value) and not _is_real_array(value):
+            raise TypeError(f"with_payload: {name} must be real numbers, got {value!r}")
     com = jnp.asarray(com)
     if com.ndim == 0 or com.shape[-1] != 2:
         raise ValueError(f"with_payload: com must have shape (..., 2) = (cx, cy), got {com.shape}")

@@ -34,3 +34,11 @@ def test_non_finite_and_overflowing_actuator_forces_are_flagged(friction):
             assert np.all(flags[k] == want), (k, flags[k])
             assert np.all(np.isfinite(acc[k])) == (want == 0), (k, acc[k])
             assert bool(out.valid[k]) == (want == 0)
+
+
+def test_batch_shapes_that_do_not_broadcast_are_named():
+    params = pj.paper_params()
+    with pytest.raises(ValueError, match=r"pose \(5, 3\), vel \(5, 3\), actuator \(4, 3\): the batch shapes"):
+        pj.forward_dynamics(params, jnp.zeros((5, 3)), jnp.zeros((5, 3)), jnp.zeros((4, 3)))
+    with pytest.raises(ValueError, match=r"pose \(2, 3\), vel \(3, 3\): the batch shapes"):
+        pj.task_space_dynamics(params, jnp.zeros((2, 3)), jnp.zeros((3, 3)))
