@@ -59,6 +59,8 @@ __all__ = [
     "MOTION_COLUMNS",
     "MOTION_GROUPS",
     "read_motion_csv",
+    "MAX_MOTION_ROWS",
+    "MAX_MOTION_BYTES",
     "sha256_of",
     "RATE_COLUMNS",
     "PAPER_LOAD_COLUMNS",
@@ -232,6 +234,12 @@ def sha256_of(path: str | os.PathLike) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+#: Upper limits of a motion file (``simulate --motion``): its samples (as ``simulate --samples``)
+#: and its size (a row of all 13 columns at 17 digits is about 300 bytes).
+MAX_MOTION_ROWS = 100_000
+MAX_MOTION_BYTES = 64 * 2**20
+
+
 def read_motion_csv(path: str | os.PathLike) -> MotionFile:
     """Read and check a motion file (module docstring); :class:`MotionFileError` names the file,
     row and column of the first problem: an unknown, repeated or missing column, a group given in
@@ -239,6 +247,12 @@ def read_motion_csv(path: str | os.PathLike) -> MotionFile:
     increasing, fewer than two samples."""
     path = Path(path)
     try:
+        size = path.stat().st_size
+        if size > MAX_MOTION_BYTES:
+            raise MotionFileError(
+                f"{path}: {size / 2**20:.0f} MiB; a motion file may hold at most "
+                f"{MAX_MOTION_ROWS:,} samples and {MAX_MOTION_BYTES // 2**20} MiB (as --samples)"
+            )
         raw = path.read_bytes()
         text = raw.decode("utf-8-sig")
     except OSError as exc:
@@ -270,6 +284,11 @@ def read_motion_csv(path: str | os.PathLike) -> MotionFile:
             missing = [n for n in names if n not in columns]
             what = "required" if required else f"{group} columns come as a group {', '.join(names)}:"
             raise MotionFileError(f"{path}: row {header_line}: missing column {', '.join(missing)} ({what})")
+    if len(rows) - 1 > MAX_MOTION_ROWS:
+        raise MotionFileError(
+            f"{path}: {len(rows) - 1:,} data rows; a motion file may hold at most {MAX_MOTION_ROWS:,} "
+            "samples (as --samples: memory and time stay bounded)"
+        )
     data, lines = [], []
     for number, cells in rows[1:]:
         if len(cells) != len(columns):

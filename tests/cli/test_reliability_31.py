@@ -278,3 +278,21 @@ def test_track_overflow_and_zero_smoothing_are_named_up_front(tmp_path, options,
     code, stdout, stderr = run(["track", "--samples", "11", "--figure-format", "none", *options, "--out", str(out)])
     assert_one_line_error(code, stderr, *words)
     assert "leaves the workspace" not in stderr and not out.exists()
+
+
+# -- 7: a motion file has the limits of --samples ---------------------------------------------------
+
+
+def test_motion_files_beyond_the_limits_are_refused_before_reading(tmp_path, monkeypatch):
+    n = formats.MAX_MOTION_ROWS + 1
+    t = np.arange(n) * 1e-3
+    path = tmp_path / "long.csv"
+    np.savetxt(path, np.column_stack([t, np.zeros((n, 3))]), delimiter=",", header="t,x,y,phi", comments="",
+               fmt="%.6g")
+    out = tmp_path / "o"
+    code, stdout, stderr = run(["simulate", "--motion", str(path), "--figure-format", "none", "--out", str(out)])
+    assert_one_line_error(code, stderr, "long.csv", f"{n:,} data rows", "100,000")
+    monkeypatch.setattr(formats, "MAX_MOTION_BYTES", 1000)
+    with pytest.raises(formats.MotionFileError, match="MiB; a motion file may hold at most"):
+        formats.read_motion_csv(path)
+    assert not out.exists()
