@@ -363,8 +363,12 @@ def capability_maps(args, params, x, y, phi, peaks) -> CapabilityOutputs:
     over_phi = np.asarray(cap.over_orientations())
     for name, values, flags, inputs in (
         ("the payload-capacity map", payload, cap.diagnostics.flags, {"--force-limit": args.force_limit}),
-        ("the acceleration-capability map", np.asarray(accel.isotropic), accel.diagnostics.flags,
-         {"--payload-mass": args.payload_mass, "--force-limit": args.force_limit}),
+        (
+            "the acceleration-capability map",
+            np.asarray(accel.isotropic),
+            accel.diagnostics.flags,
+            {"--payload-mass": args.payload_mass, "--force-limit": args.force_limit},
+        ),
     ):
         if not np.any(np.isfinite(values)):  # never an empty figure
             inputs = inputs | {"--acc": args.acc, "--payload-com": args.payload_com}

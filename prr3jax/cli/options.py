@@ -15,7 +15,7 @@ import sys
 import numpy as np
 
 from ..core.errors import UserError
-from ..core.model import PARAM_FIELDS, RobotParams, paper_params
+from ..core.model import PARAM_FIELDS, RobotParams, paper_params, with_payload
 from .formats import load_params
 
 __all__ = [
@@ -36,6 +36,7 @@ __all__ = [
     "large_inputs",
     "number_cell",
     "Parser",
+    "payload_params",
 ]
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -139,6 +140,18 @@ def payload_option(option: str, text: str | None) -> list[float] | None:
     return payload
 
 
+def payload_params(option: str, params: RobotParams, payload: list[float] | None) -> RobotParams:
+    """``params`` carrying the payload ``[mass, cx, cy, izz]`` of ``option`` (unchanged for None); a
+    :class:`UserError` naming the option for a centre of mass beyond the platform (the params file's
+    ``allow_outside_com = true`` accepts it)."""
+    if payload is None:
+        return params
+    try:
+        return with_payload(params, payload[0], payload[1:3], payload[3])
+    except ValueError as exc:
+        raise UserError(f"{option}: {exc} (allow_outside_com = true in a --params file)") from exc
+
+
 def payload_and_wrench(args) -> tuple[list[float] | None, list[float] | None]:
     """``--payload`` as ``[mass, cx, cy, izz]`` and ``--wrench`` as ``[fx, fy, mz]`` (None when
     not given); a :class:`UserError` for a bad value."""
@@ -184,7 +197,9 @@ def large_inputs(options: dict, params: RobotParams | None = None, params_file: 
         return "the inputs are too large for float64"
     found.sort(key=lambda item: -item[0])
     named = [f"{what} (|value| up to {size:.3g})" for size, what in found if size >= HUGE_INPUT]
-    return "too large for float64: " + (", ".join(named) if named else f"{found[0][1]} (|value| up to {found[0][0]:.3g})")
+    return "too large for float64: " + (
+        ", ".join(named) if named else f"{found[0][1]} (|value| up to {found[0][0]:.3g})"
+    )
 
 
 def number_cell(value: float) -> str:

@@ -24,7 +24,7 @@ from ..core.dynamics import inverse_dynamics, paper_components
 from ..core.errors import UserError
 from ..core.kinematics import describe_flags as kin_describe_flags
 from ..core.kinematics import inverse_kinematics, relative_velocities
-from ..core.model import LEG_NAMES, PARAM_FIELDS, STATIC_FIELDS, RobotParams, with_payload
+from ..core.model import LEG_NAMES, PARAM_FIELDS, STATIC_FIELDS, RobotParams
 from ..core.motion import (
     PAPER_DURATION,
     PlatformMotion,
@@ -53,6 +53,7 @@ from .options import (
     large_inputs,
     number_cell,
     payload_and_wrench,
+    payload_params,
     robot_params,
 )
 
@@ -445,13 +446,11 @@ def run_simulate(args) -> int:
 
 def _simulate_with(args, figure_format: str | None, worker: FigureWorker | None) -> int:
     if args.motion is not None and args.samples is not None:
-        raise UserError(
-            "--samples: a motion file's rows are its samples; leave --samples out with --motion"
-        )
+        raise UserError("--samples: a motion file's rows are its samples; leave --samples out with --motion")
     args.samples = DEFAULT_SAMPLES if args.samples is None else args.samples
     payload, wrench = payload_and_wrench(args)
     base = robot_params(args.params)
-    params = base if payload is None else with_payload(base, payload[0], payload[1:3], payload[3])
+    params = payload_params("--payload", base, payload)
     extra = _load_records(payload, wrench)
     own = args.motion is not None or args.duration is not None or args.scale is not None
     try:
@@ -551,8 +550,12 @@ def simulate_own_motion(args, params, wrench=None, extra=None):
     for w in caught:  # the rates' warnings, by the file's row and column
         m = w.message
         if isinstance(m, RateWarning):
-            column = ("vx", "vy", "vphi")[m.component] if m.name == "vel" else ("ax", "ay", "aphi")[m.component]
-            warnings.warn(f"{args.motion}: row {data.lines[m.sample]}, column {column!r}: {m.detail}", stacklevel=1)
+            column = (
+                ("vx", "vy", "vphi")[m.component] if m.name == "vel" else ("ax", "ay", "aphi")[m.component]
+            )
+            warnings.warn(
+                f"{args.motion}: row {data.lines[m.sample]}, column {column!r}: {m.detail}", stacklevel=1
+            )
         else:
             warnings.warn_explicit(m, w.category, w.filename, w.lineno)
     name = Path(args.motion).stem

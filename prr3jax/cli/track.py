@@ -15,7 +15,6 @@ from ..core.dynamics import inverse_dynamics
 from ..core.errors import UserError
 from ..core.friction import Friction
 from ..core.kinematics import FLAG_OVERFLOW
-from ..core.model import with_payload
 from ..core.motion import PAPER_DURATION, PlatformMotion, paper_motion
 from ..core.progress import progress
 from . import plots
@@ -29,6 +28,7 @@ from .options import (
     large_inputs,
     numbers_option,
     payload_option,
+    payload_params,
     robot_params,
 )
 
@@ -180,7 +180,8 @@ def _track_options(args) -> dict:
             values.append(TRACK_SMOOTHING)
         if any(v < 0 for v in values[:2]) or values[2] <= 0:
             raise UserError(
-                f"--friction: MU and B must be >= 0 and VS (the smoothing velocity, m/s) > 0, got {args.friction!r}"
+                "--friction: MU and B must be >= 0 and VS (the smoothing velocity, m/s) > 0, "
+                f"got {args.friction!r}"
             )
         out["friction"] = values
     return out
@@ -236,13 +237,8 @@ TRACK_COLUMNS = (
 def run_track(args) -> int:
     opts = _track_options(args)
     base = robot_params(args.params)
-    robot, model = base, base
-    if opts["payload"] is not None:
-        p = opts["payload"]
-        robot = with_payload(base, p[0], p[1:3], p[3])
-    if opts["model_payload"] is not None:
-        p = opts["model_payload"]
-        model = with_payload(base, p[0], p[1:3], p[3])
+    robot = payload_params("--payload", base, opts["payload"])
+    model = payload_params("--model-payload", base, opts["model_payload"])
     friction = None if opts["friction"] is None else Friction(*opts["friction"])
     reference = TrackReference(args.example, opts["duration"])
     ts = np.linspace(0.0, opts["duration"], args.samples)

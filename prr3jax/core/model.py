@@ -136,7 +136,8 @@ class RobotParams:
     l1/2``, ``rod_com = l2/2``, ``rod_inertia = m2 l2^2/12``, ``platform_inertia = m3 r^2/4``)
     are re-derived only by the TOML loader (:func:`prr3jax.cli.formats.load_params`), for the
     fields a file does not give. A centre of mass outside its body (``slider_com`` outside
-    ``[0, slider_length]`` or ``rod_com`` outside ``[0, rod_length]``) is refused unless
+    ``[0, slider_length]``, ``rod_com`` outside ``[0, rod_length]``, ``platform_com`` farther from
+    G than ``platform_radius``; also a payload's, :func:`with_payload`) is refused unless
     ``allow_outside_com=True`` (static too; kept by :meth:`replace`).
 
     ``leg``: the leg type of all three legs (static; :mod:`prr3jax.core.leg`), the PRR leg by
@@ -179,6 +180,7 @@ class RobotParams:
         _check_design_axes(self)
         if not self.allow_outside_com:
             _check_com_inside(self)
+            _check_platform_com_inside(self)
 
     def replace(self, **changes: Any) -> RobotParams:
         """A copy with some fields changed (checked like a new ``RobotParams``)."""
@@ -236,6 +238,26 @@ def _check_com_inside(p: RobotParams) -> None:
                 f"RobotParams.{com} (leg {LEG_NAMES[idx[-1]]}{design}): {c[idx]:g} m is outside the body "
                 f"[0, {length} = {ell[idx]:g} m]; pass allow_outside_com=True if this is meant"
             )
+
+
+def _check_platform_com_inside(p: RobotParams) -> None:
+    """Refuse a platform centre of mass farther from G than the platform's joints
+    (``|platform_com| > platform_radius``; concrete values only)."""
+    c, r = p.platform_com, p.platform_radius
+    if not (_is_concrete(c) and _is_concrete(r)):
+        return
+    c, r = np.asarray(c), np.asarray(r)
+    d = np.hypot(c[..., 0], c[..., 1])
+    bad = d > r
+    if bad.any():
+        idx = tuple(int(i) for i in np.argwhere(bad)[0])
+        design = f" (design {idx})" if idx else ""
+        cx, cy = c[idx]
+        raise ValueError(
+            f"RobotParams.platform_com{design}: ({cx:g}, {cy:g}) m is {d[idx]:g} m from G, outside the "
+            f"platform (platform_radius = {np.broadcast_to(r, d.shape)[idx]:g} m); pass "
+            "allow_outside_com=True if this is meant"
+        )
 
 
 def _check_design_axes(p: RobotParams) -> None:
@@ -345,6 +367,15 @@ def with_payload(params: RobotParams, mass, com=(0.0, 0.0), inertia=0.0) -> Robo
             if not np.all(np.isfinite(arr)) or (nonneg and np.any(arr < 0)):
                 need = "finite and >= 0" if nonneg else "finite"
                 raise ValueError(f"with_payload: {name} = {value!r} is not physical; it must be {need}")
+    r = params.platform_radius
+    if not params.allow_outside_com and _is_concrete(com) and _is_concrete(r):
+        d = np.hypot(np.asarray(com)[..., 0], np.asarray(com)[..., 1])
+        if np.any(d > np.asarray(r)):
+            raise ValueError(
+                f"with_payload: com = {np.asarray(com).tolist()} m is {np.max(d):g} m from G, outside the "
+                f"platform (platform_radius = {np.max(np.asarray(r)):g} m); a payload reaching beyond the "
+                "platform needs params with allow_outside_com=True"
+            )
     m3, c3, j3 = params.platform_mass, params.platform_com, params.platform_inertia
     mp, jp = jnp.asarray(mass), jnp.asarray(inertia)
     m = m3 + mp

@@ -230,7 +230,8 @@ def motion_from_samples(t, pose, vel=None, acc=None) -> PlatformMotion:
             k = int(bad[0])
             raise TimeScaleError(
                 f"t: the rates of the samples overflow float64 at sample {k} (t = {t[k]:.6g} s): the "
-                f"times span {span:.3g} s with steps down to {np.min(np.diff(t)):.3g} s; are they in seconds?",
+                f"times span {span:.3g} s with steps down to {np.min(np.diff(t)):.3g} s; are they in "
+                "seconds?",
                 k,
             )
         return out

@@ -19,7 +19,9 @@ ACTUATOR = np.array(
 WANT = [0, pj.FLAG_NONFINITE, pj.FLAG_NONFINITE, pj.FLAG_OVERFLOW, 0]
 
 
-@pytest.mark.parametrize("friction", [None, pj.Friction(guide_coulomb=0.15, guide_viscous=2.0, smoothing=1e-3)])
+@pytest.mark.parametrize(
+    "friction", [None, pj.Friction(guide_coulomb=0.15, guide_viscous=2.0, smoothing=1e-3)]
+)
 def test_non_finite_and_overflowing_actuator_forces_are_flagged(friction):
     params = pj.paper_params()
     pose = jnp.zeros((5, 3))

@@ -60,7 +60,9 @@ def test_simulate_refuses_overflowing_loads_naming_the_cause(tmp_path, extra, wo
 
 def test_loadmap_joint_force_magnitude_of_huge_finite_loads_is_finite(tmp_path):
     out = tmp_path / "o"
-    code, stdout, stderr = run(["loadmap", "--grid", "21", "21", "--acc", "1e200", "0", "0", "--out", str(out)])
+    code, stdout, stderr = run(
+        ["loadmap", "--grid", "21", "21", "--acc", "1e200", "0", "0", "--out", str(out)]
+    )
     assert code == 0, stderr
     line = next(x for x in stdout.splitlines() if "max joint force" in x)
     assert "inf" not in line and "nan" not in line, line
@@ -106,12 +108,20 @@ def _rotation_file(path, vel=None, acc=None):
     columns = {"t": T31, "x": pose[:, 0], "y": pose[:, 1], "phi": pose[:, 2]}
     for names, values in ((("vx", "vy", "vphi"), vel), (("ax", "ay", "aphi"), acc)):
         if values is not None:
-            values = np.asarray(m.vel if values == "exact" and names[0] == "vx" else m.acc) if isinstance(
-                values, str
-            ) else np.broadcast_to(values, pose.shape)
+            values = (
+                np.asarray(m.vel if values == "exact" and names[0] == "vx" else m.acc)
+                if isinstance(values, str)
+                else np.broadcast_to(values, pose.shape)
+            )
             columns.update(zip(names, values.T, strict=True))
-    np.savetxt(path, np.column_stack(list(columns.values())), delimiter=",", header=", ".join(columns),
-               comments="", fmt="%.17g")
+    np.savetxt(
+        path,
+        np.column_stack(list(columns.values())),
+        delimiter=",",
+        header=", ".join(columns),
+        comments="",
+        fmt="%.17g",
+    )
     return path
 
 
@@ -119,16 +129,28 @@ def _rotation_file(path, vel=None, acc=None):
     "vel, acc, code, words",
     [
         ("exact", "exact", 0, []),
-        ([100.0, 100.0, 100.0], None, 0, [["column 'vx'", "differ by 100"], ["column 'vy'"], ["column 'vphi'"]]),
+        (
+            [100.0, 100.0, 100.0],
+            None,
+            0,
+            [["column 'vx'", "differ by 100"], ["column 'vy'"], ["column 'vphi'"]],
+        ),
         ([0.0, 0.0, 0.0], [0.0, 0.0, 0.0], 0, [["column 'vphi'", "row ", "100% of the largest"]]),
-        ("exact", [0.0, 0.0, 5.0], 0, [["column 'aphi'", "derivative of the cubic spline of the velocities"]]),
+        (
+            "exact",
+            [0.0, 0.0, 5.0],
+            0,
+            [["column 'aphi'", "derivative of the cubic spline of the velocities"]],
+        ),
         (None, "exact", 2, [["ax, ay, aphi given without vx, vy, vphi"]]),
     ],
 )
 def test_motion_file_rates_are_checked_against_the_poses(tmp_path, vel, acc, code, words):
     path = _rotation_file(tmp_path / "m.csv", vel, acc)
     out = tmp_path / "o"
-    got, stdout, stderr = run(["simulate", "--motion", str(path), "--figure-format", "none", "--out", str(out)])
+    got, stdout, stderr = run(
+        ["simulate", "--motion", str(path), "--figure-format", "none", "--out", str(out)]
+    )
     assert got == code, stderr
     lines = stderr.strip().splitlines()
     if not words:
@@ -246,7 +268,9 @@ def test_spline_rates_do_not_depend_on_the_time_unit_and_overflow_is_named():
         if scale < 1e150:  # at 1e300 the accelerations (1e-600) underflow to 0, as they should
             np.testing.assert_allclose(np.asarray(got.acc) * scale**2, ref.acc, rtol=0, atol=1e-13)
         assert np.all(np.isfinite(got.acc))
-    with pytest.raises(pj.TimeScaleError, match=r"t: the rates of the samples overflow float64 at sample 0") as info:
+    with pytest.raises(
+        pj.TimeScaleError, match=r"t: the rates of the samples overflow float64 at sample 0"
+    ) as info:
         pj.motion_from_samples(T31 * 1e-300, m.pose)
     assert info.value.sample == 0 and "seconds" in str(info.value)
 
@@ -254,10 +278,18 @@ def test_spline_rates_do_not_depend_on_the_time_unit_and_overflow_is_named():
 def test_motion_file_times_too_close_name_the_file_row_and_time_column(tmp_path):
     path = tmp_path / "m.csv"
     pose = np.asarray(pj.paper_motion(T31, "rotation").pose)
-    np.savetxt(path, np.column_stack([T31 * 1e-300, pose]), delimiter=",", header="t,x,y,phi", comments="",
-               fmt="%.17g")
+    np.savetxt(
+        path,
+        np.column_stack([T31 * 1e-300, pose]),
+        delimiter=",",
+        header="t,x,y,phi",
+        comments="",
+        fmt="%.17g",
+    )
     out = tmp_path / "o"
-    code, stdout, stderr = run(["simulate", "--motion", str(path), "--figure-format", "none", "--out", str(out)])
+    code, stdout, stderr = run(
+        ["simulate", "--motion", str(path), "--figure-format", "none", "--out", str(out)]
+    )
     assert_one_line_error(code, stderr, "m.csv: row 2, column 't'", "overflow", "seconds")
     assert not out.exists()
 
@@ -275,7 +307,9 @@ def test_motion_file_times_too_close_name_the_file_row_and_time_column(tmp_path)
 )
 def test_track_overflow_and_zero_smoothing_are_named_up_front(tmp_path, options, words):
     out = tmp_path / "o"
-    code, stdout, stderr = run(["track", "--samples", "11", "--figure-format", "none", *options, "--out", str(out)])
+    code, stdout, stderr = run(
+        ["track", "--samples", "11", "--figure-format", "none", *options, "--out", str(out)]
+    )
     assert_one_line_error(code, stderr, *words)
     assert "leaves the workspace" not in stderr and not out.exists()
 
@@ -287,12 +321,36 @@ def test_motion_files_beyond_the_limits_are_refused_before_reading(tmp_path, mon
     n = formats.MAX_MOTION_ROWS + 1
     t = np.arange(n) * 1e-3
     path = tmp_path / "long.csv"
-    np.savetxt(path, np.column_stack([t, np.zeros((n, 3))]), delimiter=",", header="t,x,y,phi", comments="",
-               fmt="%.6g")
+    np.savetxt(
+        path,
+        np.column_stack([t, np.zeros((n, 3))]),
+        delimiter=",",
+        header="t,x,y,phi",
+        comments="",
+        fmt="%.6g",
+    )
     out = tmp_path / "o"
-    code, stdout, stderr = run(["simulate", "--motion", str(path), "--figure-format", "none", "--out", str(out)])
+    code, stdout, stderr = run(
+        ["simulate", "--motion", str(path), "--figure-format", "none", "--out", str(out)]
+    )
     assert_one_line_error(code, stderr, "long.csv", f"{n:,} data rows", "100,000")
     monkeypatch.setattr(formats, "MAX_MOTION_BYTES", 1000)
     with pytest.raises(formats.MotionFileError, match="MiB; a motion file may hold at most"):
         formats.read_motion_csv(path)
     assert not out.exists()
+
+
+# -- 8: a payload or platform centre of mass beyond the platform ------------------------------------
+
+
+def test_payload_and_platform_centre_beyond_the_platform_exit_2_naming_the_escape(tmp_path):
+    out = tmp_path / "o"
+    code, stdout, stderr = run(["simulate", "--payload=1,1e10,0", "--figure-format", "none", "--out", str(out)])
+    assert_one_line_error(code, stderr, "--payload", "outside the platform", "allow_outside_com = true")
+    far = tmp_path / "far.toml"
+    far.write_text("platform_com = [10.0, 0.0]\n")
+    code, stdout, stderr = run(["simulate", "--params", str(far), "--figure-format", "none", "--out", str(out)])
+    assert_one_line_error(code, stderr, "far.toml", "platform_com", "allow_outside_com")
+    assert not out.exists()
+    far.write_text("platform_com = [10.0, 0.0]\nallow_outside_com = true\n")
+    assert float(formats.load_params(far).platform_com[0]) == 10.0

@@ -12,8 +12,12 @@ import prr3jax as pj
 
 @pytest.mark.parametrize(
     "kwargs, word",
-    [({"mass": "2"}, "mass"), ({"mass": 1.0, "com": "0,0"}, "com"), ({"mass": 1.0, "inertia": None}, "inertia"),
-     ({"mass": [1.0, "x"]}, "mass")],
+    [
+        ({"mass": "2"}, "mass"),
+        ({"mass": 1.0, "com": "0,0"}, "com"),
+        ({"mass": 1.0, "inertia": None}, "inertia"),
+        ({"mass": [1.0, "x"]}, "mass"),
+    ],
 )
 def test_with_payload_names_a_non_numeric_argument(kwargs, word):
     with pytest.raises(TypeError, match=f"with_payload: {word} must be real numbers"):
@@ -28,3 +32,15 @@ def test_check_motion_under_jit_says_it_is_eager_only():
     with pytest.raises(TypeError, match="check_motion: an eager check.*jax.jit"):
         jax.jit(lambda pose: pj.check_motion(params, pose))(jnp.zeros(3))
     assert pj.check_motion(params, jnp.zeros(3)).flags.shape == (3,)  # eagerly: fine
+
+
+def test_platform_and_payload_centres_of_mass_beyond_the_platform_are_refused_unless_allowed():
+    p = pj.paper_params()
+    with pytest.raises(ValueError, match=r"platform_com: \(10, 0\) m is 10 m from G, outside the platform"):
+        p.replace(platform_com=np.array([10.0, 0.0]))
+    assert float(p.replace(platform_com=np.array([10.0, 0.0]), allow_outside_com=True).platform_com[0]) == 10.0
+    assert float(p.replace(platform_com=np.array([0.06, -0.08])).platform_com[1]) == -0.08  # |c| = r: inside
+    with pytest.raises(ValueError, match=r"with_payload: com = \[10000000000.0, 0.0\] m is 1e\+10 m from G"):
+        pj.with_payload(p, 1.0, [1e10, 0.0])
+    far = pj.with_payload(p.replace(allow_outside_com=True), 1.0, [0.5, 0.0])
+    assert float(far.platform_com[0]) == pytest.approx(0.5 / (float(p.platform_mass) + 1.0), rel=1e-15)
