@@ -345,11 +345,15 @@ def test_motion_files_beyond_the_limits_are_refused_before_reading(tmp_path, mon
 
 def test_payload_and_platform_centre_beyond_the_platform_exit_2_naming_the_escape(tmp_path):
     out = tmp_path / "o"
-    code, stdout, stderr = run(["simulate", "--payload=1,1e10,0", "--figure-format", "none", "--out", str(out)])
+    code, stdout, stderr = run(
+        ["simulate", "--payload=1,1e10,0", "--figure-format", "none", "--out", str(out)]
+    )
     assert_one_line_error(code, stderr, "--payload", "outside the platform", "allow_outside_com = true")
     far = tmp_path / "far.toml"
     far.write_text("platform_com = [10.0, 0.0]\n")
-    code, stdout, stderr = run(["simulate", "--params", str(far), "--figure-format", "none", "--out", str(out)])
+    code, stdout, stderr = run(
+        ["simulate", "--params", str(far), "--figure-format", "none", "--out", str(out)]
+    )
     assert_one_line_error(code, stderr, "far.toml", "platform_com", "allow_outside_com")
     assert not out.exists()
     far.write_text("platform_com = [10.0, 0.0]\nallow_outside_com = true\n")

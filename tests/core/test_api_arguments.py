@@ -38,7 +38,9 @@ def test_platform_and_payload_centres_of_mass_beyond_the_platform_are_refused_un
     p = pj.paper_params()
     with pytest.raises(ValueError, match=r"platform_com: \(10, 0\) m is 10 m from G, outside the platform"):
         p.replace(platform_com=np.array([10.0, 0.0]))
-    assert float(p.replace(platform_com=np.array([10.0, 0.0]), allow_outside_com=True).platform_com[0]) == 10.0
+    assert (
+        float(p.replace(platform_com=np.array([10.0, 0.0]), allow_outside_com=True).platform_com[0]) == 10.0
+    )
     assert float(p.replace(platform_com=np.array([0.06, -0.08])).platform_com[1]) == -0.08  # |c| = r: inside
     with pytest.raises(ValueError, match=r"with_payload: com = \[10000000000.0, 0.0\] m is 1e\+10 m from G"):
         pj.with_payload(p, 1.0, [1e10, 0.0])
