@@ -6,7 +6,13 @@ from __future__ import annotations
 
 import contextlib
 import io
+import os
+import signal
+import subprocess
+import sys
+import time
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -358,3 +364,24 @@ def test_payload_and_platform_centre_beyond_the_platform_exit_2_naming_the_escap
     assert not out.exists()
     far.write_text("platform_com = [10.0, 0.0]\nallow_outside_com = true\n")
     assert float(formats.load_params(far).platform_com[0]) == 10.0
+
+
+# -- 15: python -m prr3jax handles Ctrl-C at start-up as the console script does ------------------
+
+
+@pytest.mark.skipif(not hasattr(signal, "SIGINT") or os.name != "posix", reason="POSIX signals")
+def test_python_dash_m_exits_130_with_one_line_at_any_moment_of_start_up(tmp_path):
+    repo = Path(__file__).resolve().parents[2]
+    env = dict(os.environ, PYTHONPATH=f"{repo}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
+    argv = [sys.executable, "-m", "prr3jax", "simulate", "--example", "rotation", "--samples", "31"]
+    for delay in (0.5, 1.0, 1.5):
+        proc = subprocess.Popen(
+            argv + ["--dpi", "30", "--out", "o"], cwd=tmp_path, env=env, stderr=subprocess.PIPE, text=True
+        )
+        time.sleep(delay)
+        proc.send_signal(signal.SIGINT)
+        _, stderr = proc.communicate(timeout=120)
+        assert proc.returncode == 130, (delay, stderr)
+        lines = stderr.strip().splitlines()
+        assert len(lines) == 1 and "interrupted" in lines[0] and "Traceback" not in stderr, (delay, stderr)
+        assert "Exception ignored" not in stderr
