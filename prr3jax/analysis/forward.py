@@ -278,7 +278,10 @@ class ForwardSimulation(NamedTuple):
 
 
 class ForwardSimulationError(UserError):
-    """A simulated motion reached a singularity or left the workspace, or the solver failed."""
+    """A simulated motion reached a singularity or left the workspace, or the solver failed
+    (``solver_failed`` True: too many steps or a step too small, e.g. a stiff closed loop)."""
+
+    solver_failed = False
 
 
 def _split(fn):
@@ -463,10 +466,12 @@ def simulate_forward(
             else "could not be integrated (the solver failed; try a smaller rtol or more max_steps)"
         )
         x, y, phi = (float(v) for v in end_pose)
-        raise ForwardSimulationError(
+        error = ForwardSimulationError(
             f"simulate_forward: the motion {why} at t = {float(result.t_stop):.6g} s, "
             f"pose (x={x:.6g} m, y={y:.6g} m, phi={phi:.6g} rad)"
         )
+        error.solver_failed = not bool(by_event)
+        raise error
     return result
 
 

@@ -10,7 +10,7 @@ import os
 import jax.numpy as jnp
 import numpy as np
 
-from ..analysis.forward import computed_torque, simulate_forward
+from ..analysis.forward import ForwardSimulationError, computed_torque, simulate_forward
 from ..core.dynamics import inverse_dynamics
 from ..core.errors import UserError
 from ..core.friction import Friction
@@ -47,6 +47,12 @@ __all__ = [
 #: Time samples ``track`` accepts: every sample is a saved state of the ODE solve.
 MAX_TRACK_SAMPLES = 20_000
 TRACK_CHUNKS = 10  # the solve runs in up to this many equal pieces, for the progress bar
+#: The solver's step budget per piece (:func:`prr3jax.simulate_forward`'s ``max_steps``).
+TRACK_MAX_STEPS = 100_000
+#: Steps of the explicit solver (Tsit5) per unit of ``rate * time``: its stability region reaches
+#: about 3.5 along the negative real axis, so a closed loop with a pole at ``-rate`` needs steps
+#: of at most ``3.5 / rate``.
+STEPS_PER_RATE_TIME = 1 / 3.5
 TRACK_SMOOTHING = 1e-3  # m/s: default Coulomb smoothing velocity of --friction
 
 
@@ -187,6 +193,34 @@ def _track_options(args) -> dict:
     return out
 
 
+def _refuse_stiff(opts, robot, pieces: int) -> None:
+    """Refuse, before integrating, gains or viscous friction whose fastest closed-loop rate needs
+    more steps of the explicit solver than it has: the error dynamics ``e'' + kd e' + kp e = 0``
+    of computed torque have poles of size up to ``max(kd, sqrt(kp))``, and viscous friction ``b``
+    on a slider of mass ``m1`` one of ``b / m1``; Coulomb friction smoothed over ``VS`` one of
+    about ``mu N / (VS m1)``, with the guide's normal force ``N`` taken as the weight of the whole
+    robot (an estimate: the normal forces are of that order at rest)."""
+    kd, kp = max(opts["kd"]), max(opts["kp"])
+    rates = {"--kd": kd, "--kp": math.sqrt(kp)}
+    if opts["friction"] is not None:
+        mu, b, vs = opts["friction"]
+        m1 = float(np.min(np.asarray(robot.slider_mass)))
+        weight = float(np.hypot(*np.asarray(robot.gravity))) * float(
+            np.sum(np.asarray(robot.slider_mass)) + np.sum(np.asarray(robot.rod_mass)) + robot.platform_mass
+        )
+        rates["--friction B"] = b / m1
+        rates["--friction MU"] = mu * weight / (vs * m1)
+    option, rate = max(rates.items(), key=lambda item: item[1])
+    steps = STEPS_PER_RATE_TIME * rate * opts["duration"]
+    budget = TRACK_MAX_STEPS * pieces
+    if steps > budget:
+        raise UserError(
+            f"{option}: a closed-loop rate of about {rate:.3g} 1/s needs about {steps:.3g} solver steps "
+            f"over {opts['duration']:g} s, more than the {budget:,} the solver has; use smaller "
+            "--kp/--kd (or viscous friction)"
+        )
+
+
 def track_pieces(samples: int) -> int:
     """The number of equal pieces (at most :data:`TRACK_CHUNKS`) the ``samples - 1`` intervals
     split into: equal pieces share one compiled solve."""
@@ -207,7 +241,19 @@ def track(robot, model, reference, ts, kp, kd, *, friction=None, start_error=(0.
     poses, vels, accs, forces = [np.asarray(pose)[None]], [np.asarray(vel)[None]], [], []
     for k in progress(range(pieces), total=pieces, desc="prr3jax track", enable=show):
         piece = jnp.asarray(ts[k * m : (k + 1) * m + 1])
-        sim = simulate_forward(robot, pose, vel, piece, control, friction=friction)
+        try:
+            sim = simulate_forward(
+                robot, pose, vel, piece, control, friction=friction, max_steps=TRACK_MAX_STEPS
+            )
+        except ForwardSimulationError as exc:
+            if not exc.solver_failed:
+                raise
+            raise ForwardSimulationError(
+                str(exc).replace(
+                    "try a smaller rtol or more max_steps",
+                    "the closed loop is too stiff for it: smaller --kp/--kd, less --friction, or a larger VS",
+                )
+            ) from exc
         pose, vel = sim.motion.pose[-1], sim.motion.vel[-1]
         poses.append(np.asarray(sim.motion.pose[1:]))
         vels.append(np.asarray(sim.motion.vel[1:]))
@@ -259,6 +305,7 @@ def run_track(args) -> int:
                 f"{where}: the reference leaves the workspace of the {name} or meets a singularity "
                 f"at t = {ts[k]:.6g} s"
             )
+    _refuse_stiff(opts, robot, track_pieces(args.samples))
     kp, kd = (opts[k][0] if len(opts[k]) == 1 else opts[k] for k in ("kp", "kd"))
     t, pose, vel, acc, applied = track(
         robot, model, reference, ts, kp, kd, friction=friction, start_error=opts["start_error"]

@@ -385,3 +385,21 @@ def test_python_dash_m_exits_130_with_one_line_at_any_moment_of_start_up(tmp_pat
         lines = stderr.strip().splitlines()
         assert len(lines) == 1 and "interrupted" in lines[0] and "Traceback" not in stderr, (delay, stderr)
         assert "Exception ignored" not in stderr
+
+
+@pytest.mark.parametrize(
+    "options, words",
+    [
+        (["--kp", "1e12", "--kd", "2e6"], ["--kd", "solver steps", "smaller --kp/--kd"]),
+        (["--friction", "1e6,1e6"], ["--friction MU", "solver steps"]),
+        (["--friction", "0.1,1e8"], ["--friction B", "solver steps"]),
+    ],
+)
+def test_track_refuses_a_closed_loop_too_stiff_for_the_solver_before_integrating(tmp_path, options, words):
+    out = tmp_path / "o"
+    start = time.perf_counter()
+    argv = ["track", "--samples", "11", "--figure-format", "none", *options, "--out", str(out)]
+    code, stdout, stderr = run(argv)
+    assert_one_line_error(code, stderr, *words)
+    assert "max_steps" not in stderr and "rtol" not in stderr and not out.exists()
+    assert time.perf_counter() - start < 60  # refused up front, not after a long integration
