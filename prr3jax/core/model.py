@@ -356,7 +356,8 @@ def with_payload(params: RobotParams, mass, com=(0.0, 0.0), inertia=0.0) -> Robo
     be finite with ``mass >= 0`` and ``inertia >= 0``.
     """
     for name, value in (("mass", mass), ("com", com), ("inertia", inertia)):
-        if _is_concrete(value) and not _is_real_array(value):
+        concrete = not any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree.leaves(value))
+        if concrete and not _is_real_array(value):
             raise TypeError(f"with_payload: {name} must be real numbers, got {value!r}")
     com = jnp.asarray(com)
     if com.ndim == 0 or com.shape[-1] != 2:

@@ -46,3 +46,13 @@ def test_platform_and_payload_centres_of_mass_beyond_the_platform_are_refused_un
         pj.with_payload(p, 1.0, [1e10, 0.0])
     far = pj.with_payload(p.replace(allow_outside_com=True), 1.0, [0.5, 0.0])
     assert float(far.platform_com[0]) == pytest.approx(0.5 / (float(p.platform_mass) + 1.0), rel=1e-15)
+
+
+def test_with_payload_takes_tracers_in_any_container():
+    def platform_mass(m, cx, cy):
+        return pj.with_payload(pj.paper_params(), m, (cx, cy), 0.0).platform_mass
+
+    assert float(jax.jit(platform_mass)(1.0, 0.01, 0.0)) == pytest.approx(
+        float(pj.paper_params().platform_mass) + 1
+    )
+    assert float(jax.grad(platform_mass)(1.0, 0.01, 0.0)) == 1.0
