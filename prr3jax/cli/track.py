@@ -186,7 +186,7 @@ def _track_options(args) -> dict:
             values.append(TRACK_SMOOTHING)
         if any(v < 0 for v in values[:2]) or values[2] <= 0:
             raise UserError(
-                "--friction: MU and B must be >= 0 and VS (the smoothing velocity, m/s) > 0, "
+                "--friction: MU, B and VS must be >= 0, and VS (the smoothing velocity, m/s) > 0; "
                 f"got {args.friction!r}"
             )
         out["friction"] = values
