@@ -86,7 +86,7 @@ class TaskSpaceDynamics(NamedTuple):
 class PlatformAcceleration(NamedTuple):
     """The result of :func:`forward_dynamics`: ``acc`` (..., 3) = (x'', y'', phi''), NaN where
     ``flags`` (..., 3) is non-zero; ``converged`` (...) is False where the friction solve did not
-    reach rounding level (always True without friction)."""
+    reach rounding level or the pose is flagged (always True otherwise without friction)."""
 
     acc: jax.Array
     flags: jax.Array
@@ -127,11 +127,19 @@ def _affine_loads(params: RobotParams, pose, vel, wrench) -> _Affine:
     return _Affine(value[0, 0], linear[0], value[1, 0], linear[1], value[2, 0], linear[2], speed, L.flags[0])
 
 
-def _flat_batch(pose, *others):
-    """Broadcast ``pose`` and ``others`` (each (..., 3) or None) to one batch, flattened to rows."""
+def _flat_batch(pose, *others, names=("pose", "vel", "wrench")):
+    """Broadcast ``pose`` and ``others`` (each (..., 3) or None) to one batch, flattened to rows;
+    a ``ValueError`` naming the arguments (``names``) and their shapes when they do not broadcast."""
     arrays = [kin.check_vector3("pose", pose)] + [None if o is None else jnp.asarray(o) for o in others]
     present = [a for a in arrays if a is not None]
-    batch = jnp.broadcast_shapes(*(a.shape[:-1] for a in present))
+    try:
+        batch = jnp.broadcast_shapes(*(a.shape[:-1] for a in present))
+    except ValueError:
+        shapes = ", ".join(f"{n} {a.shape}" for n, a in zip(names, arrays, strict=True) if a is not None)
+        raise ValueError(
+            f"{shapes}: the batch shapes (all but the last axis) must broadcast, aligned at the right "
+            "(e.g. (N, 3) each, or (3,) for all N)"
+        ) from None
     dtype = jnp.result_type(*present)
     rows = [
         None if a is None else jnp.broadcast_to(a, batch + (3,)).astype(dtype).reshape(-1, 3) for a in arrays
@@ -207,7 +215,17 @@ def _forward_one(params, pose, vel, actuator, wrench, friction) -> PlatformAccel
         scale = jnp.max(jnp.abs(actuator)) + jnp.max(jnp.abs(bias)) + 1.0
         eps = jnp.finfo(acc.dtype).eps
         converged = jnp.max(jnp.abs(residual(acc))) <= 1e3 * eps * scale
-    return PlatformAcceleration(jnp.where(ok, acc, jnp.nan), aff.flags, converged)
+    # as inverse_dynamics: non-finite actuator forces, and a non-finite result of finite inputs
+    # (overflow), are flagged on every leg
+    bad_input = ~jnp.all(jnp.isfinite(actuator))
+    overflow = ok & ~bad_input & ~jnp.all(jnp.isfinite(acc))
+    flags = (
+        aff.flags
+        | jnp.where(bad_input, kin.FLAG_NONFINITE, 0).astype(aff.flags.dtype)
+        | jnp.where(overflow, kin.FLAG_OVERFLOW, 0).astype(aff.flags.dtype)
+    )
+    valid = jnp.all(flags == 0)
+    return PlatformAcceleration(jnp.where(valid, acc, jnp.nan), flags, converged & valid)
 
 
 @entry(
@@ -227,7 +245,9 @@ def forward_dynamics(
     friction = check_friction(friction)
     vel = kin.check_vector3("vel", vel)
     actuator = kin.check_vector3("actuator", actuator)
-    batch, (pose, vel, actuator, wrench) = _flat_batch(pose, vel, actuator, wrench)
+    batch, (pose, vel, actuator, wrench) = _flat_batch(
+        pose, vel, actuator, wrench, names=("pose", "vel", "actuator", "wrench")
+    )
     one = lambda p, v, f, w: _forward_one(params, p, v, f, w, friction)  # noqa: E731
     if wrench is None:
         out = jax.vmap(lambda p, v, f: one(p, v, f, None))(pose, vel, actuator)
@@ -258,7 +278,10 @@ class ForwardSimulation(NamedTuple):
 
 
 class ForwardSimulationError(UserError):
-    """A simulated motion reached a singularity or left the workspace, or the solver failed."""
+    """A simulated motion reached a singularity or left the workspace, or the solver failed
+    (``solver_failed`` True: too many steps or a step too small, e.g. a stiff closed loop)."""
+
+    solver_failed = False
 
 
 def _split(fn):
@@ -443,10 +466,12 @@ def simulate_forward(
             else "could not be integrated (the solver failed; try a smaller rtol or more max_steps)"
         )
         x, y, phi = (float(v) for v in end_pose)
-        raise ForwardSimulationError(
+        error = ForwardSimulationError(
             f"simulate_forward: the motion {why} at t = {float(result.t_stop):.6g} s, "
             f"pose (x={x:.6g} m, y={y:.6g} m, phi={phi:.6g} rad)"
         )
+        error.solver_failed = not bool(by_event)
+        raise error
     return result
 
 
