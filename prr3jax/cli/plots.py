@@ -126,6 +126,20 @@ def plot_legs(ax, t, values, name: str, *, legend: bool = True) -> None:
         ax.legend(loc="best", fontsize="small")
 
 
+def shade_near_singular(ax, sim: Simulation) -> None:
+    """Shade the samples ``sim.near_singular`` (their loads are the singularity's), each run of
+    them from half a sample before to half a sample after, labelled once for the legend."""
+    mask = sim.near_singular
+    if mask is None or not np.any(mask):
+        return
+    t, idx = np.asarray(sim.t), np.flatnonzero(mask)
+    cut = np.flatnonzero(np.diff(idx) > 1)
+    for k, (a, b) in enumerate(zip(np.r_[idx[0], idx[cut + 1]], np.r_[idx[cut], idx[-1]], strict=True)):
+        left = (t[a - 1] + t[a]) / 2 if a > 0 else t[a]
+        right = (t[b] + t[b + 1]) / 2 if b < t.size - 1 else t[b]
+        ax.axvspan(left, right, color="tab:red", alpha=0.15, linewidth=0, label=None if k else "near a singularity")
+
+
 def _fixed_layout(fig: Figure, left: float, right: float, bottom: float, top: float, **spacing) -> None:
     """Margins in inches, fixed: the figures a command writes have known labels, and matplotlib's
     constrained layout (a tight bounding box of every text, before each draw) was about half of
@@ -147,6 +161,7 @@ def quantity_figure(sim: Simulation, name: str) -> Figure:
     fig = Figure(figsize=(6.4, 4.2))
     _fixed_layout(fig, left=0.85, right=0.2, bottom=0.55, top=0.6)
     ax = fig.add_subplot()
+    shade_near_singular(ax, sim)
     plot_legs(ax, sim.t, sim.series[name], name)
     _title(ax, f"{caption(name, sim.example)}\n{sim.example} example")
     return fig
@@ -171,6 +186,7 @@ def overview_figure(sim: Simulation, params: RobotParams | None = None) -> Figur
         _title(ax, f"robot at the start pose (t = {sim.t[0]:.3g} s)")
     axes = grid[:, :3].subgridspec(3, 3, wspace=0.45, hspace=0.25).subplots(sharex=True)
     for ax, name in zip(axes.flat, OVERVIEW_PANELS, strict=True):
+        shade_near_singular(ax, sim)
         plot_legs(ax, sim.t, sim.series[name], name, legend=name == OVERVIEW_PANELS[0])
         number = figure_number(sim.example, name)
         _title(ax, f"{_symbol(name)}" + (f" (Fig. {number})" if number else ""))

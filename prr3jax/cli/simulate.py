@@ -12,13 +12,14 @@ from __future__ import annotations
 
 import contextlib
 import os
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
 import jax
 import numpy as np
 
-from ..core.checks import WorkspaceError, check_motion
+from ..core.checks import NearSingularityWarning, WorkspaceError, check_motion
 from ..core.dynamics import inverse_dynamics, paper_components
 from ..core.errors import UserError
 from ..core.kinematics import inverse_kinematics, relative_velocities
@@ -53,6 +54,9 @@ __all__ = [
     "simulate",
     "simulate_motion",
     "example_motion",
+    "NEAR_SINGULAR_MARGIN",
+    "near_singular_samples",
+    "near_singular_note",
     "load_columns",
     "column_units",
     "peak_table",
@@ -69,6 +73,13 @@ COORDINATES = ("lam", "phi21", "phi32")
 LOADS = PaperLoads._fields
 #: Upper limit of --samples (memory and time stay bounded; exit 2 beyond).
 MAX_SAMPLES = 100_000  # ~90 MB of CSV and figures of 1e5 points
+
+
+#: Margin below which a sample counts as near a singularity (:func:`~prr3jax.check_motion`'s
+#: warning margin): its loads grow like 1 / margin, so the singularity, not the motion, sets them.
+NEAR_SINGULAR_MARGIN = 0.05
+#: The force loads compared in the near-singularity note (N; m10 is a moment).
+_FORCES = ("f10", "f10y", "f21x", "f21y", "f32x", "f32y")
 
 
 #: A user error (bad input, a motion out of the workspace, an unwritable output); the message says
@@ -99,7 +110,7 @@ def simulate(params: RobotParams, example: str, samples: int = 301, *, wrench=No
     t = np.linspace(0.0, PAPER_DURATION, samples)
     motion = paper_motion(t, example)
     try:
-        check_motion(params, motion.pose)
+        diag = _check_quietly(params, motion.pose)
     except WorkspaceError as exc:
         k = exc.sample[0]
         x, y, phi = exc.pose
@@ -112,7 +123,80 @@ def simulate(params: RobotParams, example: str, samples: int = 301, *, wrench=No
     series = {name: getattr(legs, name) for name in COORDINATES}
     series.update(paper._asdict())
     series["p10"] = paper.f10 * v10
-    return Simulation(example, t, np.asarray(motion.pose), {k: np.asarray(v) for k, v in series.items()})
+    series = {k: np.asarray(v) for k, v in series.items()}
+    return _warned(Simulation(example, t, np.asarray(motion.pose), series, near_singular_samples(diag)), diag)
+
+
+def _check_quietly(params: RobotParams, motion):
+    """:func:`check_motion`'s diagnostics, without its one-line warning: :func:`_warned` says more."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", NearSingularityWarning)
+        return check_motion(params, motion, warn_margin=NEAR_SINGULAR_MARGIN)
+
+
+def _warned(sim: Simulation, diag) -> Simulation:
+    note = near_singular_note(sim, diag)
+    if note is not None:
+        warnings.warn(note, NearSingularityWarning, stacklevel=3)
+    return sim
+
+
+def near_singular_samples(diag, margin: float = NEAR_SINGULAR_MARGIN) -> np.ndarray:
+    """(N,) bool: the samples whose parallel margin or some leg's serial margin ``|u.e|``
+    (:func:`~prr3jax.diagnostics`) is below ``margin``."""
+    serial, parallel = np.asarray(diag.serial_margin), np.asarray(diag.parallel_margin)
+    return (parallel < margin) | np.any(serial < margin, axis=-1)
+
+
+def _spans(t: np.ndarray, mask: np.ndarray, most: int = 3) -> str:
+    """The runs of ``mask``'s samples as time spans, e.g. ``t = 1.41..1.63 s``."""
+    idx = np.flatnonzero(mask)
+    cut = np.flatnonzero(np.diff(idx) > 1)
+    runs = list(zip(np.r_[idx[0], idx[cut + 1]], np.r_[idx[cut], idx[-1]], strict=True))
+    parts = [f"t = {t[a]:.3g} s" if a == b else f"t = {t[a]:.3g}..{t[b]:.3g} s" for a, b in runs[:most]]
+    return ", ".join(parts + ([f"{len(runs) - most} more spans"] if len(runs) > most else []))
+
+
+def _newtons(value: float) -> str:
+    return f"{value:,.0f} N" if value >= 100 else f"{value:.3g} N"
+
+
+def near_singular_note(sim: Simulation, diag, margin: float = NEAR_SINGULAR_MARGIN) -> str | None:
+    """What a motion's near-singular samples (``sim.near_singular``, from ``diag``) mean for its
+    loads: where they are, how close, and how far the largest force there exceeds its peak over
+    the other samples. None when no sample is near a singularity."""
+    mask = sim.near_singular
+    if mask is None or not mask.any():
+        return None
+    serial, parallel = np.asarray(diag.serial_margin), np.asarray(diag.parallel_margin)
+    kinds = []
+    if parallel.min() < margin:
+        k = int(np.argmin(parallel))
+        kinds.append(f"a parallel singularity (normalised det J_p down to {parallel[k]:.3g} at t = {sim.t[k]:.3g} s)")
+    if serial.min() < margin:
+        k, i = np.unravel_index(np.argmin(serial), serial.shape)
+        kinds.append(
+            f"a serial singularity of leg {LEG_NAMES[i]} (u.e down to {serial[k, i]:.3g} at t = {sim.t[k]:.3g} s)"
+        )
+    name, leg = max(
+        ((n, i) for n in _FORCES for i in range(3)), key=lambda ni: np.max(np.abs(sim.series[ni[0]][mask, ni[1]]))
+    )
+    values = np.abs(sim.series[name][:, leg])
+    near, what = values[mask].max(), f"|{name}_{LEG_NAMES[leg]}|"
+    text = (
+        f"{sim.example}: {int(mask.sum())} of {mask.size} samples ({_spans(sim.t, mask)}) are within "
+        f"{margin:g} of {' and '.join(kinds)}, so the singularity, not the motion, sets their loads: "
+    )
+    if mask.all():
+        text += f"every sample is near it (peak {what} {_newtons(near)})"
+    else:
+        regular = values[~mask].max()
+        ratio = f" ({near / regular:.3g}x)" if regular > 0 else ""
+        text += f"peak {what} {_newtons(near)} there against {_newtons(regular)} at the other samples{ratio}"
+    return (
+        text + "; the figures shade those samples. A robot (--params, e.g. its working_modes) or a "
+        f"motion that keeps every margin above {margin:g} gives loads of the motion"
+    )
 
 
 def load_columns(sim: Simulation) -> dict[str, np.ndarray]:
@@ -227,7 +311,7 @@ def simulate_motion(
     t = np.asarray(t, dtype=float)
     where = where or f"motion {name!r}"
     try:
-        check_motion(params, motion)
+        diag = _check_quietly(params, motion)
     except WorkspaceError as exc:
         k = exc.sample[0]
         x, y, phi = exc.pose
@@ -244,7 +328,8 @@ def simulate_motion(
     series = {n: getattr(legs, n) for n in COORDINATES}
     series.update(paper._asdict())
     series["p10"] = paper.f10 * v10
-    return Simulation(name, t, np.asarray(motion.pose), {k: np.asarray(v) for k, v in series.items()})
+    series = {k: np.asarray(v) for k, v in series.items()}
+    return _warned(Simulation(name, t, np.asarray(motion.pose), series, near_singular_samples(diag)), diag)
 
 
 #: Unit of each per-leg series of ``loads.csv`` (before the ``_A``, ``_B``, ``_C`` suffix).

@@ -60,9 +60,12 @@ class Simulation:
     """One example motion sampled in time: ``t`` (N,), ``pose`` (N, 3) = (x, y, phi), and
     ``series`` with ``(N, 3)`` arrays (legs A, B, C) named ``lam``, ``phi21``, ``phi32``, the
     paper's loads ``f10 ... f32y`` (:class:`~prr3jax.PaperLoads`), and the actuator power ``p10``
-    = ``f10 v10`` [W]."""
+    = ``f10 v10`` [W]. ``near_singular`` (N,) bool, when known: the samples within the warning
+    margin of a serial or parallel singularity, whose loads the singularity dominates (the
+    figures shade them)."""
 
     example: str
     t: np.ndarray
     pose: np.ndarray
     series: dict[str, np.ndarray]
+    near_singular: np.ndarray | None = None
