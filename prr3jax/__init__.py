@@ -115,6 +115,7 @@ _EXPORTS = {
     "analysis.design": (
         "Constraints",
         "DesignError",
+        "InfeasibleStartError",
         "Payload",
         "Workspace",
         "design_from_params",

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import sys
 
 from ..core.errors import UserError
 from .formats import params_record, run_record
@@ -119,12 +120,17 @@ def run_optimize(args) -> int:
         p = overrides["payload"]
         overrides["payload"] = design.Payload(p[0], tuple(p[1:3]), p[3])
     limits = {"force_limit": overrides.pop("force_limit")} if "force_limit" in overrides else {}
-    steps = 200
-    if args.config:
-        problem = design_files.load_problem(args.config, constraint_overrides=limits, **overrides)
-        steps = design_files.config_steps(args.config, steps)
-    else:
-        problem = design.make_problem(constraints=design.Constraints(**limits), **overrides)
+
+    def problem_of(overrides):
+        if args.config:
+            return design_files.load_problem(args.config, constraint_overrides=limits, **overrides)
+        return design.make_problem(constraints=design.Constraints(**limits), **overrides)
+
+    try:
+        problem = problem_of(overrides)
+    except design.InfeasibleStartError as exc:
+        raise UserError(f"{exc}; {_feasible_start(args, overrides, problem_of, design)}") from exc
+    steps = design_files.config_steps(args.config, 200) if args.config else 200
     steps = args.steps if args.steps is not None else steps
     result = design.optimize(problem, steps)
     front = design.pareto_front(problem, args.pareto, steps) if args.pareto else None
@@ -148,6 +154,32 @@ def run_optimize(args) -> int:
             print(f"  {mass:8.4f} -> {obj:.6g}" + ("" if ok else "  (fails the dense check)"))
     print(f"-> {', '.join(os.path.relpath(p) for p in paths)}")
     return EXIT_OK
+
+
+def _feasible_start(args, overrides, problem_of, design) -> str:
+    """What to start from instead of an infeasible start: the robot of --params with the paper's
+    working modes, or the paper's robot, whichever meets the same requirement (each tried, one
+    compile), else which options relax the requirement."""
+    tried = []
+    robot = overrides.get("params")
+    if robot is not None:
+        candidates = []
+        if tuple(robot.working_modes) != (1, 1, 1):
+            paper_modes = overrides | {"params": robot.replace(working_modes=(1, 1, 1))}
+            candidates.append((f"{args.params} with working_modes = [1, 1, 1]", paper_modes))
+        paper_robot = {k: v for k, v in overrides.items() if k != "params"}
+        candidates.append(("the paper's robot (leave out --params)", paper_robot))
+        for words, candidate in candidates:
+            print(f"prr3jax optimize: trying {words} as a start ...", file=sys.stderr, flush=True)
+            try:
+                problem_of(candidate)
+            except design.DesignError:
+                tried.append(words)
+                continue
+            return f"{words} is a feasible start for this requirement"
+    tables = f"the [constraints] and [workspace] of {args.config}" if args.config else "a --config"
+    either = "neither " + " nor ".join(tried) + " is feasible either; " if tried else ""
+    return f"{either}relax the requirement (--force-limit, --payload, {tables})"
 
 
 def _optimize_record(args, result) -> str:

@@ -137,7 +137,8 @@ def shade_near_singular(ax, sim: Simulation) -> None:
     for k, (a, b) in enumerate(zip(np.r_[idx[0], idx[cut + 1]], np.r_[idx[cut], idx[-1]], strict=True)):
         left = (t[a - 1] + t[a]) / 2 if a > 0 else t[a]
         right = (t[b] + t[b + 1]) / 2 if b < t.size - 1 else t[b]
-        ax.axvspan(left, right, color="tab:red", alpha=0.15, linewidth=0, label=None if k else "near a singularity")
+        label = None if k else "near a singularity"
+        ax.axvspan(left, right, color="tab:red", alpha=0.15, linewidth=0, label=label)
 
 
 def _fixed_layout(fig: Figure, left: float, right: float, bottom: float, top: float, **spacing) -> None:

@@ -172,15 +172,14 @@ def near_singular_note(sim: Simulation, diag, margin: float = NEAR_SINGULAR_MARG
     kinds = []
     if parallel.min() < margin:
         k = int(np.argmin(parallel))
-        kinds.append(f"a parallel singularity (normalised det J_p down to {parallel[k]:.3g} at t = {sim.t[k]:.3g} s)")
+        where = f"down to {parallel[k]:.3g} at t = {sim.t[k]:.3g} s"
+        kinds.append(f"a parallel singularity (normalised det J_p {where})")
     if serial.min() < margin:
         k, i = np.unravel_index(np.argmin(serial), serial.shape)
-        kinds.append(
-            f"a serial singularity of leg {LEG_NAMES[i]} (u.e down to {serial[k, i]:.3g} at t = {sim.t[k]:.3g} s)"
-        )
-    name, leg = max(
-        ((n, i) for n in _FORCES for i in range(3)), key=lambda ni: np.max(np.abs(sim.series[ni[0]][mask, ni[1]]))
-    )
+        where = f"down to {serial[k, i]:.3g} at t = {sim.t[k]:.3g} s"
+        kinds.append(f"a serial singularity of leg {LEG_NAMES[i]} (u.e {where})")
+    pairs = [(n, i) for n in _FORCES for i in range(3)]
+    name, leg = max(pairs, key=lambda ni: np.max(np.abs(sim.series[ni[0]][mask, ni[1]])))
     values = np.abs(sim.series[name][:, leg])
     near, what = values[mask].max(), f"|{name}_{LEG_NAMES[leg]}|"
     text = (

@@ -4,6 +4,8 @@ paper_components), not from the command's code."""
 
 from __future__ import annotations
 
+import contextlib
+import io
 import re
 import warnings
 from pathlib import Path
@@ -12,13 +14,20 @@ import numpy as np
 import pytest
 
 import prr3jax as pj
+from prr3jax.analysis import design
 from prr3jax.cli import plots, simulate
+from prr3jax.cli.main import main
 from prr3jax.cli.options import robot_params
 
 ROOT = Path(__file__).resolve().parents[2]
 
 #: The robot that drove the rotation example into a near-singularity (the README's old example).
-NEAR_SINGULAR_TOML = 'rod_length = [0.2, 0.2, 0.22]\nplatform_mass = 3.5\nplatform_com = [0.01, 0.0]\nworking_modes = [1, -1, 1]\n'
+NEAR_SINGULAR_TOML = """rod_length = [0.2, 0.2, 0.22]
+platform_mass = 3.5
+platform_com = [0.01, 0.0]
+working_modes = [1, -1, 1]
+"""
+FORCES = ("f10", "f10y", "f21x", "f21y", "f32x", "f32y")
 
 
 def readme_robot_file() -> str:
@@ -79,9 +88,13 @@ def test_the_warning_says_where_and_by_how_much(near_singular):
     parallel = np.asarray(diag.parallel_margin)
     k = int(np.argmin(parallel))
     assert f"{idx.size} of 301 samples (t = {sim.t[idx[0]]:.3g}..{sim.t[idx[-1]]:.3g} s)" in message
-    assert f"parallel singularity (normalised det J_p down to {parallel[k]:.3g} at t = {sim.t[k]:.3g} s)" in message
-    forces = {n: np.abs(np.asarray(getattr(paper, n))) for n in ("f10", "f10y", "f21x", "f21y", "f32x", "f32y")}
-    name, leg = max(((n, i) for n in forces for i in range(3)), key=lambda ni: forces[ni[0]][mask, ni[1]].max())
+    assert (
+        f"parallel singularity (normalised det J_p down to {parallel[k]:.3g} at t = {sim.t[k]:.3g} s)"
+        in message
+    )
+    forces = {n: np.abs(np.asarray(getattr(paper, n))) for n in FORCES}
+    pairs = [(n, i) for n in forces for i in range(3)]
+    name, leg = max(pairs, key=lambda ni: forces[ni[0]][mask, ni[1]].max())
     there, elsewhere = forces[name][mask, leg].max(), forces[name][~mask, leg].max()
     assert f"peak |{name}_{'ABC'[leg]}| {there:,.0f} N there against {elsewhere:,.0f} N" in message
     assert f"({there / elsewhere:.3g}x)" in message and there / elsewhere > 10
@@ -109,3 +122,40 @@ def test_a_regular_motion_has_no_shading_and_no_warning():
     assert simulate.near_singular_note(sim, pj.diagnostics(pj.paper_params(), sim.pose)) is None
     fig = plots.quantity_figure(sim, "f10")
     assert not [p for p in fig.axes[0].patches if p.get_label() == "near a singularity"]
+
+
+def run_command(argv):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(argv)
+    return code, out.getvalue(), err.getvalue()
+
+
+def test_readme_robot_file_is_a_feasible_start_for_optimize(tmp_path):
+    problem = design.make_problem(params=params_from(tmp_path, readme_robot_file()))
+    assert np.isfinite(problem.scale) and problem.scale > 0
+
+
+def test_optimize_refuses_per_leg_values_saying_what_to_give(tmp_path):
+    path = tmp_path / "robot.toml"
+    path.write_text(NEAR_SINGULAR_TOML)
+    code, out, err = run_command(["optimize", "--params", str(path), "--out", str(tmp_path / "o")])
+    assert code == 2 and out == "" and not (tmp_path / "o").exists()
+    last = err.strip().splitlines()[-1]
+    assert "rod_length = [0.2, 0.2, 0.22] differs between legs" in last
+    assert f"give one number, e.g. rod_length = {np.mean([0.2, 0.2, 0.22]):.4g}" in last
+
+
+def test_an_infeasible_start_names_the_requirement_and_a_feasible_start(tmp_path):
+    path = tmp_path / "robot.toml"
+    path.write_text(NEAR_SINGULAR_TOML.replace("[0.2, 0.2, 0.22]", "0.22"))
+    code, _, err = run_command(["optimize", "--params", str(path), "--out", str(tmp_path / "o")])
+    assert code == 2 and not (tmp_path / "o").exists()
+    last = err.strip().splitlines()[-1]
+    assert re.search(r"misses the requirement: parallel_margin [0-9.e-]+ < 0.2", last), last
+    assert f"{path} with working_modes = [1, 1, 1] is a feasible start for this requirement" in last
+    # and that start is feasible indeed
+    params = params_from(tmp_path, path.read_text()).replace(working_modes=(1, 1, 1))
+    design.make_problem(params=params)
+    with pytest.raises(pj.InfeasibleStartError, match="parallel_margin"):
+        design.make_problem(params=params.replace(working_modes=(1, -1, 1)))

@@ -34,6 +34,7 @@ from .problem import (
     DESIGN_FIELDS,
     WORKSPACE_SAMPLING,
     DesignError,
+    InfeasibleStartError,
     Payload,
     Problem,
     Task,
@@ -53,6 +54,7 @@ from .verification import DENSE_GRID, describe_verification, verify_design
 
 __all__ = [
     "DesignError",
+    "InfeasibleStartError",
     "DESIGN_FIELDS",
     "OBJECTIVES",
     "paper_design",

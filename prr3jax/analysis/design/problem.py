@@ -31,6 +31,10 @@ class DesignError(UserError, ValueError):
     """A bad design problem (unknown name, empty bounds, infeasible start); the message names it."""
 
 
+class InfeasibleStartError(DesignError):
+    """The initial design misses the requirement; the message names each constraint it misses."""
+
+
 def is_number(value) -> bool:
     """Whether ``value`` is a real number (int, float or NumPy scalar; not a bool)."""
     return isinstance(value, int | float | np.number) and not isinstance(value, bool)
@@ -125,10 +129,15 @@ def design_from_params(params: RobotParams, *, rod_outer_diameter: float = 0.04)
     values = {}
     for name in ("slider_length", "rod_length", "slider_mass", "rod_mass"):
         leg = np.asarray(getattr(params, name), dtype=float)
-        if leg.shape != (3,) or not np.allclose(leg, leg[0], rtol=1e-12, atol=0):
+        if leg.shape != (3,):
             raise DesignError(
-                f"design from params: {name} = {leg.tolist()} differs between legs (or is a stack of "
-                "designs); the mass model sizes three identical legs"
+                f"design from params: {name} has shape {leg.shape} (a stack of designs?); expected one robot"
+            )
+        if not np.allclose(leg, leg[0], rtol=1e-12, atol=0):
+            raise DesignError(
+                f"design from params: {name} = {leg.tolist()} differs between legs; the design model "
+                "sizes three identical legs (one slider_length, rod_length, slider_mass and rod_mass "
+                f"for all), so give one number, e.g. {name} = {float(np.mean(leg)):.4g} (their mean)"
             )
         values[name] = float(leg[0])
     r, l2, d = float(params.platform_radius), values["rod_length"], rod_outer_diameter
@@ -576,7 +585,10 @@ def make_problem(
         raise DesignError(f"the initial design lies outside the bounds of {', '.join(outside)}")
     m = jax.device_get(evaluate_jit(problem, jnp.asarray(x0)))
     if not m["feasible"]:
-        raise DesignError(f"the initial design is infeasible: {describe_infeasible(problem, m)}")
+        raise InfeasibleStartError(
+            f"the initial design misses the requirement: {describe_infeasible(problem, m)} (over the "
+            "required workspace and along the task's motions)"
+        )
     return dataclasses.replace(problem, scale=float(m["objective"]))
 
 
