@@ -11,7 +11,11 @@ from ..core.errors import UserError
 from . import plots
 from .files import write_atomically
 from .formats import identification_record, read_measurements
+from .notices import compiling
 from .options import EXIT_OK, add_output_options, robot_params
+
+#: What a first run's compilation took (s) on the shared 2-core CPU (issue 32), for the notice.
+IDENTIFY_COMPILE_S = 50.0
 
 __all__ = ["add_identify_parser", "run_identify"]
 
@@ -55,7 +59,8 @@ def run_identify(args) -> int:
     params = robot_params(args.params)
     data = read_measurements(args.data, params, args.rows)
     try:
-        result = identify(params, data.motion, data.measured, rows=args.rows)
+        with compiling("identify", "the load regressor and the fit", IDENTIFY_COMPILE_S):
+            result = identify(params, data.motion, data.measured, rows=args.rows)
     except ValueError as exc:
         raise UserError(f"{args.data}: {exc}") from exc
     predicted = result.predict(data.motion)

@@ -16,12 +16,16 @@ from ..core.kinematics import MARGIN
 from . import plots
 from .files import write_atomically
 from .formats import run_record, write_run_json
+from .notices import compiling
 from .options import EXIT_OK, add_output_options, command_argv, int_at_least, numbers_option, robot_params
 
 __all__ = ["MAX_GRID", "add_loadmap_parser", "run_loadmap", "CapabilityOutputs", "capability_maps"]
 
 #: Upper limit of the points along one axis of a load map (the map's size is checked as well).
 MAX_GRID = 100_000
+#: About what a first run's compilation of the load map took (s; 39 s first run, 14 s repeated,
+#: on the shared 2-core CPU), for the notice.
+LOADMAP_COMPILE_S = 25.0
 
 
 def add_loadmap_parser(subparsers) -> None:
@@ -132,7 +136,8 @@ def run_loadmap(args) -> int:
     x, y = np.linspace(xmin, xmax, args.grid[0]), np.linspace(ymin, ymax, args.grid[1])
     phi = np.radians(args.phi)
     try:
-        result = workspace.load_map(params, x, y, phi, acc=args.acc, margin=args.margin)
+        with compiling("loadmap", "the load map", LOADMAP_COMPILE_S):
+            result = workspace.load_map(params, x, y, phi, acc=args.acc, margin=args.margin)
     except ValueError as exc:  # a grid too large for a full map
         raise UserError(f"--grid/--phi: {exc}") from exc
     over = "all" if args.whole_grid else "usable"
@@ -154,7 +159,8 @@ def run_loadmap(args) -> int:
         {f"peak_{k}": v for k, v in peaks._asdict().items() if k not in ("x", "y", "phi") and v is not None}
     )
 
-    capability = capability_maps(args, params, x, y, phi, peaks)
+    with compiling("loadmap", "the capacity maps", LOADMAP_COMPILE_S, enable=args.force_limit is not None):
+        capability = capability_maps(args, params, x, y, phi, peaks)
     arrays.update(capability.arrays)
 
     motion_record = {

@@ -11,6 +11,7 @@ import sys
 
 from ..core.errors import UserError
 from .formats import params_record, run_record
+from .notices import compiling
 from .options import (
     EXIT_OK,
     add_output_options,
@@ -26,6 +27,9 @@ __all__ = ["MAX_OPTIMIZE_SAMPLES", "MAX_STEPS", "add_optimize_parser", "run_opti
 #: history keeps every step).
 MAX_OPTIMIZE_SAMPLES = 10_000
 MAX_STEPS = 1_000_000
+#: What a first run's compilation took (s), for the notice (the README's benchmarks/commands.py
+#: figure: 24 s for the first run against 7 s for a repeated one).
+OPTIMIZE_COMPILE_S = 20.0
 
 
 def add_optimize_parser(subparsers) -> None:
@@ -127,7 +131,8 @@ def run_optimize(args) -> int:
         return design.make_problem(constraints=design.Constraints(**limits), **overrides)
 
     try:
-        problem = problem_of(overrides)
+        with compiling("optimize", "the design problem and its gradient", OPTIMIZE_COMPILE_S):
+            problem = problem_of(overrides)
     except design.InfeasibleStartError as exc:
         raise UserError(f"{exc}; {_feasible_start(args, overrides, problem_of, design)}") from exc
     steps = design_files.config_steps(args.config, 200) if args.config else 200

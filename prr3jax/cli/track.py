@@ -20,6 +20,7 @@ from ..core.progress import progress
 from . import plots
 from .files import write_atomically
 from .formats import example_record, params_record, run_record, write_csv_table, write_run_json
+from .notices import compiling
 from .options import (
     EXIT_OK,
     add_output_options,
@@ -44,6 +45,9 @@ __all__ = [
 
 #: Time samples ``track`` accepts: every sample is a saved state of the ODE solve.
 MAX_TRACK_SAMPLES = 20_000
+#: What the first run's compilation of the forward dynamics took (s), on the shared 2-core CPU
+#: under load (issue 32); for the notice of :func:`~prr3jax.cli.notices.compiling`.
+TRACK_COMPILE_S = 120.0
 TRACK_CHUNKS = 10  # the solve runs in up to this many equal pieces, for the progress bar
 TRACK_SMOOTHING = 1e-3  # m/s: default Coulomb smoothing velocity of --friction
 
@@ -200,14 +204,21 @@ def track(robot, model, reference, ts, kp, kd, *, friction=None, start_error=(0.
     pieces = track_pieces(len(ts))
     m = (len(ts) - 1) // pieces
     poses, vels, accs, forces = [np.asarray(pose)[None]], [np.asarray(vel)[None]], [], []
-    for k in progress(range(pieces), total=pieces, desc="prr3jax track", enable=show):
+
+    def solve(k, pose, vel):
         piece = jnp.asarray(ts[k * m : (k + 1) * m + 1])
         sim = simulate_forward(robot, pose, vel, piece, control, friction=friction)
-        pose, vel = sim.motion.pose[-1], sim.motion.vel[-1]
         poses.append(np.asarray(sim.motion.pose[1:]))
         vels.append(np.asarray(sim.motion.vel[1:]))
         accs.append(np.asarray(sim.motion.acc[:-1]))
         forces.append(np.asarray(sim.actuator[:-1]))
+        return sim
+
+    # the first piece compiles the solve (announced, counted), the others reuse it (a progress bar)
+    with compiling("track", "the forward dynamics", TRACK_COMPILE_S, enable=show):
+        sim = solve(0, pose, vel)
+    for k in progress(range(1, pieces), total=pieces - 1, desc="prr3jax track", enable=show):
+        sim = solve(k, sim.motion.pose[-1], sim.motion.vel[-1])
     accs.append(np.asarray(sim.motion.acc[-1:]))
     forces.append(np.asarray(sim.actuator[-1:]))
     stack = (np.concatenate(a) for a in (poses, vels, accs, forces))

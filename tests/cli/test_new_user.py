@@ -4,6 +4,7 @@ paper_components), not from the command's code."""
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import io
 import re
@@ -16,7 +17,7 @@ import pytest
 import prr3jax as pj
 from prr3jax.analysis import design
 from prr3jax.cli import plots, simulate
-from prr3jax.cli.main import main
+from prr3jax.cli.main import build_parser, main
 from prr3jax.cli.options import robot_params
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -159,3 +160,12 @@ def test_an_infeasible_start_names_the_requirement_and_a_feasible_start(tmp_path
     design.make_problem(params=params)
     with pytest.raises(pj.InfeasibleStartError, match="parallel_margin"):
         design.make_problem(params=params.replace(working_modes=(1, -1, 1)))
+
+
+def test_readme_cache_paragraph_names_every_command():
+    text = (ROOT / "README.md").read_text()
+    paragraph = text[text.index("**The commands keep compiled programs.**") :].split("\n\n")[0]
+    (subcommands,) = [a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)]
+    named = {n for n in subcommands.choices if f"`{n}`" in paragraph or f"prr3jax {n}`" in paragraph}
+    missing = sorted(set(subcommands.choices) - named)
+    assert missing == [], missing
