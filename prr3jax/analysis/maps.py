@@ -813,10 +813,13 @@ class CapacityMap(NamedTuple):
     feasible: jax.Array
     diagnostics: Diagnostics
 
-    def over_orientations(self) -> jax.Array:
-        """The payload carried at every valid orientation of each ``(x, y)`` point: the NaN-aware
-        minimum over the ``phi`` axis (NaN where no orientation is valid) [kg]."""
-        return _nan_min(self.payload, self.reachable.ndim - 1)
+    def over_orientations(self, *, every: bool = True) -> jax.Array:
+        """The payload carried at every orientation of the grid at each ``(x, y)`` point [kg]: the
+        minimum over the ``phi`` axis, NaN where some orientation is flagged (out of reach, within
+        the margin of a singularity): a point that cannot take a required orientation carries
+        nothing there, and the minimum over the others alone would jump up where one drops out.
+        ``every=False``: the minimum over the valid orientations only (NaN where none is)."""
+        return _over_phi(self.payload, self.reachable.ndim - 1, every)
 
 
 class AccelerationMap(NamedTuple):
@@ -837,10 +840,16 @@ class AccelerationMap(NamedTuple):
     feasible: jax.Array
     diagnostics: Diagnostics
 
-    def over_orientations(self, values=None) -> jax.Array:
-        """NaN-aware minimum over the ``phi`` axis of ``values`` (default ``isotropic``): what is
-        reachable at every valid orientation."""
-        return _nan_min(self.isotropic if values is None else values, self.reachable.ndim - 1)
+    def over_orientations(self, values=None, *, every: bool = True) -> jax.Array:
+        """The minimum over the ``phi`` axis of ``values`` (default ``isotropic``): the acceleration
+        reachable at every orientation of the grid, NaN where some orientation is flagged (as
+        :meth:`CapacityMap.over_orientations`); ``every=False``: over the valid ones only."""
+        return _over_phi(self.isotropic if values is None else values, self.reachable.ndim - 1, every)
+
+
+def _over_phi(values, axis, every: bool):
+    """Minimum over the orientations: NaN if any is NaN (``every``), else over the finite ones."""
+    return jnp.min(values, axis=axis) if every else _nan_min(values, axis)
 
 
 def _nan_min(values, axis):

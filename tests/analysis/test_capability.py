@@ -175,7 +175,11 @@ def test_capacity_map_equals_the_per_pose_function(cap_map):
     np.testing.assert_array_equal(np.isnan(np.asarray(m.payload)), ~valid)
     assert np.any(np.asarray(m.payload)[valid] > 0)
     ref = np.where(valid, np.asarray(m.payload), np.inf).min(-1)
-    np.testing.assert_array_equal(np.asarray(m.over_orientations()), np.where(np.isinf(ref), np.nan, ref))
+    every = np.where(valid.all(-1), ref, np.nan)  # a flagged orientation: not capable there
+    np.testing.assert_array_equal(np.asarray(m.over_orientations()), every)
+    partial = np.asarray(m.over_orientations(every=False))
+    np.testing.assert_array_equal(partial, np.where(np.isinf(ref), np.nan, ref))
+    assert np.sum(np.isfinite(partial)) > np.sum(np.isfinite(every))  # the two differ on this grid
     with pytest.raises(ValueError, match="force_limit"):
         pj.capacity_map(PARAMS, X, Y, PHI, force_limit=-1.0)
     with pytest.raises(ValueError, match="force_limit"):
