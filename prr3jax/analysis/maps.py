@@ -848,8 +848,10 @@ class AccelerationMap(NamedTuple):
 
 
 def _over_phi(values, axis, every: bool):
-    """Minimum over the orientations: NaN if any is NaN (``every``), else over the finite ones."""
-    return jnp.min(values, axis=axis) if every else _nan_min(values, axis)
+    """Minimum over the orientations: NaN if any is NaN (``every``), else over the finite ones.
+    Written out: XLA's CPU min may drop NaN (fast min/max), so ``jnp.min`` alone would not do."""
+    low = _nan_min(values, axis)
+    return jnp.where(jnp.any(jnp.isnan(values), axis=axis), jnp.nan, low) if every else low
 
 
 def _nan_min(values, axis):

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import matplotlib
 import numpy as np
-from matplotlib.colors import LogNorm
+from matplotlib.colors import ListedColormap, LogNorm
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
@@ -571,7 +571,24 @@ def _over_phi_title(fig, peaks: PeakMap) -> None:
         if phi.size > 1
         else f"$\\varphi$ = {phi[0]:g}°"
     )
-    fig.legends[-1].set_title(span)
+    fig.legends[-1].set_title(
+        span + ("; grey: an orientation out of reach or within the margin" if phi.size > 1 else "")
+    )
+
+
+#: The binding limits' colours (index of CAPACITY_LIMITS: actuators A, B, C, then slider-rod joints,
+#: then rod-platform joints): blues, greens, purples, light to dark by leg, so that none is the
+#: grey of the unusable points or a colour of the curves (black, white, red, orange).
+BINDING_COLOURS = (
+    ("#c6dbef", "#6baed6", "#2171b5"),
+    ("#c7e9c0", "#74c476", "#238b45"),
+    ("#dadaeb", "#9e9ac8", "#6a51a3"),
+)
+
+
+def binding_colour(k: int) -> str:
+    """The colour of binding limit ``k`` (:data:`BINDING_COLOURS`)."""
+    return BINDING_COLOURS[k // 3][k % 3]
 
 
 def capacity_map_figure(
@@ -592,20 +609,22 @@ def capacity_map_figure(
     used = sorted({int(b) for b in binding[np.isfinite(binding)]})
     plot_load_map(bx, peaks, np.full(binding.shape, np.nan), label="binding limit")
     bx.collections[0].remove()  # the empty heatmap under the curves; the categories go there
-    cmap = matplotlib.colormaps["tab10"].resampled(len(limits)).with_extremes(bad="0.75")
-    x, y = np.asarray(peaks.x), np.asarray(peaks.y)
-    cat = bx.pcolormesh(
-        x,
-        y,
-        np.ma.masked_invalid(binding.T),
-        cmap=cmap,
-        vmin=-0.5,
-        vmax=len(limits) - 0.5,
-        shading="nearest",
-        zorder=0,
-    )
-    if used:
-        bar = fig.colorbar(cat, ax=bx, ticks=used, shrink=0.8, label="binding limit")
+    if used:  # one colour per limit that binds somewhere, each labelled
+        slot = np.where(np.isfinite(binding), np.searchsorted(used, np.nan_to_num(binding)), np.nan)
+        colours = [binding_colour(k) for k in used]
+        cmap = ListedColormap(colours).with_extremes(bad="0.75")
+        x, y = np.asarray(peaks.x), np.asarray(peaks.y)
+        cat = bx.pcolormesh(
+            x,
+            y,
+            np.ma.masked_invalid(slot.T),
+            cmap=cmap,
+            vmin=-0.5,
+            vmax=len(used) - 0.5,
+            shading="nearest",
+            zorder=0,
+        )
+        bar = fig.colorbar(cat, ax=bx, ticks=range(len(used)), shrink=0.8, label="binding limit")
         bar.ax.set_yticklabels([limits[k] for k in used])
     fig.suptitle(title)
     _over_phi_title(fig, peaks)

@@ -5,10 +5,14 @@ one of them drops out. The grid is that of the report: phi = -10, 0, 10 degrees,
 
 from __future__ import annotations
 
+import matplotlib.colors
 import numpy as np
 import pytest
+from matplotlib.collections import QuadMesh
 
 import prr3jax as pj
+from prr3jax.analysis.capability import CAPACITY_LIMITS
+from prr3jax.cli import plots
 
 PARAMS = pj.paper_params()
 X, Y, PHI = np.linspace(-0.1, 0.1, 11), np.linspace(-0.16, 0.12, 29), np.radians([-10.0, 0.0, 10.0])
@@ -56,3 +60,30 @@ def test_the_minimum_over_the_orientations_has_no_jumps(maps, which):
     assert lipschitz_violations(np.asarray(m.over_orientations()), per_phi) == 0
     # the minimum over the valid orientations only jumps on this grid (the report's bands)
     assert lipschitz_violations(np.asarray(m.over_orientations(every=False)), per_phi) > 0
+
+
+def test_capacity_figure_labels_every_colour_and_no_colour_is_a_curve_colour(maps):
+    cap, _ = maps
+    peaks = pj.load_map(PARAMS, X, Y, PHI, progress=False).peaks()
+    payload = np.asarray(cap.payload)
+    k = np.argmin(np.where(np.isnan(payload), np.inf, payload), axis=-1)
+    binding = np.take_along_axis(np.asarray(cap.binding), k[..., None], -1)[..., 0]
+    over_phi = np.asarray(cap.over_orientations())
+    fig = plots.capacity_map_figure(peaks, over_phi, binding, limits=CAPACITY_LIMITS)
+    shown = binding[np.isfinite(over_phi) & (binding >= 0)]
+    used = sorted(set(shown.tolist()))
+    assert len(used) >= 2
+    bar = fig.axes[-1]  # the binding limit's colour bar
+    assert [t.get_text() for t in bar.get_yticklabels()] == [CAPACITY_LIMITS[u] for u in used]
+    (mesh,) = [c for c in fig.axes[1].collections if isinstance(c, QuadMesh)]
+    assert mesh.cmap.N == len(used)
+    # each cell's colour is its limit's
+    slots = np.ma.filled(mesh.get_array(), -1).reshape(Y.size, X.size).T
+    for i, j in zip(*np.nonzero(np.isfinite(over_phi) & (binding >= 0)), strict=True):
+        got = matplotlib.colors.to_hex(mesh.cmap(int(slots[i, j])))
+        assert got == plots.binding_colour(int(binding[i, j]))
+    curves = {
+        matplotlib.colors.to_hex(c) for c in ("k", "w", "tab:red", plots.REGION_STYLE["colors"], "0.75")
+    }
+    colours = {plots.binding_colour(k) for k in range(len(CAPACITY_LIMITS))}
+    assert len(colours) == len(CAPACITY_LIMITS) and not colours & curves
