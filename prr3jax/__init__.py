@@ -74,6 +74,7 @@ _EXPORTS = {
         "CapacityMap",
         "Envelope",
         "LoadMap",
+        "Peak",
         "PeakMap",
         "acceleration_map",
         "capacity_map",

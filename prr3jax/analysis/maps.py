@@ -80,7 +80,7 @@ __all__ = ["LoadMap", "PeakMap", "Envelope", "REGIONS", "load_map", "peak_map", 
 #: What the peaks are taken over: ``"usable"`` (the default), the usable region that holds the
 #: home pose (:func:`~prr3jax.usable_region`); ``"all"``, every usable pose of the grid.
 REGIONS = ("usable", "all")
-__all__ += ["CapacityMap", "AccelerationMap", "capacity_map", "acceleration_map"]
+__all__ += ["CapacityMap", "AccelerationMap", "capacity_map", "acceleration_map", "Peak"]
 
 #: Working memory per pose of a compiled chunk (float64, XLA temporaries included): about 560 B
 #: measured with ``compiled.memory_analysis()`` (900 B for a 16-direction envelope), doubled.
@@ -173,6 +173,104 @@ class LoadMap(NamedTuple):
         m = self if phi_index is None else _select_phi(self, phi_index)
         mask = _region_mask(m, region, home)
         return _peaks(m.x, m.y, m.phi, m.loads.actuator, m.joint_force(), m.diagnostics, mask, m.tolerances)
+
+    def peak(self, load: str = "actuator", leg: int | None = None, *, region: str = "usable", home=HOME):
+        """The one number: the largest ``|f10|`` (``load="actuator"``, of leg index ``leg``, or of
+        every leg) or joint force (``"joint_force"``) over the usable region that holds ``home``
+        (``region="all"``: every usable pose), with where it sits (:class:`Peak`). A peak on the
+        region's edge is set by the margin that cuts the region there and moves with the grid."""
+        return _map_peak(self, load, leg, _region_mask(self, region, home))
+
+
+class Peak(NamedTuple):
+    """:meth:`LoadMap.peak`: ``value`` [N] at grid ``index`` (i, j, k), pose ``(x, y, phi)``, of
+    ``leg`` (index; None for the joint force). ``on_edge``: a 4-neighbour at the same orientation
+    lies outside the region the peak is over (``on_grid_edge``: the grid ends there), so the
+    value depends on where the margin cuts the region and on the grid's spacing; ``depends_on``
+    then names the margin that cuts it (``"serial"`` or ``"parallel"``, the one nearer its
+    tolerance), None inside. ``serial_margin`` (min over legs ``|u.e|``) and ``parallel_margin``
+    at the peak, and the map's ``tolerances``."""
+
+    value: float
+    index: tuple[int, int, int]
+    x: float
+    y: float
+    phi: float
+    leg: int | None
+    on_edge: bool
+    on_grid_edge: bool
+    depends_on: str | None
+    serial_margin: float
+    parallel_margin: float
+    tolerances: tuple[float, float] | None
+
+    def describe(self) -> str:
+        """One line: the value, where, and whether it sits inside the region or on its edge."""
+        phi = np.degrees(self.phi)
+        where = f"{self.value:.4g} N at x = {self.x:.4f} m, y = {self.y:.4f} m, phi = {phi:.2f} deg"
+        if self.on_edge:
+            margin = self.serial_margin if self.depends_on == "serial" else self.parallel_margin
+            cut = (
+                ""
+                if self.tolerances is None
+                else f", cut at {self.tolerances[self.depends_on == 'parallel']:g}"
+            )
+            return (
+                f"{where}, on the usable region's edge (the {self.depends_on} margin there is "
+                f"{margin:.3g}{cut}): it moves with the margin and the grid spacing"
+            )
+        if self.on_grid_edge:
+            return f"{where}, on the grid's edge: a larger extent may find more"
+        return f"{where}, inside the usable region"
+
+
+def _map_peak(m: LoadMap, load: str, leg, region) -> Peak:
+    """:meth:`LoadMap.peak` (a map of one design)."""
+    if m.reachable.ndim != 3:
+        raise ValueError("peak: a map of stacked designs; take one design's map first")
+    if load == "actuator":
+        values = np.abs(np.asarray(m.loads.actuator))
+        if leg is not None:
+            if not (isinstance(leg, int | np.integer) and 0 <= leg < 3):
+                raise ValueError(f"leg: expected 0, 1 or 2 (legs A, B, C) or None, got {leg!r}")
+            values = values[..., leg : leg + 1]
+    elif load == "joint_force":
+        values = np.asarray(m.joint_force())[..., None]
+        if leg is not None:
+            raise ValueError("leg: the joint force is the largest over the legs; give leg=None")
+    else:
+        raise ValueError(f"load: expected 'actuator' or 'joint_force', got {load!r}")
+    usable = np.all(np.asarray(m.diagnostics.flags) == 0, axis=-1)
+    inside = usable if region is None else usable & np.asarray(region)
+    filled = np.where(inside[..., None] & np.isfinite(values), values, -np.inf)
+    if not np.isfinite(filled.max()):
+        raise ValueError("peak: no usable pose in the region (another home, or region='all')")
+    i, j, k, l_ = np.unravel_index(int(np.argmax(filled)), filled.shape)
+    nx, ny, _ = inside.shape
+    neighbours = [(i + di, j + dj) for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1))]
+    on_grid_edge = any(not (0 <= a < nx and 0 <= b < ny) for a, b in neighbours)
+    on_edge = any(0 <= a < nx and 0 <= b < ny and not inside[a, b, k] for a, b in neighbours)
+    serial = float(np.min(np.asarray(m.diagnostics.serial_margin)[i, j, k]))
+    parallel = float(np.asarray(m.diagnostics.parallel_margin)[i, j, k])
+    tols = None if m.tolerances is None else tuple(float(t) for t in np.asarray(m.tolerances))
+    depends_on = None
+    if on_edge:
+        s_tol, p_tol = tols if tols is not None else (0.0, 0.0)
+        depends_on = "serial" if serial / max(s_tol, 1e-300) <= parallel / max(p_tol, 1e-300) else "parallel"
+    return Peak(
+        value=float(filled[i, j, k, l_]),
+        index=(int(i), int(j), int(k)),
+        x=float(np.asarray(m.x)[i]),
+        y=float(np.asarray(m.y)[j]),
+        phi=float(np.asarray(m.phi)[k]),
+        leg=(int(l_) if leg is None else int(leg)) if load == "actuator" else None,
+        on_edge=bool(on_edge),
+        on_grid_edge=bool(on_grid_edge),
+        depends_on=depends_on,
+        serial_margin=serial,
+        parallel_margin=parallel,
+        tolerances=tols,
+    )
 
 
 class Envelope(NamedTuple):

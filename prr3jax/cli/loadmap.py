@@ -215,10 +215,39 @@ def run_loadmap(args) -> int:
             f"  peak {name:<16}{values[i, j]:12.4f} N at x = {x[i]:.4f} m, y = {y[j]:.4f} m, "
             f"phi = {np.degrees(at[i, j]):.2f} deg"
         )
+    print(peak_positions(result, over, args.home))
     for line in capability.summary:
         print(line)
     print(f"-> {os.path.relpath(paths[0].parent)}/ ({', '.join(p.name for p in paths)})")
     return EXIT_OK
+
+
+def peak_positions(result, region: str, home) -> str:
+    """Where each printed peak sits (:meth:`~prr3jax.LoadMap.peak`): inside the region, or on
+    its edge, where the margin that cuts the region sets it, so that it moves with ``--margin``
+    and ``--grid`` (a finer grid reaches closer to the singularity)."""
+    names = [(f"|f10| leg {leg}", "actuator", i) for i, leg in enumerate("ABC")]
+    names.append(("max joint force", "joint_force", None))
+    edge, inside, grid = [], [], []
+    for name, load, leg in names:
+        p = result.peak(load, leg, region=region, home=home)
+        if p.on_edge:
+            margin = p.serial_margin if p.depends_on == "serial" else p.parallel_margin
+            edge.append(f"{name} ({p.depends_on} margin {margin:.3g})")
+        else:
+            (grid if p.on_grid_edge else inside).append(name)
+    parts = []
+    if edge:
+        cut = ", ".join(f"{t:g}" for t in result.tolerances) if result.tolerances is not None else "?"
+        parts.append(
+            f"on the usable region's edge, set by the margin that cuts it (serial, parallel: {cut}), so "
+            f"they move with --margin and --grid: {', '.join(edge)}"
+        )
+    if grid:
+        parts.append(f"on the grid's edge (a larger --extent may find more): {', '.join(grid)}")
+    if inside:
+        parts.append(f"inside the region: {', '.join(inside)}")
+    return "  peaks " + "; ".join(parts)
 
 
 def _loadmap_unit(name: str) -> str:
