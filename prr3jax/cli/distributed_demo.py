@@ -35,6 +35,19 @@ import numpy as np
 from .files import write_atomically
 
 RESULT = "result.npz"
+#: Seconds the processes of a local run may take in all, start-up and compilation included
+#: (``--timeout``); also what each process waits for the others to join and to shut down.
+DEFAULT_TIMEOUT = 300.0
+PROG = "python -m prr3jax.cli.distributed_demo"
+
+
+class DemoError(RuntimeError):
+    """A local run failed: ``process`` (its index) timed out or exited with ``code``; the message
+    is one line, ``output`` holds every process's output."""
+
+    def __init__(self, message: str, process: int, code, output: str):
+        super().__init__(message)
+        self.process, self.code, self.output = process, code, output
 
 
 def inputs(nx: int = 21, ny: int = 20, nphi: int = 4, ndesigns: int = 10):
@@ -110,19 +123,24 @@ def free_port() -> int:
 
 
 def launch(
-    processes: int, out: str | os.PathLike, grid=(21, 20, 4, 10), timeout: float = 120.0, echo: bool = False
+    processes: int,
+    out: str | os.PathLike,
+    grid=(21, 20, 4, 10),
+    timeout: float = DEFAULT_TIMEOUT,
+    echo: bool = False,
 ) -> Path:
     """Run the demo in ``processes`` local processes over loopback; returns the ``result.npz``
-    process 0 wrote. Raises ``RuntimeError`` (with the processes' output) if one fails or they
-    are not done within ``timeout`` seconds (then they are killed). ``echo`` prints the timing
-    line of each process."""
+    process 0 wrote. Raises :class:`DemoError` (a ``RuntimeError``: one line naming the process
+    and the limit, the processes' output in ``output``) if one fails or they are not done
+    within ``timeout`` seconds (then they are killed). ``echo`` prints the timing line of each
+    process."""
     address = f"127.0.0.1:{free_port()}"
     env = {**os.environ, "JAX_PLATFORMS": "cpu"}
     procs = []
     for i in range(processes):
         argv = [sys.executable, "-m", "prr3jax.cli.distributed_demo", "--coordinator", address]
         argv += ["--num-processes", str(processes), "--process-id", str(i), "--out", str(out)]
-        argv += ["--grid", *map(str, grid)]
+        argv += ["--grid", *map(str, grid), "--timeout", f"{timeout:g}"]
         log = tempfile.TemporaryFile()
         procs.append((subprocess.Popen(argv, env=env, stdout=log, stderr=subprocess.STDOUT), log))
     deadline = time.monotonic() + timeout
@@ -139,12 +157,11 @@ def launch(
             proc.kill()
             proc.wait()
     if failed:
-        tails = []
-        for i, code in failed:
-            log = procs[i][1]
+        outputs = []
+        for _, log in procs:
             log.seek(0)
-            tails.append(f"process {i} ({code}):\n" + log.read().decode(errors="replace")[-3000:])
-        raise RuntimeError("distributed demo failed:\n" + "\n".join(tails))
+            outputs.append(log.read().decode(errors="replace"))
+        raise _failure(failed, outputs, processes, timeout)
     for _, log in procs:
         log.seek(0)
         lines = log.read().decode(errors="replace").splitlines()
@@ -152,6 +169,32 @@ def launch(
             print("\n".join(line for line in lines if line.startswith("process ")))
         log.close()
     return Path(out) / RESULT
+
+
+def _failure(failed, outputs, processes: int, timeout: float) -> DemoError:
+    """One line for the first process that timed out (else the first that failed): which, the
+    limit, and its last line of output (a traceback's last line: the error)."""
+    output = "\n".join(f"--- process {i}:\n{text}" for i, text in enumerate(outputs))
+    late = [i for i, code in failed if code == "timed out"]
+    if late:
+        i = late[0]
+        return DemoError(
+            f"process {i} of {processes} did not finish within --timeout {timeout:g} s (start-up, "
+            "compilation and the collectives; a busy machine needs more): give a larger --timeout",
+            i,
+            "timed out",
+            output,
+        )
+    i, code = failed[0]
+    lines = [line.strip() for line in outputs[i].splitlines() if line.strip()]
+    last = lines[-1][:300] if lines else "no output"
+    waited = any(w in last.lower() for w in ("timeout", "timed out", "deadline"))
+    hint = (
+        f"; the processes waited for each other longer than --timeout {timeout:g} s: give a larger one"
+        if waited
+        else ""
+    )
+    return DemoError(f"process {i} of {processes} failed (exit {code}): {last}{hint}", i, code, output)
 
 
 def _times(seconds: dict) -> str:
@@ -171,7 +214,8 @@ def worker(args) -> None:
             coordinator_address=args.coordinator,
             num_processes=args.num_processes,
             process_id=args.process_id,
-            initialization_timeout=60,
+            initialization_timeout=max(1, int(args.timeout)),
+            shutdown_timeout_seconds=max(1, int(args.timeout)),
         )
     from ..analysis.distributed import split_devices
 
@@ -196,9 +240,7 @@ def worker(args) -> None:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m prr3jax.cli.distributed_demo", description=__doc__.split("\n")[0]
-    )
+    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n")[0])
     parser.add_argument("--processes", type=int, default=2, help="local processes over loopback (default 2)")
     parser.add_argument("--coordinator", help="HOST:PORT of process 0: be one process of a cluster run")
     parser.add_argument("--num-processes", type=int)
@@ -208,7 +250,18 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--grid", type=int, nargs=4, default=[21, 20, 4, 10], metavar=("NX", "NY", "NPHI", "DESIGNS")
     )
+    parser.add_argument(
+        "--timeout",
+        type=float,
+        default=DEFAULT_TIMEOUT,
+        metavar="S",
+        help="seconds the local processes may take in all, start-up and compilation included, and "
+        f"each process waits for the others to join (default {DEFAULT_TIMEOUT:g})",
+    )
+    parser.add_argument("--debug", action="store_true", help="on failure, print every process's output")
     args = parser.parse_args(argv)
+    if not (args.timeout > 0 and np.isfinite(args.timeout)):
+        parser.error(f"--timeout: expected a positive number of seconds, got {args.timeout:g}")
     if args.auto or args.coordinator:
         if not args.auto and (args.num_processes is None or args.process_id is None):
             parser.error("--coordinator needs --num-processes and --process-id")
@@ -219,7 +272,14 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(args.out or tmp)
         start = time.perf_counter()
-        shared = dict(np.load(launch(args.processes, out, args.grid, echo=True)))
+        try:
+            path = launch(args.processes, out, args.grid, timeout=args.timeout, echo=True)
+        except DemoError as exc:
+            if args.debug:
+                print(exc.output, file=sys.stderr)
+            print(f"{PROG}: error: {exc}", file=sys.stderr)
+            return 2
+        shared = dict(np.load(path))
         shared = {k: v for k, v in shared.items() if not k.startswith("run.")}
         wall = time.perf_counter() - start
         import jax
