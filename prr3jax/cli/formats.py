@@ -445,8 +445,8 @@ DATA_FORMATS = ("csv", "npz")
 
 def write_csv_table(columns: dict[str, np.ndarray], path: Path) -> Path:
     """A CSV table of ``columns`` (equal lengths): a header row of their names, then one row per
-    sample, comma-separated, in round-trip precision."""
-    data = np.column_stack(list(columns.values()))
+    sample, comma-separated, in round-trip precision; a negative zero is written ``0``."""
+    data = np.column_stack(list(columns.values())) + 0.0  # -0.0 + 0.0 == +0.0
     np.savetxt(path, data, fmt="%.17g", delimiter=",", header=",".join(columns), comments="")
     return path
 

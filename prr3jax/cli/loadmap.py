@@ -404,7 +404,8 @@ def capability_maps(args, params, x, y, phi, peaks) -> CapabilityOutputs:
         "acc_capability_space": "(x'', y'', length * phi''), m/s^2",
     }
 
-    within = f"within $|f_{{10}}| \\leq$ {np.array2string(np.asarray(args.force_limit), separator=', ')} N"
+    limits = ", ".join(f"{v:g}" for v in np.atleast_1d(np.asarray(args.force_limit, float)))
+    within = f"within $|f_{{10}}| \\leq$ {limits} N"
     if args.joint_force_limit is not None:
         within += f", joint forces $\\leq$ {args.joint_force_limit:g} N"
 

@@ -21,6 +21,7 @@ from matplotlib.patches import Patch
 from ..analysis.regressor import LOAD_NAMES
 from ..core.kinematics import MARGIN, inverse_kinematics
 from ..core.model import LEG_NAMES, RobotParams
+from ..core.motion import PAPER_EXAMPLES
 from ..core.results import Simulation
 from .figure_worker import FigureJob, FigureWorker, save_figures
 
@@ -122,8 +123,20 @@ def plot_legs(ax, t, values, name: str, *, legend: bool = True) -> None:
     ax.set_ylabel(f"{_symbol(name)} [{QUANTITIES[name].unit}]")
     ax.set_xlim(t[0], t[-1])
     ax.grid(True, linewidth=0.5, alpha=0.5)
+    if legs_coincide(values):  # one visible curve: say the three are there
+        box = {"facecolor": "white", "alpha": 0.8, "linewidth": 0}
+        ax.text(
+            0.03, 0.95, "legs A, B, C coincide", transform=ax.transAxes, va="top", fontsize="small", bbox=box
+        )
     if legend:
         ax.legend(loc="best", fontsize="small")
+
+
+def legs_coincide(values) -> bool:
+    """Whether the three legs' curves (``values`` (N, 3)) are the same to rounding."""
+    values = np.asarray(values)
+    scale = np.nanmax(np.abs(values)) if np.any(np.isfinite(values)) else 0.0
+    return bool(np.allclose(values, values[:, :1], rtol=0, atol=1e-9 * scale + 1e-300, equal_nan=True))
 
 
 def shade_near_singular(ax, sim: Simulation) -> None:
@@ -157,14 +170,21 @@ def _title(ax, text: str, **kwargs) -> None:
     ax.set_title(text, fontsize="medium", y=1.0, **kwargs)
 
 
+def motion_name(sim: Simulation) -> str:
+    """``rotation example`` for the paper's examples, ``motion my_move`` for a motion file's."""
+    return f"{sim.example} example" if sim.example in PAPER_EXAMPLES else f"motion {sim.example}"
+
+
 def quantity_figure(sim: Simulation, name: str) -> Figure:
     """One quantity of the three legs against time, titled with the paper's caption."""
-    fig = Figure(figsize=(6.4, 4.2))
-    _fixed_layout(fig, left=0.85, right=0.2, bottom=0.55, top=0.6)
+    fig = Figure(figsize=(7.2, 4.2))
+    _fixed_layout(fig, left=0.85, right=1.0, bottom=0.55, top=0.6)
     ax = fig.add_subplot()
     shade_near_singular(ax, sim)
-    plot_legs(ax, sim.t, sim.series[name], name)
-    _title(ax, f"{caption(name, sim.example)}\n{sim.example} example")
+    plot_legs(ax, sim.t, sim.series[name], name, legend=False)
+    # beside the axes, never over a curve (it covered leg A's in Figs. 2 and 9)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize="small")
+    _title(ax, f"{caption(name, sim.example)}\n{motion_name(sim)}")
     return fig
 
 
@@ -182,7 +202,10 @@ def overview_figure(sim: Simulation, params: RobotParams | None = None) -> Figur
     if params is not None:
         ax = fig.add_subplot(grid[:, 3])
         draw_robot(ax, params, sim.pose[0])
-        ax.plot(sim.pose[:, 0], sim.pose[:, 1], color="tab:orange", linewidth=1.5, label="path of G")
+        if np.ptp(sim.pose[:, :2], axis=0).max() > 1e-9:
+            ax.plot(sim.pose[:, 0], sim.pose[:, 1], color="tab:orange", linewidth=1.5, label="path of G")
+        else:  # G stands still (the rotation example): a line of one point would not show
+            ax.plot(*sim.pose[0, :2], "o", color="tab:orange", label="G (fixed: the platform only turns)")
         ax.legend(loc="lower right", fontsize="small")
         _title(ax, f"robot at the start pose (t = {sim.t[0]:.3g} s)")
     axes = grid[:, :3].subgridspec(3, 3, wspace=0.45, hspace=0.25).subplots(sharex=True)
@@ -193,7 +216,7 @@ def overview_figure(sim: Simulation, params: RobotParams | None = None) -> Figur
         _title(ax, f"{_symbol(name)}" + (f" (Fig. {number})" if number else ""))
         if ax not in axes[-1]:
             ax.set_xlabel("")
-    fig.suptitle(f"3-PRR robot, {sim.example} example: joint loads per leg")
+    fig.suptitle(f"3-PRR robot, {motion_name(sim)}: joint loads per leg")
     return fig
 
 

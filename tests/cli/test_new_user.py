@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import io
 import re
 import warnings
@@ -13,10 +14,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 
 import prr3jax as pj
 from prr3jax.analysis import design
-from prr3jax.cli import plots, simulate
+from prr3jax.cli import formats, plots, simulate
 from prr3jax.cli.main import build_parser, main
 from prr3jax.cli.options import robot_params
 
@@ -169,3 +171,29 @@ def test_readme_cache_paragraph_names_every_command():
     named = {n for n in subcommands.choices if f"`{n}`" in paragraph or f"prr3jax {n}`" in paragraph}
     missing = sorted(set(subcommands.choices) - named)
     assert missing == [], missing
+
+
+# -- cosmetics (item 10) ------------------------------------------------------------------------
+
+
+def test_no_negative_zero_in_tables(tmp_path):
+    path = formats.write_csv_table(
+        {"a": np.array([-0.0, 1.5]), "b": np.array([0.0, -0.0])}, tmp_path / "t.csv"
+    )
+    assert path.read_text() == "a,b\n0,0\n1.5,0\n"
+
+
+def test_figures_name_the_motion_and_keep_their_legends_off_the_curves():
+    sim = simulate.simulate(pj.paper_params(), "rotation", 31)
+    own = dataclasses.replace(sim, example="my_move")
+    assert plots.motion_name(sim) == "rotation example" and plots.motion_name(own) == "motion my_move"
+    fig = plots.quantity_figure(own, "f10y")
+    FigureCanvasAgg(fig).draw()
+    ax = fig.axes[0]
+    assert ax.get_title().endswith("\nmotion my_move")
+    assert ax.get_legend().get_window_extent().x0 >= ax.get_window_extent().x1  # beside the axes
+    assert plots.legs_coincide(sim.series["lam"]) and not plots.legs_coincide(sim.series["f10"])
+    texts = [t.get_text() for a in plots.overview_figure(sim).axes for t in a.texts]
+    assert texts.count("legs A, B, C coincide") == 1  # the lambda panel of the rotation example
+    robot = plots.overview_figure(sim, pj.paper_params()).axes[0]
+    assert [t.get_text() for t in robot.get_legend().get_texts()] == ["G (fixed: the platform only turns)"]
