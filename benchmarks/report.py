@@ -24,7 +24,11 @@ HERE = pathlib.Path(__file__).resolve().parent
 ROOT = HERE.parent
 RESULTS = HERE / "results.json"
 README = HERE / "README.md"
-QUOTING = (ROOT / "README.md", README)  # the files whose quoted figures are checked
+QUOTING = (
+    ROOT / "README.md",
+    ROOT / "docs" / "guide.md",
+    README,
+)  # the files whose quoted figures are checked
 BEGIN, END = "<!-- report:begin (python benchmarks/report.py --write) -->", "<!-- report:end -->"
 QUOTE = re.compile(r"<!-- result:([A-Za-z0-9_]+) -->(.*?)<!-- /result -->", re.S)
 NUMBER = re.compile(r"[-+]?(\d[\d,]*)(\.\d+)?([eE][-+]?\d+)?")

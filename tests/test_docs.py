@@ -8,10 +8,14 @@ be its values to the digits shown. No timing happens here.
 
 import importlib.util
 import pathlib
+import re
+import shlex
 import subprocess
 import sys
 
 import pytest
+
+from prr3jax.cli.main import build_parser
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -38,7 +42,7 @@ def test_the_table_of_benchmarks_readme_is_generated_from_the_results_file():
     assert report.readme_with_table(text, FIGURES) == text, "run: python benchmarks/report.py --write"
 
 
-@pytest.mark.parametrize("path", ["README.md", "benchmarks/README.md"])
+@pytest.mark.parametrize("path", ["README.md", "docs/guide.md", "benchmarks/README.md"])
 def test_quoted_figures_match_the_results_file(path):
     text = (ROOT / path).read_text()
     assert report.QUOTE.search(text), f"{path} quotes no figure"
@@ -123,3 +127,34 @@ def test_conventions_has_the_sections_the_docs_cite():
         "Reference values",
     }
     assert cited <= sections, cited - sections
+
+
+def shown_commands(text: str) -> list[str]:
+    """Every ``prr3jax ...`` command line of the code blocks of ``text`` (comments and the
+    ``pip install ... &&`` before it dropped)."""
+    lines = []
+    for block in re.findall(r"```(?:sh|bash)?\n(.*?)```", text, re.S):
+        for line in block.splitlines():
+            for part in line.split("#")[0].split("&&"):
+                part = part.strip()
+                if part.startswith("prr3jax "):
+                    lines.append(part)
+    return lines
+
+
+@pytest.mark.parametrize("path", ["README.md", "docs/guide.md"])
+def test_every_command_shown_parses(path):
+    """Each command line the docs show is one the parser accepts (options, values, counts)."""
+    commands = shown_commands((ROOT / path).read_text())
+    assert commands, f"{path} shows no command"
+    for line in commands:
+        try:
+            build_parser().parse_args(shlex.split(line)[1:])
+        except SystemExit as exc:
+            pytest.fail(f"{path}: {line!r} does not parse (exit {exc.code})")
+
+
+def test_a_wrong_command_is_caught():
+    (line,) = shown_commands("```sh\nprr3jax loadmap --grid 41   # one count only\n```\n")
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(shlex.split(line)[1:])

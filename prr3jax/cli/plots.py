@@ -341,7 +341,7 @@ def save_motion_gif(
 def convergence_figure(history, *, objective: str = "objective", unit: str = "", baselines=None) -> Figure:
     """Design optimisation (:func:`prr3jax.analysis.design.optimize`): the exact objective and the best
     feasible one against evaluations spent, with ``baselines`` (label -> dict with
-    ``evaluations`` and ``best_objective``), and the constraint violation per step."""
+    ``evaluations`` and ``best_objective``), and the constraint violation on the same axis."""
     fig = Figure(figsize=(10, 4), layout="constrained")
     ax, axv = fig.subplots(1, 2)
     evals = np.asarray(history["evaluations"])
@@ -354,8 +354,8 @@ def convergence_figure(history, *, objective: str = "objective", unit: str = "",
     ax.set_xlabel("objective evaluations (gradient step = 2)")
     ax.set_ylabel(f"{objective} [{unit}]" if unit else objective)
     ax.legend(fontsize="small")
-    axv.plot(np.arange(len(evals)), history["violation"], color="tab:red")
-    axv.set_xlabel("step")
+    axv.plot(evals, history["violation"], color="tab:red")
+    axv.set_xlabel(ax.get_xlabel())
     axv.set_ylabel("max normalised constraint violation")
     for a in (ax, axv):
         a.grid(True, linewidth=0.5, alpha=0.5)

@@ -13,7 +13,6 @@ import os
 import re
 import subprocess
 import sys
-import warnings
 from pathlib import Path
 
 import jax
@@ -297,12 +296,10 @@ def test_bad_params_file_fails_cleanly(tmp_path, content, needles):
 
 
 def test_warnings_are_one_line_each(tmp_path, monkeypatch):
-    def near_singular(params, pose):
-        warnings.warn(
-            "leg B: close to a serial singularity at sample 7", pj.NearSingularityWarning, stacklevel=2
-        )
+    def near_singular(sim, diag):
+        return "leg B: close to a serial singularity at sample 7"
 
-    monkeypatch.setattr(simulate, "check_motion", near_singular)
+    monkeypatch.setattr(simulate, "near_singular_note", near_singular)
     code, _, stderr = run(["simulate", "--example", "rotation", "--out", str(tmp_path)] + FAST)
     assert code == 0
     assert stderr == "prr3jax simulate: warning: leg B: close to a serial singularity at sample 7\n"

@@ -166,7 +166,7 @@ def test_an_infeasible_start_names_the_requirement_and_a_feasible_start(tmp_path
 
 def test_readme_cache_paragraph_names_every_command():
     text = (ROOT / "README.md").read_text()
-    paragraph = text[text.index("**The commands keep compiled programs.**") :].split("\n\n")[0]
+    paragraph = text[text.index("## Compiled programs and the cache") :].split("\n\n")[1]
     (subcommands,) = [a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)]
     named = {n for n in subcommands.choices if f"`{n}`" in paragraph or f"prr3jax {n}`" in paragraph}
     missing = sorted(set(subcommands.choices) - named)
