@@ -2,9 +2,9 @@
 
 A command's first run compiles its programs (a minute or two for ``track``'s forward dynamics on a
 2-core CPU) and later runs load them from the persistent compilation cache. :func:`compiling`
-says so before the first run's wait, with an estimate, and counts the seconds in a terminal;
-on a later run it says nothing unless the wait outlasts :data:`QUIET_S` (options that change
-the shapes compile again). A marker in the cache folder (``prr3jax-runs/``; JAX's cache ignores
+says so a second into the first run's wait, with an estimate, and counts the seconds in a
+terminal; on a later run it says nothing unless the wait outlasts :data:`QUIET_S` (options that
+change the shapes compile again). A marker in the cache folder (``prr3jax-runs/``; JAX's cache ignores
 it) records that a command's stage has compiled with this cache, this JAX and this prr3jax.
 """
 
@@ -24,6 +24,9 @@ __all__ = ["QUIET_S", "compiling", "first_run"]
 
 #: A later run's compilation (new shapes) is announced only once it has taken this long (s).
 QUIET_S = 5.0
+#: A first run's, once it has taken this long: an error found before the compilation (a bad
+#: option or file) stays the one line it is.
+FIRST_S = 1.0
 
 
 def _cache_folder() -> str | None:
@@ -54,10 +57,11 @@ def _estimate(seconds: float) -> str:
 @contextlib.contextmanager
 def compiling(command: str, stage: str, seconds: float, *, enable: bool | None = None, stream=None):
     """While the block compiles ``stage`` (e.g. "the forward dynamics") of ``command``: on a first
-    run print at once ``prr3jax COMMAND: compiling STAGE (first run only, about N s on a 2-core
-    CPU; later runs use the cache)``, on a later run the same without "first run only" if the
-    block outlasts :data:`QUIET_S`; in a terminal the line then counts the seconds. A block that
-    ends without an error marks the stage compiled. ``enable=False`` prints nothing."""
+    run print ``prr3jax COMMAND: compiling STAGE (first run only, about N s on a 2-core CPU; later
+    runs use the cache)`` once the block outlasts :data:`FIRST_S`, on a later run a line saying it
+    compiles again for new shapes (or loads from the cache) once it outlasts :data:`QUIET_S`; in
+    a terminal the line then counts the seconds. A block that ends without an error marks the
+    stage compiled. ``enable=False`` prints nothing."""
     stream = sys.stderr if stream is None else stream
     first = first_run(command, stage)
     cache = _cache_folder()
@@ -77,7 +81,7 @@ def compiling(command: str, stage: str, seconds: float, *, enable: bool | None =
     start, done, shown = time.monotonic(), threading.Event(), threading.Event()
 
     def show():
-        if enable is False or (not (first or cache is None) and done.wait(QUIET_S)):
+        if enable is False or done.wait(FIRST_S if first or cache is None else QUIET_S):
             return
         shown.set()
         if not terminal:

@@ -14,6 +14,7 @@ from prr3jax.cli import notices
 @pytest.fixture
 def cache(tmp_path, monkeypatch):
     monkeypatch.setattr(notices, "_cache_folder", lambda: str(tmp_path))
+    monkeypatch.setattr(notices, "FIRST_S", 0.0)
     return tmp_path
 
 
@@ -48,8 +49,19 @@ def test_a_later_run_that_compiles_again_says_so_after_the_quiet_time(cache, mon
 
 def test_without_a_cache_every_run_says_so(monkeypatch):
     monkeypatch.setattr(notices, "_cache_folder", lambda: None)
+    monkeypatch.setattr(notices, "FIRST_S", 0.0)
     for _ in range(2):
         assert "(about 2 min on a 2-core CPU; the compilation cache is off)" in block()
+
+
+def test_a_quick_error_stays_one_line(tmp_path, monkeypatch):
+    """A bad option or file is found before the compilation: no notice before its error."""
+    monkeypatch.setattr(notices, "_cache_folder", lambda: str(tmp_path))
+    stream = io.StringIO()
+    with pytest.raises(ValueError):
+        with notices.compiling("optimize", "the design problem", 20.0, stream=stream):
+            raise ValueError("bad config")
+    assert stream.getvalue() == "" and notices.first_run("optimize", "the design problem")
 
 
 def test_a_failed_block_leaves_no_marker_and_enable_false_is_silent(cache):
