@@ -78,6 +78,7 @@ _EXPORTS = {
         "CapacityMap",
         "Envelope",
         "LoadMap",
+        "Peak",
         "PeakMap",
         "StiffnessMap",
         "acceleration_map",
@@ -130,6 +131,7 @@ _EXPORTS = {
     "analysis.design": (
         "Constraints",
         "DesignError",
+        "InfeasibleStartError",
         "Payload",
         "Workspace",
         "design_from_params",

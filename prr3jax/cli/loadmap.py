@@ -18,6 +18,7 @@ from ..core.kinematics import FLAG_OVERFLOW, MARGIN
 from . import plots
 from .files import write_atomically
 from .formats import run_record, write_run_json
+from .notices import compiling
 from .options import (
     EXIT_OK,
     add_output_options,
@@ -41,6 +42,9 @@ __all__ = [
 
 #: Upper limit of the points along one axis of a load map (the map's size is checked as well).
 MAX_GRID = 100_000
+#: About what a first run's compilation of the load map took (s; 39 s first run, 14 s repeated,
+#: on the shared 2-core CPU), for the notice.
+LOADMAP_COMPILE_S = 25.0
 
 
 def add_loadmap_parser(subparsers) -> None:
@@ -170,7 +174,10 @@ def run_loadmap(args) -> int:
     x, y = np.linspace(xmin, xmax, args.grid[0]), np.linspace(ymin, ymax, args.grid[1])
     phi = np.radians(args.phi)
     try:
-        result = workspace.load_map(params, x, y, phi, acc=args.acc, wrench=args.wrench, margin=args.margin)
+        with compiling("loadmap", "the load map", LOADMAP_COMPILE_S):
+            result = workspace.load_map(
+                params, x, y, phi, acc=args.acc, wrench=args.wrench, margin=args.margin
+            )
     except ValueError as exc:  # a grid too large for a full map
         raise UserError(f"--grid/--phi: {exc}") from exc
     over = "all" if args.whole_grid else "usable"
@@ -193,7 +200,8 @@ def run_loadmap(args) -> int:
         {f"peak_{k}": v for k, v in peaks._asdict().items() if k not in ("x", "y", "phi") and v is not None}
     )
 
-    capability = capability_maps(args, params, x, y, phi, peaks)
+    with compiling("loadmap", "the capacity maps", LOADMAP_COMPILE_S, enable=args.force_limit is not None):
+        capability = capability_maps(args, params, x, y, phi, peaks)
     arrays.update(capability.arrays)
     stiffness = stiffness_maps(args, params, x, y, phi, peaks)
     arrays.update(stiffness.arrays)
@@ -255,6 +263,7 @@ def run_loadmap(args) -> int:
             f"  peak {name:<16}{number_cell(values[i, j])} N at x = {x[i]:.4f} m, y = {y[j]:.4f} m, "
             f"phi = {np.degrees(at[i, j]):.2f} deg"
         )
+    print(peak_positions(result, over, args.home))
     for line in capability.summary + stiffness.summary:
         print(line)
     print(f"-> {os.path.relpath(paths[0].parent)}/ ({', '.join(p.name for p in paths)})")
@@ -269,6 +278,34 @@ def _refuse_overflow(what: str, flags, inputs: dict, params, params_file) -> Non
             f"{what} has no valid pose: the loads overflow float64 at every pose in reach; "
             + large_inputs(inputs, params, params_file)
         )
+
+
+def peak_positions(result, region: str, home) -> str:
+    """Where each printed peak sits (:meth:`~prr3jax.LoadMap.peak`): inside the region, or on
+    its edge, where the margin that cuts the region sets it, so that it moves with ``--margin``
+    and ``--grid`` (a finer grid reaches closer to the singularity)."""
+    names = [(f"|f10| leg {leg}", "actuator", i) for i, leg in enumerate("ABC")]
+    names.append(("max joint force", "joint_force", None))
+    edge, inside, grid = [], [], []
+    for name, load, leg in names:
+        p = result.peak(load, leg, region=region, home=home)
+        if p.on_edge:
+            margin = p.serial_margin if p.depends_on == "serial" else p.parallel_margin
+            edge.append(f"{name} ({p.depends_on} margin {margin:.3g})")
+        else:
+            (grid if p.on_grid_edge else inside).append(name)
+    parts = []
+    if edge:
+        cut = ", ".join(f"{t:g}" for t in result.tolerances) if result.tolerances is not None else "?"
+        parts.append(
+            f"on the usable region's edge, set by the margin that cuts it (serial, parallel: {cut}), so "
+            f"they move with --margin and --grid: {', '.join(edge)}"
+        )
+    if grid:
+        parts.append(f"on the grid's edge (a larger --extent may find more): {', '.join(grid)}")
+    if inside:
+        parts.append(f"inside the region: {', '.join(inside)}")
+    return "  peaks " + "; ".join(parts)
 
 
 def _loadmap_unit(name: str) -> str:
@@ -442,7 +479,8 @@ def capability_maps(args, params, x, y, phi, peaks) -> CapabilityOutputs:
         "acc_capability_space": "(x'', y'', length * phi''), m/s^2",
     }
 
-    within = f"within $|f_{{10}}| \\leq$ {np.array2string(np.asarray(args.force_limit), separator=', ')} N"
+    limits = ", ".join(f"{v:g}" for v in np.atleast_1d(np.asarray(args.force_limit, float)))
+    within = f"within $|f_{{10}}| \\leq$ {limits} N"
     if args.joint_force_limit is not None:
         within += f", joint forces $\\leq$ {args.joint_force_limit:g} N"
 

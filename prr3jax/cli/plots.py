@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import matplotlib
 import numpy as np
-from matplotlib.colors import LogNorm
+from matplotlib.colors import ListedColormap, LogNorm
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
@@ -21,6 +21,7 @@ from matplotlib.patches import Patch
 from ..analysis.regressor import LOAD_NAMES
 from ..core.kinematics import MARGIN, inverse_kinematics
 from ..core.model import LEG_NAMES, RobotParams
+from ..core.motion import PAPER_EXAMPLES
 from ..core.results import Simulation
 from .figure_worker import FigureJob, FigureWorker, save_figures
 
@@ -122,8 +123,35 @@ def plot_legs(ax, t, values, name: str, *, legend: bool = True) -> None:
     ax.set_ylabel(f"{_symbol(name)} [{QUANTITIES[name].unit}]")
     ax.set_xlim(t[0], t[-1])
     ax.grid(True, linewidth=0.5, alpha=0.5)
+    if legs_coincide(values):  # one visible curve: say the three are there
+        box = {"facecolor": "white", "alpha": 0.8, "linewidth": 0}
+        ax.text(
+            0.03, 0.95, "legs A, B, C coincide", transform=ax.transAxes, va="top", fontsize="small", bbox=box
+        )
     if legend:
         ax.legend(loc="best", fontsize="small")
+
+
+def legs_coincide(values) -> bool:
+    """Whether the three legs' curves (``values`` (N, 3)) are the same to rounding."""
+    values = np.asarray(values)
+    scale = np.nanmax(np.abs(values)) if np.any(np.isfinite(values)) else 0.0
+    return bool(np.allclose(values, values[:, :1], rtol=0, atol=1e-9 * scale + 1e-300, equal_nan=True))
+
+
+def shade_near_singular(ax, sim: Simulation) -> None:
+    """Shade the samples ``sim.near_singular`` (their loads are the singularity's), each run of
+    them from half a sample before to half a sample after, labelled once for the legend."""
+    mask = sim.near_singular
+    if mask is None or not np.any(mask):
+        return
+    t, idx = np.asarray(sim.t), np.flatnonzero(mask)
+    cut = np.flatnonzero(np.diff(idx) > 1)
+    for k, (a, b) in enumerate(zip(np.r_[idx[0], idx[cut + 1]], np.r_[idx[cut], idx[-1]], strict=True)):
+        left = (t[a - 1] + t[a]) / 2 if a > 0 else t[a]
+        right = (t[b] + t[b + 1]) / 2 if b < t.size - 1 else t[b]
+        label = None if k else "near a singularity"
+        ax.axvspan(left, right, color="tab:red", alpha=0.15, linewidth=0, label=label)
 
 
 def _fixed_layout(fig: Figure, left: float, right: float, bottom: float, top: float, **spacing) -> None:
@@ -142,13 +170,21 @@ def _title(ax, text: str, **kwargs) -> None:
     ax.set_title(text, fontsize="medium", y=1.0, **kwargs)
 
 
+def motion_name(sim: Simulation) -> str:
+    """``rotation example`` for the paper's examples, ``motion my_move`` for a motion file's."""
+    return f"{sim.example} example" if sim.example in PAPER_EXAMPLES else f"motion {sim.example}"
+
+
 def quantity_figure(sim: Simulation, name: str) -> Figure:
     """One quantity of the three legs against time, titled with the paper's caption."""
-    fig = Figure(figsize=(6.4, 4.2))
-    _fixed_layout(fig, left=0.85, right=0.2, bottom=0.55, top=0.6)
+    fig = Figure(figsize=(7.2, 4.2))
+    _fixed_layout(fig, left=0.85, right=1.0, bottom=0.55, top=0.6)
     ax = fig.add_subplot()
-    plot_legs(ax, sim.t, sim.series[name], name)
-    _title(ax, f"{caption(name, sim.example)}\n{sim.example} example")
+    shade_near_singular(ax, sim)
+    plot_legs(ax, sim.t, sim.series[name], name, legend=False)
+    # beside the axes, never over a curve (it covered leg A's in Figs. 2 and 9)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize="small")
+    _title(ax, f"{caption(name, sim.example)}\n{motion_name(sim)}")
     return fig
 
 
@@ -166,17 +202,21 @@ def overview_figure(sim: Simulation, params: RobotParams | None = None) -> Figur
     if params is not None:
         ax = fig.add_subplot(grid[:, 3])
         draw_robot(ax, params, sim.pose[0])
-        ax.plot(sim.pose[:, 0], sim.pose[:, 1], color="tab:orange", linewidth=1.5, label="path of G")
+        if np.ptp(sim.pose[:, :2], axis=0).max() > 1e-9:
+            ax.plot(sim.pose[:, 0], sim.pose[:, 1], color="tab:orange", linewidth=1.5, label="path of G")
+        else:  # G stands still (the rotation example): a line of one point would not show
+            ax.plot(*sim.pose[0, :2], "o", color="tab:orange", label="G (fixed: the platform only turns)")
         ax.legend(loc="lower right", fontsize="small")
         _title(ax, f"robot at the start pose (t = {sim.t[0]:.3g} s)")
     axes = grid[:, :3].subgridspec(3, 3, wspace=0.45, hspace=0.25).subplots(sharex=True)
     for ax, name in zip(axes.flat, OVERVIEW_PANELS, strict=True):
+        shade_near_singular(ax, sim)
         plot_legs(ax, sim.t, sim.series[name], name, legend=name == OVERVIEW_PANELS[0])
         number = figure_number(sim.example, name)
         _title(ax, f"{_symbol(name)}" + (f" (Fig. {number})" if number else ""))
         if ax not in axes[-1]:
             ax.set_xlabel("")
-    fig.suptitle(f"3-PRR robot, {sim.example} example: joint loads per leg")
+    fig.suptitle(f"3-PRR robot, {motion_name(sim)}: joint loads per leg")
     return fig
 
 
@@ -301,7 +341,7 @@ def save_motion_gif(
 def convergence_figure(history, *, objective: str = "objective", unit: str = "", baselines=None) -> Figure:
     """Design optimisation (:func:`prr3jax.analysis.design.optimize`): the exact objective and the best
     feasible one against evaluations spent, with ``baselines`` (label -> dict with
-    ``evaluations`` and ``best_objective``), and the constraint violation per step."""
+    ``evaluations`` and ``best_objective``), and the constraint violation on the same axis."""
     fig = Figure(figsize=(10, 4), layout="constrained")
     ax, axv = fig.subplots(1, 2)
     evals = np.asarray(history["evaluations"])
@@ -314,8 +354,8 @@ def convergence_figure(history, *, objective: str = "objective", unit: str = "",
     ax.set_xlabel("objective evaluations (gradient step = 2)")
     ax.set_ylabel(f"{objective} [{unit}]" if unit else objective)
     ax.legend(fontsize="small")
-    axv.plot(np.arange(len(evals)), history["violation"], color="tab:red")
-    axv.set_xlabel("step")
+    axv.plot(evals, history["violation"], color="tab:red")
+    axv.set_xlabel(ax.get_xlabel())
     axv.set_ylabel("max normalised constraint violation")
     for a in (ax, axv):
         a.grid(True, linewidth=0.5, alpha=0.5)
@@ -554,7 +594,24 @@ def _over_phi_title(fig, peaks: PeakMap) -> None:
         if phi.size > 1
         else f"$\\varphi$ = {phi[0]:g}°"
     )
-    fig.legends[-1].set_title(span)
+    fig.legends[-1].set_title(
+        span + ("; grey: an orientation out of reach or within the margin" if phi.size > 1 else "")
+    )
+
+
+#: The binding limits' colours (index of CAPACITY_LIMITS: actuators A, B, C, then slider-rod joints,
+#: then rod-platform joints): blues, greens, purples, light to dark by leg, so that none is the
+#: grey of the unusable points or a colour of the curves (black, white, red, orange).
+BINDING_COLOURS = (
+    ("#c6dbef", "#6baed6", "#2171b5"),
+    ("#c7e9c0", "#74c476", "#238b45"),
+    ("#dadaeb", "#9e9ac8", "#6a51a3"),
+)
+
+
+def binding_colour(k: int) -> str:
+    """The colour of binding limit ``k`` (:data:`BINDING_COLOURS`)."""
+    return BINDING_COLOURS[k // 3][k % 3]
 
 
 def capacity_map_figure(
@@ -575,20 +632,22 @@ def capacity_map_figure(
     used = sorted({int(b) for b in binding[np.isfinite(binding)]})
     plot_load_map(bx, peaks, np.full(binding.shape, np.nan), label="binding limit")
     bx.collections[0].remove()  # the empty heatmap under the curves; the categories go there
-    cmap = matplotlib.colormaps["tab10"].resampled(len(limits)).with_extremes(bad="0.75")
-    x, y = np.asarray(peaks.x), np.asarray(peaks.y)
-    cat = bx.pcolormesh(
-        x,
-        y,
-        np.ma.masked_invalid(binding.T),
-        cmap=cmap,
-        vmin=-0.5,
-        vmax=len(limits) - 0.5,
-        shading="nearest",
-        zorder=0,
-    )
-    if used:
-        bar = fig.colorbar(cat, ax=bx, ticks=used, shrink=0.8, label="binding limit")
+    if used:  # one colour per limit that binds somewhere, each labelled
+        slot = np.where(np.isfinite(binding), np.searchsorted(used, np.nan_to_num(binding)), np.nan)
+        colours = [binding_colour(k) for k in used]
+        cmap = ListedColormap(colours).with_extremes(bad="0.75")
+        x, y = np.asarray(peaks.x), np.asarray(peaks.y)
+        cat = bx.pcolormesh(
+            x,
+            y,
+            np.ma.masked_invalid(slot.T),
+            cmap=cmap,
+            vmin=-0.5,
+            vmax=len(used) - 0.5,
+            shading="nearest",
+            zorder=0,
+        )
+        bar = fig.colorbar(cat, ax=bx, ticks=range(len(used)), shrink=0.8, label="binding limit")
         bar.ax.set_yticklabels([limits[k] for k in used])
     fig.suptitle(title)
     _over_phi_title(fig, peaks)
