@@ -10,7 +10,8 @@ unless ``XLA_FLAGS`` already sets ``--xla_backend_extra_options``: the commands'
 compile in about half the time and the gradients run several times faster (benchmarks/NOTES.md,
 issue 33). It is process-wide and read once, so only this entry sets it; ``track`` runs without
 it, because XLA aborts while compiling a vmapped forward simulation with it (NOTES.md). The
-library never sets it: API users set ``XLA_FLAGS`` themselves (README, "Speed").
+library never sets it: API users set ``XLA_FLAGS`` themselves (docs/guide.md, "Compiled
+programs and the cache").
 """
 
 import os
