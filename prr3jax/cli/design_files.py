@@ -208,6 +208,7 @@ def _summary(problem: Problem, point: dict) -> dict:
         "constraints": {k: float(point[k]) for k in keys},
         "rod_mass": float(point["rod_mass"]),
         **{k: float(point[k]) for k in metrics},
+        **({"peak_deflection": float(point["peak_deflection"])} if "peak_deflection" in point else {}),
     }
 
 

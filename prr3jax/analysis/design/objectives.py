@@ -1,6 +1,8 @@
 """What a design is scored by: the loads along a task (:func:`quantities`), the objectives
 (:data:`OBJECTIVES`, :data:`OBJECTIVE_FORMULAS`) and the :class:`Constraints` on them, all read
-from one evaluation record. Imports only the core; :mod:`.problem` evaluates a problem with them."""
+from one evaluation record, and the deflection under a payload's weight
+(:func:`weight_deflection`). Imports only the core and :mod:`prr3jax.analysis.stiffness`;
+:mod:`.problem` evaluates a problem with them."""
 
 from __future__ import annotations
 
@@ -15,6 +17,7 @@ from ...core.dynamics import inverse_dynamics
 from ...core.kinematics import diagnostics, leg_geometry, relative_velocities, stack_legs
 from ...core.model import RobotParams
 from ...core.motion import PlatformMotion
+from ..stiffness import Stiffness, deflection_with_diagnostics
 
 #: The default force limit of ``prr3jax optimize`` (N; :class:`Constraints`' ``force_limit``).
 DEFAULT_FORCE_LIMIT = 100.0
@@ -80,9 +83,25 @@ def quantities(params: RobotParams, motion: PlatformMotion) -> _Quantities:
     )
 
 
+def weight_deflection(params: RobotParams, pose, mass, com, stiffness: Stiffness):
+    """The translational deflection ``|(dx, dy)|`` of G (m, ``(M,)``) under the weight of a mass
+    ``mass`` (kg) at ``com`` (m, from G in the platform frame) at the poses ``pose`` ``(M, 3)``:
+    :func:`~prr3jax.deflection` under ``W = (m g, (R(phi) com) x m g)``, ``g = params.gravity``;
+    and whether the balance exists there (no flag). Zero where it does not (NaN-free)."""
+    c, s = jnp.cos(pose[..., 2]), jnp.sin(pose[..., 2])
+    cx, cy = c * com[0] - s * com[1], s * com[0] + c * com[1]
+    fx, fy = mass * params.gravity[0], mass * params.gravity[1]
+    wrench = jnp.stack([jnp.broadcast_to(fx, cx.shape), jnp.broadcast_to(fy, cx.shape), cx * fy - cy * fx], -1)
+    out, _ = deflection_with_diagnostics(params, pose, wrench, stiffness)
+    ok = jnp.all(out.flags == 0, -1)
+    return _norm(jnp.where(ok[..., None], out.displacement[..., :2], 0.0)), ok
+
+
 class Evaluation(NamedTuple):
     """What objectives and constraints read: the loads along the task's motions (``q``) and at its
-    still workspace poses (``w``, None without a workspace), with the design's own numbers."""
+    still workspace poses (``w``, None without a workspace), with the design's own numbers;
+    ``deflection``: :func:`weight_deflection` of the payload at the workspace poses (M,), None
+    where the problem does not ask for it."""
 
     t: jax.Array
     q: _Quantities
@@ -91,6 +110,7 @@ class Evaluation(NamedTuple):
     base_radius: jax.Array
     area: jax.Array  # rod section
     p_cr: jax.Array  # Euler buckling load pi^2 E I / l2^2 (pinned-pinned)
+    deflection: jax.Array | None = None  # |(dx, dy)| of G under the payload's weight (m)
 
     def both(self, name):
         """Field ``name`` of ``q`` and (when present) ``w``, flattened into one vector."""
@@ -128,7 +148,11 @@ OBJECTIVES: dict[str, tuple[str, Callable]] = {
     "moving_mass": ("kg", lambda e, tau: e.moving_mass),
     "footprint": ("m", footprint),
     "peak_condition_number": ("1", lambda e, tau: _peak(e.both("condition"), tau)),
+    "peak_deflection": ("m", lambda e, tau: _peak(e.deflection, tau)),
 }
+
+#: The objectives that read :attr:`Evaluation.deflection` (the problem then computes it).
+DEFLECTION_OBJECTIVES = ("peak_deflection",)
 
 #: The formula of each objective (README and ``prr3jax optimize --help`` quote it).
 OBJECTIVE_FORMULAS = {
@@ -141,6 +165,10 @@ OBJECTIVE_FORMULAS = {
     "moving_mass": "sum_i (m1_i + m2_i) + m3, the payload not included",
     "footprint": "max(l0, |A1_i|, |A2_i|) over motions and workspace: radius about O of the installation",
     "peak_condition_number": "max cond_2(diag(1/(u_i.e_i)) J_p diag(1, 1, 1/r)) over motions and workspace",
+    "peak_deflection": (
+        "max |(dx, dy)| of G under the payload's weight over the workspace poses (springs k_a = "
+        "actuator_stiffness, k_r = E A / l2)"
+    ),
 }
 
 
@@ -162,7 +190,10 @@ class Constraints:
     bearings at A1 and A2 (``N2 = m10 / l1``, ``N1 = f10y - N2``); ``max_condition``: the
     condition number of ``diag(1/(u.e)) J_p diag(1, 1, 1/r)`` ``<=``; ``max_footprint``: the
     footprint (see ``OBJECTIVE_FORMULAS``) ``<=`` [m]; ``max_moving_mass``: ``sum (m1 + m2) + m3
-    <=`` [kg]; ``max_energy``: the actuator energy over the task ``<=`` [J].
+    <=`` [kg]; ``max_energy``: the actuator energy over the task ``<=`` [J]; ``max_deflection``:
+    the translational deflection of G under the payload's weight ``<=`` [m] at every workspace
+    pose (:func:`weight_deflection`; actuators of the design's ``actuator_stiffness``, rods of
+    ``E A / l2``; it needs a workspace and a payload).
     """
 
     serial_margin: float = 0.3
@@ -178,6 +209,7 @@ class Constraints:
     max_footprint: float | None = None
     max_moving_mass: float | None = None
     max_energy: float | None = None
+    max_deflection: float | None = None
 
     def violations(self, e: Evaluation) -> jax.Array:
         """Normalised violations, >= 0, one per sample and constraint (0 where satisfied)."""
@@ -210,6 +242,8 @@ class Constraints:
             v.append(above(e.moving_mass, self.max_moving_mass))
         if self.max_energy is not None:
             v.append(above(energy(e), self.max_energy))
+        if self.max_deflection is not None:
+            v.append(above(e.deflection, self.max_deflection))
         return jnp.concatenate(v)
 
 

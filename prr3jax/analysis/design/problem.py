@@ -20,11 +20,24 @@ import numpy as np
 from ...core.errors import UserError
 from ...core.model import RobotParams, paper_params, with_payload
 from ...core.motion import PAPER_DURATION, PAPER_EXAMPLES, PlatformMotion, paper_motion
-from .objectives import OBJECTIVES, Constraints, Evaluation, energy, footprint, quantities
+from ..stiffness import Stiffness, rod_stiffness
+from .objectives import (
+    DEFLECTION_OBJECTIVES,
+    OBJECTIVES,
+    Constraints,
+    Evaluation,
+    energy,
+    footprint,
+    quantities,
+    weight_deflection,
+)
 
 STEEL_DENSITY = 7850.0  # kg/m^3
 STEEL_MODULUS = 210e9  # Pa
 PLATE_AREA = 3 * math.sqrt(3) / 4  # equilateral plate of edge r sqrt(3): area = PLATE_AREA r^2
+#: The actuators' stiffness along their guides of the default design (N/m; a ball-screw drive as in
+#: notebooks/07_stiffness.ipynb); read only by the deflection constraint and objective.
+ACTUATOR_STIFFNESS = 2e6
 
 
 class DesignError(UserError, ValueError):
@@ -53,7 +66,8 @@ def _config_numbers(what: str, values, count: int) -> list[float]:
 
 def paper_design() -> dict[str, float]:
     """The paper's robot as a design: steel tube rods of 40 mm outer diameter with the wall that
-    gives ``m2 = 1.5`` kg, a steel plate of the thickness that gives ``m3 = 3`` kg."""
+    gives ``m2 = 1.5`` kg, a steel plate of the thickness that gives ``m3 = 3`` kg, actuators of
+    :data:`ACTUATOR_STIFFNESS` along their guides."""
     r, l2, d = 0.1, 0.2, 0.04
     area = 1.5 / (STEEL_DENSITY * l2)
     return {
@@ -68,6 +82,7 @@ def paper_design() -> dict[str, float]:
         "plate_thickness": 3.0 / (STEEL_DENSITY * PLATE_AREA * r * r),
         "plate_density": STEEL_DENSITY,
         "slider_mass": 1.0,
+        "actuator_stiffness": ACTUATOR_STIFFNESS,
     }
 
 
@@ -125,7 +140,7 @@ def design_from_params(params: RobotParams, *, rod_outer_diameter: float = 0.04)
     """The design whose mass model gives the geometry and masses of ``params`` (three equal legs):
     its lengths and slider mass, a steel tube of ``rod_outer_diameter`` with the wall that gives
     ``rod_mass``, a steel plate of the thickness that gives ``platform_mass`` (the inertias then
-    follow the mass model). ``design_from_params(paper_params()) == paper_design()``."""
+    follow the mass model), actuators of :data:`ACTUATOR_STIFFNESS`. ``design_from_params(paper_params()) == paper_design()``."""
     values = {}
     for name in ("slider_length", "rod_length", "slider_mass", "rod_mass"):
         leg = np.asarray(getattr(params, name), dtype=float)
@@ -159,7 +174,23 @@ def design_from_params(params: RobotParams, *, rod_outer_diameter: float = 0.04)
         "plate_thickness": float(params.platform_mass) / (STEEL_DENSITY * PLATE_AREA * r * r),
         "plate_density": STEEL_DENSITY,
         "slider_mass": values["slider_mass"],
+        "actuator_stiffness": ACTUATOR_STIFFNESS,
     }
+
+
+def design_stiffness(design: Mapping, params: RobotParams) -> Stiffness:
+    """The legs' springs of a design: actuators of ``actuator_stiffness`` along their guides, rods
+    of :func:`~prr3jax.rod_stiffness` ``E A / l2`` of the design's tube (``rod_modulus``,
+    ``rod_outer_diameter``, ``rod_wall``; a solid bar when ``rod_wall >= d/2``, as
+    :func:`rod_section`) on ``params`` (:func:`design_params` of the design)."""
+    d = jnp.asarray(design["rod_outer_diameter"])
+    rod = rod_stiffness(params, design["rod_modulus"], d, wall=jnp.minimum(design["rod_wall"], d / 2))
+    return Stiffness(jnp.broadcast_to(jnp.asarray(design["actuator_stiffness"], rod.dtype), rod.shape), rod)
+
+
+def needs_deflection(problem) -> bool:
+    """Whether the problem's constraints or objective read the payload's deflection (static)."""
+    return problem.constraints.max_deflection is not None or problem.objective in DEFLECTION_OBJECTIVES
 
 
 def moving_mass(params: RobotParams) -> jax.Array:
@@ -402,6 +433,13 @@ def evaluate(problem: Problem, x) -> dict[str, jax.Array]:
     task = problem.task
     area, inertia = rod_section(design)
     q, w = _task_quantities(loaded, task)
+    bent, bent_ok = None, True
+    if needs_deflection(problem):  # make_problem requires the workspace and the payload
+        p = problem.payload
+        bent, ok = weight_deflection(
+            robot, task.workspace.pose, p.mass, jnp.asarray(p.com), design_stiffness(design, robot)
+        )
+        bent_ok = jnp.all(ok)
     e = Evaluation(
         t=task.t,
         q=q,
@@ -410,14 +448,16 @@ def evaluate(problem: Problem, x) -> dict[str, jax.Array]:
         base_radius=robot.base_radius,
         area=area,
         p_cr=math.pi**2 * design["rod_modulus"] * inertia / design["rod_length"] ** 2,
+        deflection=bent,
     )
     f = OBJECTIVES[problem.objective][1]
     v = problem.constraints.violations(e)
     reach = e.both("reach")
     serial = jnp.sign(reach) * jnp.sqrt(jnp.abs(reach))
-    valid = jnp.all(e.q.valid) & (True if e.w is None else jnp.all(e.w.valid))
+    valid = jnp.all(e.q.valid) & (True if e.w is None else jnp.all(e.w.valid)) & bent_ok
     still = jnp.zeros(()) if e.w is None else jnp.max(jnp.abs(e.w.f10))
-    return {
+    extra = {} if bent is None else {"peak_deflection": jnp.max(bent)}
+    return extra | {
         "objective": f(e, None),
         "smooth_objective": f(e, problem.temperature * problem.scale),
         "peak_actuator_force": jnp.max(jnp.abs(e.q.f10)),
@@ -548,6 +588,14 @@ def make_problem(
     names, lower, upper = _check_bounds(variables)
     if objective not in OBJECTIVES:
         raise DesignError(f"unknown objective {objective!r}; expected one of {', '.join(OBJECTIVES)}")
+    if (constraints.max_deflection is not None or objective in DEFLECTION_OBJECTIVES) and (
+        workspace is None or payload is None
+    ):
+        what = "constraint max_deflection" if constraints.max_deflection is not None else f"objective {objective}"
+        raise DesignError(
+            f"{what} needs a workspace and a payload: it is the deflection under the payload's weight "
+            "over the required workspace"
+        )
     if not isinstance(samples, int | np.integer) or isinstance(samples, bool):
         raise DesignError(f"samples must be a whole number >= 2, got {samples!r}")
     for field in dataclasses.fields(constraints):
@@ -662,6 +710,7 @@ _LIMITS = (
     ("max_footprint", "footprint", "m"),
     ("max_moving_mass", "moving_mass", "kg"),
     ("max_energy", "actuator_energy", "J"),
+    ("max_deflection", "peak_deflection", "m"),
 )
 
 

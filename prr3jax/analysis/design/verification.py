@@ -28,7 +28,8 @@ def verify_design(problem: Problem, x, **grid) -> dict:
     :data:`DENSE_GRID`), not only at the optimiser's samples: the task's motions at ``samples``
     instants and the workspace at :meth:`Workspace.poses` of ``rings``, ``points``, ``phis``.
     Returns plain numbers: ``satisfied`` (every pose valid and every constraint met), the largest
-    normalised ``violation``, the margins' minima and the loads' maxima over that grid."""
+    normalised ``violation``, the margins' minima and the loads' maxima over that grid (and
+    ``peak_deflection`` where the problem reads the deflection under the payload)."""
     unknown = set(grid) - set(DENSE_GRID)
     if unknown:
         raise DesignError(
@@ -50,6 +51,7 @@ def verify_dense(dense: Problem, x, grid: dict) -> dict:
         "peak_workspace_force",
         "max_condition_number",
         "footprint",
+        *(["peak_deflection"] if "peak_deflection" in m else []),
     )
     return {
         "grid": {
@@ -70,4 +72,5 @@ def describe_verification(v: dict) -> str:
         f"dense check on {where}: {verdict}; min |u.e| {v['min_serial_margin']:.4g}, min parallel margin "
         f"{v['min_parallel_margin']:.4g}, peak |f10| {v['peak_actuator_force']:.4g} N along the motions, "
         f"{v['peak_workspace_force']:.4g} N held still"
+        + ("" if "peak_deflection" not in v else f", deflection under the payload <= {v['peak_deflection']:.4g} m")
     )
