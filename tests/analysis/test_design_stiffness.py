@@ -118,3 +118,6 @@ def test_sizing_meets_the_deflection_limit_on_a_dense_grid():
     assert len(poses) > len(problem.task.workspace.pose) * 10
     np.testing.assert_allclose(check["peak_deflection"], direct_deflection(problem, x, poses), rtol=1e-10)
     assert "deflection under the payload" in design.describe_verification(check)
+    assert f"deflection under the payload's weight <= {limit:g} m (actuators 1e+09 N/m)" in (
+        design.describe_requirement(problem)
+    )

@@ -715,7 +715,7 @@ _LIMITS = (
 
 
 def describe_requirement(problem: Problem) -> str:
-    """One line: the problem's workspace, payload and force limit."""
+    """One line: the problem's workspace, payload, force limit and deflection limit."""
     c, ws, pl = problem.constraints, problem.workspace, problem.payload
     parts = []
     if ws is not None:
@@ -729,4 +729,8 @@ def describe_requirement(problem: Problem) -> str:
         parts.append(f"payload {pl.mass:g} kg at ({pl.com[0]:g}, {pl.com[1]:g}) m, {pl.inertia:g} kg m^2")
     if c.force_limit is not None:
         parts.append(f"|f10| <= {c.force_limit:g} N")
+    if c.max_deflection is not None:
+        k = problem.design["actuator_stiffness"]
+        springs = "" if "actuator_stiffness" in problem.variables else f" (actuators {k:g} N/m)"
+        parts.append(f"deflection under the payload's weight <= {c.max_deflection:g} m{springs}")
     return "requirement: " + ("; ".join(parts) or "none beyond the task's margins")
