@@ -56,7 +56,9 @@ def test_deflection_constraint_is_the_deflection_of_the_payload_weight(bent):
         assert m["feasible"]
     # the limit below the peak: the normalised violation is the deflection's, and it is named
     peak = float(m["peak_deflection"])
-    tight = dataclasses.replace(bent, constraints=dataclasses.replace(bent.constraints, max_deflection=peak / 2))
+    tight = dataclasses.replace(
+        bent, constraints=dataclasses.replace(bent.constraints, max_deflection=peak / 2)
+    )
     m = design.evaluate_jit(tight, jnp.asarray(x))
     assert not m["feasible"]
     np.testing.assert_allclose(m["violation"], 1.0, rtol=1e-10)
@@ -104,7 +106,9 @@ def test_sizing_meets_the_deflection_limit_on_a_dense_grid():
         workspace_sampling=SAMPLING,
     )
     limit = 1.3 * float(design.evaluate_jit(loose, jnp.asarray(loose.initial))["peak_deflection"])
-    problem = dataclasses.replace(loose, constraints=dataclasses.replace(loose.constraints, max_deflection=limit))
+    problem = dataclasses.replace(
+        loose, constraints=dataclasses.replace(loose.constraints, max_deflection=limit)
+    )
     res = design.optimize(problem, steps=25, show_progress=False, dense_check=False)
     x = res.optimized["x"]
     assert res.optimized["feasible"] and res.optimized["moving_mass"] < res.initial["moving_mass"]

@@ -91,7 +91,9 @@ def weight_deflection(params: RobotParams, pose, mass, com, stiffness: Stiffness
     c, s = jnp.cos(pose[..., 2]), jnp.sin(pose[..., 2])
     cx, cy = c * com[0] - s * com[1], s * com[0] + c * com[1]
     fx, fy = mass * params.gravity[0], mass * params.gravity[1]
-    wrench = jnp.stack([jnp.broadcast_to(fx, cx.shape), jnp.broadcast_to(fy, cx.shape), cx * fy - cy * fx], -1)
+    wrench = jnp.stack(
+        [jnp.broadcast_to(fx, cx.shape), jnp.broadcast_to(fy, cx.shape), cx * fy - cy * fx], -1
+    )
     out, _ = deflection_with_diagnostics(params, pose, wrench, stiffness)
     ok = jnp.all(out.flags == 0, -1)
     return _norm(jnp.where(ok[..., None], out.displacement[..., :2], 0.0)), ok

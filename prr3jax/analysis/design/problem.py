@@ -140,7 +140,8 @@ def design_from_params(params: RobotParams, *, rod_outer_diameter: float = 0.04)
     """The design whose mass model gives the geometry and masses of ``params`` (three equal legs):
     its lengths and slider mass, a steel tube of ``rod_outer_diameter`` with the wall that gives
     ``rod_mass``, a steel plate of the thickness that gives ``platform_mass`` (the inertias then
-    follow the mass model), actuators of :data:`ACTUATOR_STIFFNESS`. ``design_from_params(paper_params()) == paper_design()``."""
+    follow the mass model), actuators of :data:`ACTUATOR_STIFFNESS`.
+    ``design_from_params(paper_params()) == paper_design()``."""
     values = {}
     for name in ("slider_length", "rod_length", "slider_mass", "rod_mass"):
         leg = np.asarray(getattr(params, name), dtype=float)
@@ -591,7 +592,11 @@ def make_problem(
     if (constraints.max_deflection is not None or objective in DEFLECTION_OBJECTIVES) and (
         workspace is None or payload is None
     ):
-        what = "constraint max_deflection" if constraints.max_deflection is not None else f"objective {objective}"
+        what = (
+            "constraint max_deflection"
+            if constraints.max_deflection is not None
+            else f"objective {objective}"
+        )
         raise DesignError(
             f"{what} needs a workspace and a payload: it is the deflection under the payload's weight "
             "over the required workspace"

@@ -72,5 +72,9 @@ def describe_verification(v: dict) -> str:
         f"dense check on {where}: {verdict}; min |u.e| {v['min_serial_margin']:.4g}, min parallel margin "
         f"{v['min_parallel_margin']:.4g}, peak |f10| {v['peak_actuator_force']:.4g} N along the motions, "
         f"{v['peak_workspace_force']:.4g} N held still"
-        + ("" if "peak_deflection" not in v else f", deflection under the payload <= {v['peak_deflection']:.4g} m")
+        + (
+            ""
+            if "peak_deflection" not in v
+            else f", deflection under the payload <= {v['peak_deflection']:.4g} m"
+        )
     )
