@@ -14,6 +14,7 @@ import pytest
 
 import prr3jax as pj
 from prr3jax.analysis import design
+from prr3jax.cli.design_files import load_problem, result_json
 
 SAMPLING = {"rings": 1, "points": 6, "phis": 3}
 
@@ -125,3 +126,25 @@ def test_sizing_meets_the_deflection_limit_on_a_dense_grid():
     assert f"deflection under the payload's weight <= {limit:g} m (actuators 1e+09 N/m)" in (
         design.describe_requirement(problem)
     )
+
+
+def test_problem_file_reads_the_deflection_limit_and_result_json_reports_it(tmp_path):
+    config = tmp_path / "problem.toml"
+    config.write_text(
+        'objective = "moving_mass"\n[variables]\nrod_outer_diameter = [0.01, 0.04]\n'
+        "[design]\nactuator_stiffness = 1e8\n[constraints]\nmax_deflection = 0.5e-6\n"
+    )
+    problem = load_problem(config, samples=5, workspace_sampling=SAMPLING)
+    assert problem.constraints.max_deflection == 0.5e-6 and problem.design["actuator_stiffness"] == 1e8
+    res = design.optimize(problem, steps=0, show_progress=False, dense_check=False)
+    out = result_json(res)
+    assert out["constraints"]["max_deflection"] == 0.5e-6 and out["design"]["actuator_stiffness"] == 1e8
+    poses = np.asarray(problem.task.workspace.pose)
+    np.testing.assert_allclose(
+        out["initial"]["peak_deflection"], direct_deflection(problem, problem.initial, poses), rtol=1e-10
+    )
+    config.write_text("[constraints]\nmax_deflection = 1e-6\n[payload]\nmass = 0\n")
+    assert load_problem(config, samples=5, workspace_sampling=SAMPLING).payload.mass == 0
+    config.write_text("payload = false\n[constraints]\nmax_deflection = 1e-6\n")
+    with pytest.raises(pj.DesignError, match="problem.toml: constraint max_deflection needs a workspace"):
+        load_problem(config)
