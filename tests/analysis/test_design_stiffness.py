@@ -66,6 +66,16 @@ def test_deflection_constraint_is_the_deflection_of_the_payload_weight(bent):
     assert "max_deflection: peak_deflection" in design.problem.describe_infeasible(tight, m)
 
 
+def test_springs_too_soft_for_the_payload_make_the_start_infeasible(bent):
+    with pytest.raises(design.InfeasibleStartError, match="no stable balance under the payload's weight"):
+        design.make_problem(
+            constraints=design.Constraints(max_deflection=1.0),
+            design={"actuator_stiffness": 1.0},  # N/m: the payload's weight runs the sliders off
+            samples=11,
+            workspace_sampling=SAMPLING,
+        )
+
+
 def test_deflection_needs_a_workspace_and_a_payload():
     with pytest.raises(pj.DesignError, match="max_deflection needs a workspace and a payload"):
         design.make_problem(constraints=design.Constraints(max_deflection=1e-4), payload=None)

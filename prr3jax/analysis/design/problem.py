@@ -457,7 +457,7 @@ def evaluate(problem: Problem, x) -> dict[str, jax.Array]:
     serial = jnp.sign(reach) * jnp.sqrt(jnp.abs(reach))
     valid = jnp.all(e.q.valid) & (True if e.w is None else jnp.all(e.w.valid)) & bent_ok
     still = jnp.zeros(()) if e.w is None else jnp.max(jnp.abs(e.w.f10))
-    extra = {} if bent is None else {"peak_deflection": jnp.max(bent)}
+    extra = {} if bent is None else {"peak_deflection": jnp.max(bent), "deflection_found": bent_ok}
     return extra | {
         "objective": f(e, None),
         "smooth_objective": f(e, problem.temperature * problem.scale),
@@ -702,6 +702,11 @@ def describe_infeasible(problem: Problem, m) -> str:
         limit = getattr(c, name)
         if limit is not None and m[metric] > limit:
             why.append(f"{name}: {metric} {m[metric]:.4g} {unit} > {limit:g} {unit}")
+    if "deflection_found" in m and not m["deflection_found"]:
+        why.append(
+            "max_deflection: no stable balance under the payload's weight near a workspace pose "
+            "(springs too soft for the load, or a pose near a singularity)"
+        )
     return "; ".join(why) or "a task pose is singular"
 
 
