@@ -9,14 +9,18 @@ import math
 import os
 import sys
 
+import numpy as np
+
 from ..core.errors import UserError
 from .formats import params_record, run_record
 from .notices import compiling
 from .options import (
     EXIT_OK,
+    HUGE_INPUT,
     add_output_options,
     command_argv,
     int_at_least,
+    large_inputs,
     payload_and_wrench,
     robot_params,
 )
@@ -134,6 +138,7 @@ def run_optimize(args) -> int:
         with compiling("optimize", "the design problem and its gradient", OPTIMIZE_COMPILE_S):
             problem = problem_of(overrides)
     except design.InfeasibleStartError as exc:
+        _refuse_overflow(args, overrides, exc)
         raise UserError(f"{exc}; {_feasible_start(args, overrides, problem_of, design)}") from exc
     steps = design_files.config_steps(args.config, 200) if args.config else 200
     steps = args.steps if args.steps is not None else steps
@@ -159,6 +164,23 @@ def run_optimize(args) -> int:
             print(f"  {mass:8.4f} -> {obj:.6g}" + ("" if ok else "  (fails the dense check)"))
     print(f"-> {', '.join(os.path.relpath(p) for p in paths)}")
     return EXIT_OK
+
+
+def _refuse_overflow(args, overrides, exc) -> None:
+    """An infeasible start whose cause is an input too large for float64 (a payload of 1e308 kg
+    makes every load overflow, which the design model sees as singular task poses): name the
+    input, not the requirement (issue 31, item 9)."""
+    payload, _ = payload_and_wrench(args)
+    robot = overrides.get("params")
+    inputs = {"--payload": payload}
+    sizes = [np.max(np.abs(np.asarray(payload, float)))] if payload is not None else []
+    if robot is not None and args.params:
+        sizes += [np.max(np.abs(np.asarray(v, float))) for v in robot.as_dict().values()]
+    if sizes and max(sizes) >= HUGE_INPUT:
+        raise UserError(
+            f"the start cannot be evaluated: the loads overflow float64 ({exc}); "
+            + large_inputs(inputs, robot, args.params)
+        ) from exc
 
 
 def _feasible_start(args, overrides, problem_of, design) -> str:

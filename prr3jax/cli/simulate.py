@@ -264,7 +264,34 @@ def peak_table(sim: Simulation) -> str:
         at = np.argmax(values, axis=0)
         cells = "".join(f"{number_cell(values[k, i])} @ {sim.t[k]:4.2f} s" for i, k in enumerate(at))
         lines.append(f"{name:<6}{plots.QUANTITIES[name].unit:<6}{cells}")
-    return "\n".join(lines)
+    note = rounding_noise_note(sim)
+    return "\n".join(lines + ([note] if note else []))
+
+
+#: A force component whose peak is below this fraction of the largest force of its sample is
+#: rounding noise of that larger one (float64 keeps about 16 digits, and the loads' formulas lose
+#: a few to cancellation), not a load to read (issue 31, item 8).
+ROUNDING_NOISE = 1e-9
+
+
+def rounding_noise_note(sim: Simulation) -> str | None:
+    """A line naming the force components whose peak is rounding noise next to a much larger
+    component of the same sample (:data:`ROUNDING_NOISE`), or None."""
+    forces = np.stack([np.abs(sim.series[n]) for n in _FORCES])  # (load, sample, leg)
+    scale = forces.max(axis=(0, 2))  # the largest force of each sample
+    noisy = []
+    for name, values in zip(_FORCES, forces, strict=True):
+        for i, leg in enumerate(LEG_NAMES):
+            if np.all(values[:, i] <= ROUNDING_NOISE * scale) and np.any(scale > 0):
+                noisy.append(f"{name}_{leg}")
+    if not noisy:
+        return None
+    names = ", ".join(noisy)
+    largest = float(scale.max())
+    return (
+        f"  rounding noise: {names} stay below {ROUNDING_NOISE:g} of the largest force of their sample "
+        f"(up to {largest:.4g} N): zero to float64's precision, not loads to read"
+    )
 
 
 def write_results(

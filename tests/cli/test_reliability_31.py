@@ -403,3 +403,38 @@ def test_track_refuses_a_closed_loop_too_stiff_for_the_solver_before_integrating
     assert_one_line_error(code, stderr, *words)
     assert "max_steps" not in stderr and "rtol" not in stderr and not out.exists()
     assert time.perf_counter() - start < 60  # refused up front, not after a long integration
+
+
+# -- 9: optimize names an input that overflows, not a singular task pose ---------------------------
+
+
+def test_optimize_names_an_overflowing_payload(tmp_path):
+    out = tmp_path / "o"
+    code, stdout, stderr = run(
+        ["optimize", "--payload=1e308", "--steps", "1", "--samples", "8", "--out", str(out)]
+    )
+    assert_one_line_error(code, stderr, "overflow", "--payload", "1e+308")
+    assert "singular" not in stderr
+    assert not out.exists()
+
+
+# -- 8: force components at rounding level are named as such, not printed as loads -------------
+
+
+def test_peak_table_names_components_that_are_rounding_noise():
+    from prr3jax.cli import simulate as sim_cli
+    from prr3jax.core.results import Simulation
+
+    t = np.linspace(0.0, 1.0, 5)
+    rng = np.random.default_rng(31)
+    series = {n: 10.0 + rng.random((5, 3)) for n in sim_cli.LOADS + ("p10",)}
+    series["f32y"] = 1e5 * np.ones((5, 3))
+    plain = Simulation("x", t, np.zeros((5, 3)), dict(series))
+    assert sim_cli.rounding_noise_note(plain) is None
+    assert "rounding noise" not in sim_cli.peak_table(plain)
+    series["f21x"] = 1e-6 * rng.random((5, 3))  # below 1e-9 of the 1e5 N of every sample
+    series["f10"][:, 2] = 1e-7
+    noisy = Simulation("x", t, np.zeros((5, 3)), series)
+    note = sim_cli.rounding_noise_note(noisy)
+    assert note is not None and "f21x_A, f21x_B, f21x_C" in note and "f10_C" in note
+    assert "f10_A" not in note and note in sim_cli.peak_table(noisy)
