@@ -5,8 +5,9 @@ closed-chain inverse dynamics one pose at a time (benchmarks/pinocchio_baseline.
 Usage: python benchmarks/baselines.py [--loop-poses 300] [--batch 100000] [--repeats 5]
 
 All run in this process, float64: the loops on the paper's general example at half amplitude,
-prr3jax on the rotation example, both sampled at random times. Prints the median time per pose of
-each, the ratios, and the largest difference of each baseline from prr3jax.
+prr3jax on the rotation example with the design closed over (the 'broadcast' route of
+throughput.py, slower than its design-as-argument route), both sampled at random times. Prints the
+median time per pose of each, the ratios, and the largest difference of each baseline from prr3jax.
 """
 
 from __future__ import annotations
@@ -77,7 +78,10 @@ def main() -> None:
         "baseline_numpy_us_per_pose", t_loop * 1e6, "us/pose", "per-pose NumPy loop of the same method"
     )
     results.add(
-        "baseline_prr3jax_us_per_pose", t_jax * 1e6, "us/pose", f"prr3jax, jit, batch of {args.batch}"
+        "baseline_prr3jax_us_per_pose",
+        t_jax * 1e6,
+        "us/pose",
+        f"prr3jax, jit, batch of {args.batch}, design closed over (the 'broadcast' route of throughput.py)",
     )
     results.add("baseline_speedup_numpy", t_loop / t_jax, "x", "prr3jax over the per-pose NumPy loop")
     results.add(

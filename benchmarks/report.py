@@ -72,10 +72,17 @@ ROWS = [
     ("gradient compile, 1e5 poses", "gradient_100000_grad_compile", None, "{:.1f}"),
     ("gradient compile, VW, 301 poses", "compile_gradient_virtual_work_301_default", None, "{:.1f}"),
     ("gradient compile, NE, 301 poses", "compile_gradient_newton_euler_301_default", None, "{:.1f}"),
+    # baselines.py times prr3jax with the design closed over, not as the throughput rows above
     ("NumPy loop, one pose at a time", "baseline_numpy_us_per_pose", "C", "{:.0f}"),
-    ("prr3jax over the NumPy loop", "baseline_speedup_numpy", "C", "{:.0f}"),
     ("Pinocchio, one pose at a time", "baseline_pinocchio_us_per_pose", "C", "{:.0f}"),
-    ("prr3jax over Pinocchio", "baseline_speedup_pinocchio", "C", "{:.0f}"),
+    (
+        "prr3jax beside them, 1e5 poses, design closed over (`baselines.py`)",
+        "baseline_prr3jax_us_per_pose",
+        "C",
+        "{:.3f}",
+    ),
+    ("prr3jax (that time) over the NumPy loop", "baseline_speedup_numpy", "C", "{:.0f}"),
+    ("prr3jax (that time) over Pinocchio", "baseline_speedup_pinocchio", "C", "{:.0f}"),
     (
         "`load_map`, 1000 x 1000 x 8 grid, float64",
         "load_map_1000x1000x8_float64_devices1_throughput",
