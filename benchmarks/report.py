@@ -3,12 +3,14 @@ benchmarks/results.json, and the check that every figure quoted in the docs matc
 
 Usage: python benchmarks/report.py            # print the table
        python benchmarks/report.py --write    # put it into benchmarks/README.md
-       python benchmarks/report.py --check    # exit 1 if the README's table or a quoted figure is stale
+       python benchmarks/report.py --check    # exit 1 if the table, a quoted figure or its command is stale
 
 A figure quoted in prose is wrapped in markers, ``<!-- result:<name> -->4.8<!-- /result -->``: the
 first number between them must be the file's value of ``<name>`` rounded to the digits shown
-(``4.8`` quotes 4.75-4.85; ``2.8e-15`` quotes 2.75e-15-2.85e-15). ``tests/test_docs.py`` runs the
-same checks.
+(``4.8`` quotes 4.75-4.85; ``2.8e-15`` quotes 2.75e-15-2.85e-15). A paragraph (text between blank
+lines) that quotes a figure of a script and shows a command of that script (``python
+benchmarks/<script>.py ...``, in backticks or a code block) must show the figure's recorded command,
+without ``--record`` and ``--machine-note``. ``tests/test_docs.py`` runs the same checks.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ QUOTING = (
 )  # the files whose quoted figures are checked
 BEGIN, END = "<!-- report:begin (python benchmarks/report.py --write) -->", "<!-- report:end -->"
 QUOTE = re.compile(r"<!-- result:([A-Za-z0-9_]+) -->(.*?)<!-- /result -->", re.S)
+COMMAND = re.compile(r"python benchmarks/([A-Za-z0-9_]+\.py)([^`\n#]*)")  # a command shown
 NUMBER = re.compile(r"[-+]?(\d[\d,]*)(\.\d+)?([eE][-+]?\d+)?")
 REQUIRED = ("value", "unit", "what", "script", "command", "machine", "date", "source")
 
@@ -247,6 +250,30 @@ def quote_errors(text: str, figures: dict[str, dict], where: str) -> list[str]:
     return errors
 
 
+def command_errors(text: str, figures: dict[str, dict], where: str) -> list[str]:
+    """Every quoted figure of ``text`` whose paragraph shows commands of its script but not the
+    command that produced it (its entry's ``command`` without the recording options)."""
+    errors = []
+    for paragraph in re.split(r"\n[ \t]*\n", text):
+        shown: dict[str, set[str]] = {}
+        for script, rest in COMMAND.findall(paragraph):
+            command = f"python benchmarks/{script}{rest}".strip()
+            try:
+                command = shlex.join(shlex.split(command))
+            except ValueError:  # an unbalanced quote: compared as written
+                pass
+            shown.setdefault(script, set()).add(command)
+        for name, _ in QUOTE.findall(paragraph):
+            entry = figures.get(name)
+            if entry is None or entry["script"] not in shown:
+                continue
+            recorded = _shown(entry["command"])
+            if recorded not in shown[entry["script"]]:
+                beside = " or ".join(f"`{c}`" for c in sorted(shown[entry["script"]]))
+                errors.append(f"{where}: {name} is quoted beside {beside}, it was recorded by `{recorded}`")
+    return errors
+
+
 def entry_errors(figures: dict[str, dict]) -> list[str]:
     """Entries lacking a field, or neither run nor explicitly carried over with a date."""
     errors = []
@@ -275,7 +302,8 @@ def main() -> None:
         if readme_with_table(README.read_text(), figures) != README.read_text():
             errors.append("benchmarks/README.md: the table is stale (python benchmarks/report.py --write)")
         for path in QUOTING:
-            errors += quote_errors(path.read_text(), figures, path.relative_to(ROOT).as_posix())
+            text, where = path.read_text(), path.relative_to(ROOT).as_posix()
+            errors += quote_errors(text, figures, where) + command_errors(text, figures, where)
         print("\n".join(errors) or "every table and quoted figure matches benchmarks/results.json")
         sys.exit(1 if errors else 0)
     else:

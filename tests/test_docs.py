@@ -3,7 +3,8 @@
 Every benchmark figure has one home, benchmarks/results.json (written by the scripts with
 ``--record``); the table at the top of benchmarks/README.md is generated from it and the figures
 quoted in README.md and benchmarks/README.md (``<!-- result:NAME -->...<!-- /result -->``) must
-be its values to the digits shown. No timing happens here.
+be its values to the digits shown, and a paragraph that shows a command of the script beside a
+quoted figure shows the command recorded for it. No timing happens here.
 """
 
 import importlib.util
@@ -60,6 +61,39 @@ def test_a_stale_quote_is_caught():
     assert len(report.quote_errors("<!-- result:no_such_figure -->1<!-- /result -->", FIGURES, "t")) == 1
     assert len(report.quote_errors(f"<!-- result:{name} -->many<!-- /result -->", FIGURES, "t")) == 1
     assert len(report.quote_errors(f"<!-- result:{name}-x -->1<!-- /result -->", FIGURES, "t")) == 1
+
+
+@pytest.mark.parametrize("path", ["README.md", "docs/guide.md", "benchmarks/README.md"])
+def test_commands_beside_quoted_figures_are_the_recorded_ones(path):
+    """A paragraph that quotes a figure and shows a command of its script shows the command that
+    produced it (results.json's, less the recording options)."""
+    assert report.command_errors((ROOT / path).read_text(), FIGURES, path) == []
+
+
+def test_a_wrong_command_beside_a_figure_is_caught():
+    """Other options (the seeds of issue 32), a code block, or the right command with other
+    scripts' commands beside it."""
+    recorded = "python benchmarks/design_baseline.py --pareto 5 --seeds 2"
+    figures = {
+        "de": {
+            "value": 34.8,
+            "script": "design_baseline.py",
+            "command": recorded + " --record --machine-note 'busy'",
+        }
+    }
+    quote = "DE reaches <!-- result:de -->34.8<!-- /result --> N"
+    right = "`python benchmarks/design_baseline.py --pareto 5 --seeds 2`"
+    assert report.command_errors(f"{right} gives\n{quote}.", figures, "t") == []
+    assert report.command_errors(f"{quote} (`python benchmarks/baselines.py --batch 10`)", figures, "t") == []
+    assert report.command_errors(f"{right}\n\n{quote}, `python benchmarks/design_baseline.py`", figures, "t")
+    (error,) = report.command_errors(
+        f"`python benchmarks/design_baseline.py --pareto 5`: {quote}", figures, "t"
+    )
+    assert "--seeds 2" in error and "busy" not in error
+    block = f"```sh\npython benchmarks/design_baseline.py --pareto 5 --seeds 3   # three seeds\n```\n{quote}"
+    assert len(report.command_errors(block, figures, "t")) == 1
+    both = f"{right}, `python benchmarks/design_baseline.py --seeds 2`: {quote}"
+    assert report.command_errors(both, figures, "t") == []
 
 
 def test_rounding_rule_of_quotes():
