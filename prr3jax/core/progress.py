@@ -29,7 +29,8 @@ def progress(iterable: Iterable, *, total: int | None = None, desc: str = "", en
     item more, such as a final evaluation after the last step, ends at ``total/total``). The
     first step, which usually compiles, is left out of the rate and the time estimate. In a
     terminal the bar is cleared at the end; in a log (CI, a file) its final line, at the true
-    count, is kept.
+    count, is kept, and written once: the step that reaches ``total`` is counted without a
+    refresh, so that only the closing line shows 100 %.
     """
     if enable is None:
         enable = total is None or total > 1
@@ -39,7 +40,9 @@ def progress(iterable: Iterable, *, total: int | None = None, desc: str = "", en
             yield item
             if k == 0:
                 bar.unpause()  # time the rate from the end of the first (compiling) step
-            if total is None or bar.n < total:
+            if total is not None and bar.n + 1 >= total:
+                bar.n = total  # shown by close(): a refresh here would write a second 100 % line
+            elif total is None or bar.n < total:
                 bar.update()
     finally:
         bar.close()

@@ -51,7 +51,16 @@ def tracked(tmp_path_factory):
     with open(out / "tracking.csv") as f:
         rows = list(csv.reader(f))
     table = dict(zip(rows[0], np.array(rows[1:], dtype=float).T, strict=True))
-    return out, stdout, table, json.loads((out / "run.json").read_text())
+    return out, stdout, table, json.loads((out / "run.json").read_text()), stderr
+
+
+def test_track_progress_bar_in_a_log_shows_100_percent_once(tracked):
+    """stderr here is a StringIO, as a CI log: the bar's final line is kept, once (issue 32)."""
+    stderr = tracked[-1]
+    lines = [line for line in stderr.replace("\r", "\n").splitlines() if "prr3jax track:" in line]
+    assert lines, stderr
+    assert sum("100%" in line for line in lines) == 1, lines
+    assert "100%" in lines[-1]
 
 
 def _cols(table, names):
@@ -59,7 +68,7 @@ def _cols(table, names):
 
 
 def test_track_writes_the_table_figures_and_a_record_with_every_unit(tracked):
-    out, stdout, table, record = tracked
+    out, stdout, table, record, _ = tracked
     assert sorted(p.name for p in out.iterdir()) == [
         "actuator_forces.png",
         "run.json",
@@ -77,7 +86,7 @@ def test_track_writes_the_table_figures_and_a_record_with_every_unit(tracked):
 
 
 def test_track_columns_agree_with_the_reference_and_the_control_law(tracked):
-    _, _, table, _ = tracked
+    _, _, table, _, _ = tracked
     t = table["t"]
     k = 3.0 / DURATION
     ref = pj.paper_motion(t * k, "rotation")  # eq. (3), stretched to DURATION
@@ -101,7 +110,7 @@ def test_track_columns_agree_with_the_reference_and_the_control_law(tracked):
 
 
 def test_track_friction_column_is_the_guide_contact_formula_on_the_simulated_motion(tracked):
-    _, _, table, _ = tracked
+    _, _, table, _, _ = tracked
     robot = pj.with_payload(pj.paper_params(), PAYLOAD[0], PAYLOAD[1:3], PAYLOAD[3])
     pose = jnp.asarray(_cols(table, ["x", "y", "phi"]))
     vel = jnp.asarray(_cols(table, ["vx", "vy", "vphi"]))
@@ -121,7 +130,7 @@ def test_track_friction_column_is_the_guide_contact_formula_on_the_simulated_mot
 def test_track_pieces_join_into_one_motion(tracked):
     """The solve runs in pieces of 2 intervals: a solve started at row 1 (it crosses the joint at
     row 2; same shape, so the compiled solve is reused) lands on rows 2 and 3."""
-    _, _, table, _ = tracked
+    _, _, table, _, _ = tracked
     assert track_command.track_pieces(SAMPLES) == 10
     robot = pj.with_payload(pj.paper_params(), PAYLOAD[0], PAYLOAD[1:3], PAYLOAD[3])
     law = pj.computed_torque(pj.paper_params(), track_command.TrackReference("rotation", DURATION), KP, KD)
