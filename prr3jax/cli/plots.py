@@ -292,44 +292,66 @@ def draw_robot(ax, params: RobotParams, pose, *, color: str = "k", labels: bool 
     ax.set_ylabel("$y_0$ [m]")
 
 
+def draw_motion_frame(ax, sim: Simulation, params: RobotParams, k: int, *, newton_per_m: float) -> None:
+    """Frame ``k`` of :func:`save_motion_gif` on ``ax``: the robot, the path of G so far, each
+    actuator force as a red arrow along its guide from the slider's middle (``newton_per_m``
+    scales them), each leg's name outside the middle of its guide and the forces' values in
+    the title, so that no text covers the sliders, rods or platform."""
+    p = params.as_dict()
+    u = np.stack([np.cos(p["guide_angles"]), np.sin(p["guide_angles"])], -1)
+    a0 = p["base_radius"] * np.stack([np.cos(p["base_angles"]), np.sin(p["base_angles"])], -1)
+    f10, lam = np.asarray(sim.series["f10"]), np.asarray(sim.series["lam"])
+    reach = 1.1 * float(p["base_radius"])
+    ax.cla()
+    draw_robot(ax, params, sim.pose[k], labels=False)
+    ax.plot(sim.pose[: k + 1, 0], sim.pose[: k + 1, 1], color="tab:orange", linewidth=1)
+    for j, leg in enumerate(LEG_NAMES):
+        mid = a0[j] + (lam[k, j] + 0.5 * p["slider_length"][j]) * u[j]
+        d = f10[k, j] / newton_per_m * u[j]
+        ax.annotate("", xy=mid + d, xytext=mid, arrowprops={"arrowstyle": "->", "color": "tab:red", "lw": 2})
+        # the guide's name outside the middle of its edge: sliders run along the edge (past its
+        # ends at times), the rods and platform stay inside
+        edge = a0[(j + 1) % 3] - a0[j]
+        middle = a0[j] + 0.5 * edge
+        out = middle - a0.mean(0)
+        where = middle + 0.09 * float(p["base_radius"]) * out / np.linalg.norm(out)
+        ax.text(*where, leg, ha="center", va="center", fontsize="small", color="0.3")
+    ax.set_xlim(-reach, reach)
+    ax.set_ylim(-reach, reach)
+    forces = ", ".join(f"{leg} {f10[k, j]:.1f} N" for j, leg in enumerate(LEG_NAMES))
+    ax.set_title(
+        f"{sim.example}: t = {sim.t[k]:.3f} s\nactuator forces (red): {forces}",
+        fontsize="medium",
+    )
+
+
+def motion_force_scale(sim: Simulation, params: RobotParams) -> float:
+    """N per m of the force arrows of :func:`save_motion_gif`: the largest |f10| of the motion
+    is drawn half the base radius long."""
+    fmax = float(np.max(np.abs(np.asarray(sim.series["f10"])))) or 1.0
+    return fmax / (0.5 * float(params.as_dict()["base_radius"]))
+
+
 def save_motion_gif(
     sim: Simulation, params: RobotParams, path, *, frames: int = 60, fps: int = 15, dpi: int = 80
 ) -> Path:
     """An animation of the robot following ``sim`` (at most ``frames`` frames, equally spaced in
     time), with each actuator force ``f10`` drawn as an arrow along its guide at the slider
-    (length proportional to the force; the scale is the largest |f10| of the motion), written
-    as a GIF with matplotlib's Pillow writer."""
+    (length proportional to the force; the scale is the largest |f10| of the motion) and its
+    value in the title (:func:`draw_motion_frame`), written as a GIF with matplotlib's Pillow
+    writer."""
     # here, not at import: only --animate needs the animation writers
     from matplotlib.animation import FuncAnimation, PillowWriter
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    p = params.as_dict()
-    u = np.stack([np.cos(p["guide_angles"]), np.sin(p["guide_angles"])], -1)
-    a0 = p["base_radius"] * np.stack([np.cos(p["base_angles"]), np.sin(p["base_angles"])], -1)
-    f10, lam = np.asarray(sim.series["f10"]), np.asarray(sim.series["lam"])
-    fmax = float(np.max(np.abs(f10))) or 1.0
-    arrow = 0.5 * float(p["base_radius"]) / fmax  # m per N
+    newton_per_m = motion_force_scale(sim, params)
     ks = np.unique(np.linspace(0, sim.t.size - 1, min(frames, sim.t.size)).round().astype(int))
     fig = Figure(figsize=(5.5, 5.5), layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
-    reach = 1.1 * float(p["base_radius"])
 
     def frame(i):
-        k = ks[i]
-        ax.cla()
-        draw_robot(ax, params, sim.pose[k], labels=False)
-        ax.plot(sim.pose[: k + 1, 0], sim.pose[: k + 1, 1], color="tab:orange", linewidth=1)
-        for j, leg in enumerate(LEG_NAMES):
-            mid = a0[j] + (lam[k, j] + 0.5 * p["slider_length"][j]) * u[j]
-            d = f10[k, j] * arrow * u[j]
-            ax.annotate(
-                "", xy=mid + d, xytext=mid, arrowprops={"arrowstyle": "->", "color": "tab:red", "lw": 2}
-            )
-            ax.annotate(f"{leg}: {f10[k, j]:.1f} N", mid + d, fontsize="x-small", color="tab:red")
-        ax.set_xlim(-reach, reach)
-        ax.set_ylim(-reach, reach)
-        ax.set_title(f"{sim.example}: t = {sim.t[k]:.3f} s (red: actuator forces)", fontsize="medium")
+        draw_motion_frame(ax, sim, params, ks[i], newton_per_m=newton_per_m)
         return []
 
     animation = FuncAnimation(fig, frame, frames=len(ks), blit=False)

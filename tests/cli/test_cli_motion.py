@@ -89,6 +89,39 @@ def test_motion_file_writes_the_paper_columns_one_row_per_sample(pose_only_run):
     assert "my_move: peak |value| per leg" in stdout and "motion file" in stdout
 
 
+@pytest.mark.parametrize("example", ["rotation", "translation"])
+def test_animation_text_covers_no_part_of_the_robot(example):
+    """Issue 32: the force labels sat on the sliders. No text of a frame (the leg names; the
+    values are in the title) may hold a point of the sliders, rods, platform or path of G."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from prr3jax.cli import plots
+
+    params = pj.paper_params()
+    sim = simulate.simulate(params, example, 31)
+    fig = Figure(figsize=(5.5, 5.5), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    for k in (0, 10, 20, 30):
+        plots.draw_motion_frame(ax, sim, params, k, newton_per_m=plots.motion_force_scale(sim, params))
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        boxes = [t.get_window_extent(renderer) for t in ax.texts if t.get_text()]
+        assert len(boxes) == 3 and all(leg in ax.get_title() for leg in ("A ", "B ", "C "))
+        for line in ax.lines:
+            if line.get_color() == "0.6":  # the base triangle (guides), not a moving part
+                continue
+            xy = np.asarray(line.get_xydata())
+            dense = np.concatenate(
+                [xy[:1]] + [np.linspace(a, b, 25) for a, b in zip(xy[:-1], xy[1:], strict=True)]
+            )
+            points = ax.transData.transform(dense)
+            for box in boxes:
+                inside = (points >= [box.x0, box.y0]).all(1) & (points <= [box.x1, box.y1]).all(1)
+                assert not inside.any(), (k, box)
+
+
 def test_pose_only_file_gives_the_spline_rates_loads(pose_only_run):
     tmp, _, _ = pose_only_run
     header, table = read_table(tmp / "out" / "my_move" / "loads.csv")
