@@ -178,7 +178,7 @@ def _refuse_overflow(args, overrides, exc) -> None:
         sizes += [np.max(np.abs(np.asarray(v, float))) for v in robot.as_dict().values()]
     if sizes and max(sizes) >= HUGE_INPUT:
         raise UserError(
-            f"the start cannot be evaluated: the loads overflow float64 ({exc}); "
+            "the start cannot be evaluated: its loads overflow float64 at the task poses; "
             + large_inputs(inputs, robot, args.params)
         ) from exc
 

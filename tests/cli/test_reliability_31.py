@@ -413,7 +413,9 @@ def test_optimize_names_an_overflowing_payload(tmp_path):
     code, stdout, stderr = run(
         ["optimize", "--payload=1e308", "--steps", "1", "--samples", "8", "--out", str(out)]
     )
-    assert_one_line_error(code, stderr, "overflow", "--payload", "1e+308")
+    # the first-run compile notice (cli/notices.py) may come first; the error is then one line
+    error = "\n".join(line for line in stderr.splitlines() if "compiling the design problem" not in line)
+    assert_one_line_error(code, error, "overflow", "--payload", "1e+308")
     assert "singular" not in stderr
     assert not out.exists()
 
