@@ -33,6 +33,8 @@ def norm(v):
     up to the float64 range give a finite magnitude. 0 for a zero vector (with a finite gradient),
     inf where a component is infinite, NaN where one is NaN."""
     s = jnp.max(jnp.abs(v), axis=-1)
+    # XLA:CPU's max may drop NaN (fast min/max), so a NaN component is looked for, not left to it
+    s = jnp.where(jnp.any(jnp.isnan(v), axis=-1), jnp.nan, s)
     ok = (s > 0) & jnp.isfinite(s)
     scale = jnp.where(ok, s, 1.0)
     squares = jnp.sum(jnp.square(v / scale[..., None]), axis=-1)

@@ -32,7 +32,9 @@ def run(argv):
 
 def assert_one_line_error(code, stderr, *words):
     assert code == 2, stderr
-    lines = stderr.strip().splitlines()
+    # a first run's compile notice (cli/notices.py), shown when compiling takes over a second,
+    # may come before the error
+    lines = [line for line in stderr.strip().splitlines() if ": compiling " not in line]
     assert len(lines) == 1 and "Traceback" not in stderr, stderr
     for word in words:
         assert word in lines[0], (word, lines[0])
