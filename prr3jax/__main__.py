@@ -5,13 +5,13 @@ not), so an interrupt during start-up, which takes seconds, ends with one line a
 instead of a traceback. :func:`prr3jax.cli.main.entry` then installs the command's own handler.
 The command layer is imported here, inside :func:`main`, for that reason only.
 
-Before JAX starts, :func:`main` also turns on XLA:CPU's multi-output fusion (:data:`XLA_CPU_OPTIONS`)
-unless ``XLA_FLAGS`` already sets ``--xla_backend_extra_options``: the commands' programs then
-compile in about half the time and the gradients run several times faster (benchmarks/NOTES.md,
-issue 33). It is process-wide and read once, so only this entry sets it; ``track`` runs without
-it, because XLA aborts while compiling a vmapped forward simulation with it (NOTES.md). The
-library never sets it: API users set ``XLA_FLAGS`` themselves (docs/guide.md, "Compiled
-programs and the cache").
+Before JAX starts, :func:`main` also turns on XLA:CPU's multi-output fusion
+(:data:`XLA_CPU_OPTIONS`) unless ``XLA_FLAGS`` already sets ``--xla_backend_extra_options``: the
+gradient of the loads then compiles in about half the time and runs about 1.4x faster
+(benchmarks/NOTES.md, issue 33). It is process-wide and read once, so only this entry sets it;
+``track`` runs without it, because XLA aborts while compiling a vmapped forward simulation with
+it (NOTES.md). The library never sets it: API users set ``XLA_FLAGS`` themselves
+(docs/guide.md, "Compiled programs and the cache").
 """
 
 import os
