@@ -16,6 +16,8 @@ paper's rotation example on ``--poses`` samples:
 - ``regressor``: ``load_regressor``;
 - ``excitation``: value and exact gradient (AD) of the excitation objective, the log condition
   number of the column-scaled actuator regressor, in the Fourier coefficients of the motion.
+  On the unrolled core this compiles for over ten minutes (``excitation_trajectory`` therefore
+  uses central differences); leave it out with ``--only`` for a quick run.
 
 ``--baseline CHECKOUT`` runs the same measurements on another checkout (e.g. a worktree of main)
 in a subprocess, one program at a time in each, interleaved, and prints the pairs. XLA flags
