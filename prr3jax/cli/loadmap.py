@@ -270,6 +270,20 @@ def run_loadmap(args) -> int:
     return EXIT_OK
 
 
+def _minimum_lines(rows, x, y, cell: str, short: str) -> list[str]:
+    """The summary line of each ``(name, values over (x, y), unit)`` with a finite value: where
+    its minimum sits, and its maximum (``cell``, ``short``: the number formats)."""
+    lines = []
+    for name, values, unit in rows:
+        if np.any(np.isfinite(values)):
+            i, j = np.unravel_index(np.nanargmin(values), values.shape)
+            lines.append(
+                f"  min {name:<17}{values[i, j]:{cell}} {unit} at x = {x[i]:.4f} m, y = {y[j]:.4f} m "
+                f"(max {np.nanmax(values):{short}} {unit}; over the valid grid, every orientation)"
+            )
+    return lines
+
+
 def _refuse_overflow(what: str, flags, inputs: dict, params, params_file) -> None:
     """A :class:`UserError` naming the inputs to blame when loads of ``what`` overflow float64
     (``FLAG_OVERFLOW`` on some pose), for a map left with no valid pose."""
@@ -498,17 +512,11 @@ def capability_maps(args, params, x, y, phi, peaks) -> CapabilityOutputs:
             ),
         }
 
-    summary = []
-    for name, values, unit in (
+    rows = (
         ("payload capacity", over_phi, "kg"),
         ("acc. capability", arrays["acc_capability_over_phi"], "m/s^2"),
-    ):
-        if np.any(np.isfinite(values)):
-            i, j = np.unravel_index(np.nanargmin(values), values.shape)
-            summary.append(
-                f"  min {name:<17}{values[i, j]:12.4f} {unit} at x = {x[i]:.4f} m, y = {y[j]:.4f} m "
-                f"(max {np.nanmax(values):.4f} {unit}; over the valid grid, every orientation)"
-            )
+    )
+    summary = _minimum_lines(rows, x, y, "12.4f", ".4f")
     return CapabilityOutputs(arrays, record, figures, summary)
 
 
@@ -580,17 +588,11 @@ def stiffness_maps(args, params, x, y, phi, peaks) -> StiffnessOutputs:
             )
         }
 
-    summary = []
-    for name, values, unit in (
+    rows = (
         ("transl. stiffness", over_phi, "N/m"),
         ("rot. stiffness", arrays["stiffness_rotational_over_phi"], "N m/rad"),
-    ):
-        if np.any(np.isfinite(values)):
-            i, j = np.unravel_index(np.nanargmin(values), values.shape)
-            summary.append(
-                f"  min {name:<17}{values[i, j]:12.4g} {unit} at x = {x[i]:.4f} m, y = {y[j]:.4f} m "
-                f"(max {np.nanmax(values):.4g} {unit}; over the valid grid, every orientation)"
-            )
+    )
+    summary = _minimum_lines(rows, x, y, "12.4g", ".4g")
     if m.displacement is not None:
         moved = np.hypot(arrays["deflection"][..., 0], arrays["deflection"][..., 1])
         if np.any(np.isfinite(moved)):
