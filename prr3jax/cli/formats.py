@@ -123,12 +123,21 @@ def _toml_static(path: Path, name: str, value):
     return tuple(value)
 
 
+def _toml_shape(value) -> tuple[int, ...] | None:
+    """The shape of a TOML number or (nested) list of numbers; None for a ragged list."""
+    try:
+        return np.shape(np.asarray(value, dtype=float))
+    except (ValueError, TypeError):
+        return None
+
+
 def load_params(path: str | os.PathLike) -> RobotParams:
     """``paper_params()`` with the fields named in a TOML file replaced.
 
     Keys are :data:`~prr3jax.PARAM_FIELDS`, ``working_modes`` (``[1, -1, 1]``) and
     ``allow_outside_com`` (``true`` to accept a centre of mass outside its body); a per-leg field
-    takes a list of 3 numbers or one number for all legs, ``gravity`` a list ``[gx, gy]``,
+    takes a list of 3 numbers or one number for all legs (``rod_com`` also ``[[along, across],
+    ...]`` per leg, m, across to the left of the rod), ``gravity`` a list ``[gx, gy]``,
     ``platform_com`` a list ``[cx, cy]`` (m, platform frame, from G), the others one number.
 
     Derived fields (rule): the fields the paper's defaults derive from others
@@ -154,12 +163,18 @@ def load_params(path: str | os.PathLike) -> RobotParams:
             continue
         default_shape = np.shape(getattr(defaults, name))
         allowed = {default_shape, ()} if default_shape == (3,) else {default_shape}
+        if name == "rod_com":
+            allowed.add((3, 2))  # [[along, across], ...] per leg
         numbers = value if isinstance(value, list) else [value]
+        if name == "rod_com" and all(isinstance(v, list) for v in numbers):
+            numbers = [x for v in numbers for x in v]
         if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in numbers):
             raise ParamsError(f"{path}: field {name!r}: expected numbers, got {value!r}")
-        if np.shape(value) not in allowed:
+        if _toml_shape(value) not in allowed:
             want = {(): "one number", (3,): "3 numbers (legs A, B, C) or one number"}
             want[(2,)] = "a list [cx, cy]" if name == "platform_com" else "a list [gx, gy]"
+            if name == "rod_com":
+                want[(3,)] += ", or [[along, across], [..], [..]] (m, across = to the left of the rod)"
             raise ParamsError(f"{path}: field {name!r}: expected {want[default_shape]}, got {value!r}")
         changes[name] = np.asarray(value, dtype=float)
     values = {**defaults.as_dict(), **changes}

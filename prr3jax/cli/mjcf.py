@@ -31,7 +31,7 @@ from ..core.kinematics import inverse_kinematics, relative_accelerations, relati
 from ..core.model import LEG_NAMES, RobotParams
 from ..core.motion import PlatformMotion
 
-__all__ = ["MJCF_INTEGRATORS", "MJCF_JOINTS", "MjcfState", "rod_com_components", "to_mjcf", "mjcf_state"]
+__all__ = ["MJCF_INTEGRATORS", "MJCF_JOINTS", "MjcfState", "to_mjcf", "mjcf_state"]
 
 #: The model's joints in MuJoCo's order (its ``qpos``, ``qvel`` and ``qacc``).
 MJCF_JOINTS = tuple(f"{kind}_{leg}" for leg in LEG_NAMES for kind in ("slide", "hinge")) + (
@@ -52,17 +52,6 @@ class MjcfState(NamedTuple):
     qpos: jax.Array
     qvel: jax.Array
     qacc: jax.Array
-
-
-def rod_com_components(params: RobotParams) -> tuple[np.ndarray, np.ndarray]:
-    """The rod's centre of mass from ``A2`` along the rod and across it (to the left of ``e``),
-    ``(3,)`` each: ``rod_com`` ``(3,)`` is on the axis (across 0), ``(3, 2)`` gives both."""
-    com = np.asarray(params.rod_com, dtype=float)
-    if com.shape == (3, 2):
-        return com[:, 0], com[:, 1]
-    if com.shape == (3,):
-        return com, np.zeros(3)
-    raise ValueError(f"rod_com: expected shape (3,) or (3, 2) for one design, got {com.shape}")
 
 
 def _num(value) -> str:
@@ -129,7 +118,7 @@ def to_mjcf(
     constraint_timeconst = _positive("constraint_timeconst", constraint_timeconst)
     if integrator not in MJCF_INTEGRATORS:
         raise ValueError(f"to_mjcf: integrator must be one of {MJCF_INTEGRATORS}, got {integrator!r}")
-    along, across = rod_com_components(params)
+    along, across = np.asarray(params.rod_com_along, float), np.asarray(params.rod_com_across, float)
     l0, r = float(p["base_radius"]), float(p["platform_radius"])
     gx, gy = p["gravity"]
     lines = [

@@ -1,7 +1,8 @@
 """Robot model: :class:`RobotParams` and the paper's defaults (docs/conventions.md, Frames).
 
 ``RobotParams`` is a JAX pytree of float arrays. Per-leg fields have shape ``(..., 3)`` (legs
-A, B, C along the last axis, so legs may differ); the radii, platform mass and inertia have
+A, B, C along the last axis, so legs may differ; ``rod_com`` also ``(..., 3, 2)``, along and across
+the rod); the radii, platform mass and inertia have
 shape ``(...)``; gravity and ``platform_com`` have shape ``(..., 2)``. Leading dimensions are a
 stack of designs that ``jax.vmap`` maps over.
 
@@ -35,7 +36,7 @@ __all__ = ["RobotParams", "paper_params", "with_payload", "LEG_NAMES", "PARAM_FI
 LEG_NAMES = ("A", "B", "C")
 
 # field name -> (kind, physical requirement)
-#   kind: "leg" (..., 3), "scalar" (...), "vec2" (..., 2)
+#   kind: "leg" (..., 3), "scalar" (...), "vec2" (..., 2); "leg_com" (..., 3) or (..., 3, 2)
 #   requirement: "positive" or "finite"
 _FIELD_SPECS: dict[str, tuple[str, str]] = {
     "base_radius": ("scalar", "positive"),
@@ -48,7 +49,7 @@ _FIELD_SPECS: dict[str, tuple[str, str]] = {
     "slider_mass": ("leg", "positive"),
     "slider_com": ("leg", "finite"),
     "rod_mass": ("leg", "positive"),
-    "rod_com": ("leg", "finite"),
+    "rod_com": ("leg_com", "finite"),
     "rod_inertia": ("leg", "positive"),
     "platform_mass": ("scalar", "positive"),
     "platform_inertia": ("scalar", "positive"),
@@ -81,15 +82,23 @@ def _as_float_array(name: str, value: Any) -> jax.Array:
     return jnp.asarray(arr)
 
 
+def _off_axis(shape: tuple[int, ...]) -> bool:
+    """A ``rod_com`` shape ``(..., 3, 2)`` (along and across the rod) rather than ``(..., 3)``."""
+    return len(shape) >= 2 and shape[-1] == 2 and shape[-2] == 3
+
+
 def _check_field(name: str, value: jax.Array) -> jax.Array:
     kind, requirement = _FIELD_SPECS[name]
     shape = tuple(value.shape)
-    if kind == "leg":
+    if kind == "leg_com" and _off_axis(shape):
+        pass  # along and across the rod, (..., 3, 2)
+    elif kind in ("leg", "leg_com"):
         if shape == ():
             value = jnp.broadcast_to(value, (3,))
         elif shape[-1] != 3:
+            extra = " or (..., 3, 2) along and across the rod" if kind == "leg_com" else ""
             raise ValueError(
-                f"RobotParams.{name}: expected one value per leg, shape (..., 3), got shape {shape}"
+                f"RobotParams.{name}: expected one value per leg, shape (..., 3){extra}, got shape {shape}"
             )
     elif kind == "vec2" and (shape == () or shape[-1] != 2):
         raise ValueError(f"RobotParams.{name}: expected shape (..., 2) = {_VEC2_NAMES[name]}, got {shape}")
@@ -101,7 +110,10 @@ def _check_field(name: str, value: jax.Array) -> jax.Array:
         if bad.any():
             idx = tuple(int(i) for i in np.argwhere(bad)[0])
             where = ""
-            if kind == "leg":
+            if kind == "leg_com" and _off_axis(shape):
+                component = ("along", "across")[idx[-1]]
+                where = f" (leg {LEG_NAMES[idx[-2]]}, {component}" + (f", design {idx[:-2]}" if idx[:-2] else "") + ")"
+            elif kind in ("leg", "leg_com"):
                 where = f" (leg {LEG_NAMES[idx[-1]]}" + (f", design {idx[:-1]}" if idx[:-1] else "") + ")"
             elif idx:
                 where = f" (index {idx})"
@@ -119,7 +131,10 @@ class RobotParams:
     Leg ``i`` (A, B, C): base point ``A0 = base_radius (cos base_angles, sin base_angles)``,
     guide direction ``u = (cos guide_angles, sin guide_angles)``, slider length ``l1``, slider
     centre of mass at ``slider_com`` along ``u`` from A1, rod length ``l2`` with centre of mass at
-    ``rod_com`` from A2 along the rod and ``rod_inertia`` about it. Platform vertex
+    ``rod_com`` from A2 along the rod and ``rod_inertia`` about it. ``rod_com`` may also be given
+    as ``(..., 3, 2)``, along the rod and across it (``A2 + c2 e + d2 e_perp``, ``e_perp = (-e_y,
+    e_x)`` to the left of ``e``), as parroblib's ``rSges``; :attr:`rod_com_along` and
+    :attr:`rod_com_across` read either form. Platform vertex
     ``A3 = G + platform_radius (cos(phi + platform_angles), sin(phi + platform_angles))``.
 
     ``platform_com`` ``(..., 2)``: the platform's centre of mass C from G, in the platform frame
@@ -182,6 +197,23 @@ class RobotParams:
             _check_com_inside(self)
             _check_platform_com_inside(self)
 
+    @property
+    def rod_com_off_axis(self) -> bool:
+        """Whether ``rod_com`` is given along and across the rod, ``(..., 3, 2)`` (static: from
+        the shape)."""
+        return _off_axis(tuple(np.shape(self.rod_com)))
+
+    @property
+    def rod_com_along(self) -> jax.Array:
+        """The rod's centre of mass along the rod from A2, ``c2`` ``(..., 3)``."""
+        return self.rod_com[..., 0] if self.rod_com_off_axis else self.rod_com
+
+    @property
+    def rod_com_across(self) -> jax.Array:
+        """The rod's centre of mass across the rod (to the left of ``e``), ``d2`` ``(..., 3)``;
+        zeros when ``rod_com`` is on the axis."""
+        return self.rod_com[..., 1] if self.rod_com_off_axis else jnp.zeros_like(self.rod_com)
+
     def replace(self, **changes: Any) -> RobotParams:
         """A copy with some fields changed (checked like a new ``RobotParams``)."""
         unknown = set(changes) - set(PARAM_FIELDS) - set(STATIC_FIELDS) - {"leg"}
@@ -226,7 +258,7 @@ def _check_working_modes(value: Any) -> tuple[int, int, int]:
 def _check_com_inside(p: RobotParams) -> None:
     """Refuse a slider or rod centre of mass outside its body (concrete values only)."""
     for com, length in (("slider_com", "slider_length"), ("rod_com", "rod_length")):
-        c, ell = getattr(p, com), getattr(p, length)
+        c, ell = (p.rod_com_along if com == "rod_com" else getattr(p, com)), getattr(p, length)
         if not (_is_concrete(c) and _is_concrete(ell)):
             continue
         c, ell = np.broadcast_arrays(np.asarray(c), np.asarray(ell))
@@ -234,6 +266,7 @@ def _check_com_inside(p: RobotParams) -> None:
         if bad.any():
             idx = tuple(int(i) for i in np.argwhere(bad)[0])
             design = f", design {idx[:-1]}" if idx[:-1] else ""
+            design += ", along the rod" if com == "rod_com" and p.rod_com_off_axis else ""
             raise ValueError(
                 f"RobotParams.{com} (leg {LEG_NAMES[idx[-1]]}{design}): {c[idx]:g} m is outside the body "
                 f"[0, {length} = {ell[idx]:g} m]; pass allow_outside_com=True if this is meant"
@@ -266,7 +299,8 @@ def _check_design_axes(p: RobotParams) -> None:
     batch = {}
     for name in PARAM_FIELDS:
         shape = tuple(getattr(p, name).shape)
-        batch[name] = shape if _FIELD_SPECS[name][0] == "scalar" else shape[:-1]
+        kind = _FIELD_SPECS[name][0]
+        batch[name] = shape if kind == "scalar" else shape[:-2] if kind == "leg_com" and _off_axis(shape) else shape[:-1]
     shapes = set(batch.values())
     if len(shapes) > 1:
         common = max(shapes, key=lambda s: list(batch.values()).count(s))

@@ -43,14 +43,14 @@ class _Positions(NamedTuple):
 def _positions(params: RobotParams, pose) -> _Positions:
     legs = []
     for i, g in enumerate(kin.leg_geometry(params, pose)):
-        c1, c2 = params.slider_com[..., i], params.rod_com[..., i]
+        c1, c2, d2 = params.slider_com[..., i], params.rod_com_along[..., i], params.rod_com_across[..., i]
         a2x, a2y = g.a1x + g.l1 * g.ux, g.a1y + g.l1 * g.uy
         legs.append(
             (
                 g.a1x + c1 * g.ux,
                 g.a1y + c1 * g.uy,
-                a2x + c2 * g.ex,
-                a2y + c2 * g.ey,
+                a2x + c2 * g.ex - d2 * g.ey,  # A2 + c2 e + d2 e_perp, e_perp = (-e_y, e_x)
+                a2y + c2 * g.ey + d2 * g.ex,
                 jnp.arctan2(g.ey, g.ex),
                 g.lam,
             )
@@ -117,8 +117,8 @@ def newton_euler_loads(params: RobotParams, motion: PlatformMotion, wrench, vali
         kin.stack_legs([getattr(g, f) for g in geo]) for f in ("ux", "uy", "ex", "ey", "sx", "sy", "l1", "l2")
     )
     gx, gy = params.gravity[..., 0:1], params.gravity[..., 1:2]
-    m1, m2, c1, c2 = params.slider_mass, params.rod_mass, params.slider_com, params.rod_com
-    j2 = params.rod_inertia
+    m1, m2, c1, c2 = params.slider_mass, params.rod_mass, params.slider_com, params.rod_com_along
+    d2, j2 = params.rod_com_across, params.rod_inertia
     m3, j3 = params.platform_mass, params.platform_inertia
     batch = jnp.broadcast_shapes(ux.shape, pose.shape, wrench.shape)[:-1]
     dtype = ux.dtype
@@ -145,10 +145,11 @@ def newton_euler_loads(params: RobotParams, motion: PlatformMotion, wrench, vali
         a[r + 3, c + 3], a[r + 3, c + 5], a[r + 4, c + 4], a[r + 4, c + 6] = 1.0, -1.0, 1.0, -1.0
         rhs[r + 3] = leg(m2, i) * (leg(st.acc.c2x, i) - gx[..., 0])
         rhs[r + 4] = leg(m2, i) * (leg(st.acc.c2y, i) - gy[..., 0])
-        # rod moment about its centre: -c2 e x f21 - (l2 - c2) e x f32 = J2 theta''
-        ci, lo = leg(c2, i), leg(l2, i) - leg(c2, i)
-        a[r + 5, c + 3], a[r + 5, c + 4] = ci * e[1], -ci * e[0]
-        a[r + 5, c + 5], a[r + 5, c + 6] = lo * e[1], -lo * e[0]
+        # rod moment about its centre C2 = A2 + c2 e + d2 e_perp: (A2 - C2) x f21 - (A3 - C2) x f32
+        # = J2 theta'', with A2 - C2 = -(c2 e + d2 e_perp) and A3 - C2 = (l2 - c2) e - d2 e_perp
+        ci, lo, di = leg(c2, i), leg(l2, i) - leg(c2, i), leg(d2, i)
+        a[r + 5, c + 3], a[r + 5, c + 4] = ci * e[1] + di * e[0], -(ci * e[0] - di * e[1])
+        a[r + 5, c + 5], a[r + 5, c + 6] = lo * e[1] - di * e[0], -(lo * e[0] + di * e[1])
         rhs[r + 5] = leg(j2, i) * leg(st.acc.theta, i)
         # platform, moments about G (C: centre of mass, G + R(phi) platform_com):
         # sum f32 = m3 (a_C - g) - F_ext ; sum sigma x f32 = J3 phi'' + (C - G) x m3 (a_C - g) - M_ext

@@ -152,19 +152,20 @@ class PRRLeg:
         m1, c1 = params.slider_mass[..., i], params.slider_com[..., i]
         f1x = m1 * (accs.gamma10 * g.ux - gx)
         f1y = m1 * (accs.gamma10 * g.uy - gy)
-        # rod: rotation omega21, eps21 (the slider does not turn); centre of mass c2 e from A2
-        m2, c2, j2 = params.rod_mass[..., i], params.rod_com[..., i], params.rod_inertia[..., i]
+        # rod: rotation omega21, eps21 (the slider does not turn); centre of mass c2 e from A2,
+        # and d2 e_perp across it when given (e_perp = (-e_y, e_x); e_perp x f = -e . f)
+        m2, c2, j2 = params.rod_mass[..., i], params.rod_com_along[..., i], params.rod_inertia[..., i]
         w2, e2 = rates.omega21, accs.eps21
-        f2x = m2 * (accs.gamma10 * g.ux - c2 * (e2 * g.ey + w2 * w2 * g.ex) - gx)
-        f2y = m2 * (accs.gamma10 * g.uy + c2 * (e2 * g.ex - w2 * w2 * g.ey) - gy)
-        return LegWrench(
-            f1x,
-            f1y,
-            c1 * cross(g.ux, g.uy, f1x, f1y),
-            f2x,
-            f2y,
-            j2 * e2 + c2 * cross(g.ex, g.ey, f2x, f2y),
-        )
+        ax2 = accs.gamma10 * g.ux - c2 * (e2 * g.ey + w2 * w2 * g.ex)
+        ay2 = accs.gamma10 * g.uy + c2 * (e2 * g.ex - w2 * w2 * g.ey)
+        if params.rod_com_off_axis:
+            d2 = params.rod_com_across[..., i]
+            ax2, ay2 = ax2 - d2 * (e2 * g.ex - w2 * w2 * g.ey), ay2 - d2 * (e2 * g.ey + w2 * w2 * g.ex)
+        f2x, f2y = m2 * (ax2 - gx), m2 * (ay2 - gy)
+        m2_a2 = j2 * e2 + c2 * cross(g.ex, g.ey, f2x, f2y)
+        if params.rod_com_off_axis:
+            m2_a2 = m2_a2 - d2 * dot(g.ex, g.ey, f2x, f2y)
+        return LegWrench(f1x, f1y, c1 * cross(g.ux, g.uy, f1x, f1y), f2x, f2y, m2_a2)
 
     def loads(self, g: LegGeometry, w: LegWrench, rod, virtual, platform):
         """Eqs. (12)-(17) for the leg: with ``F1 = F_slider + F2`` and ``M1 = M_slider + M2 + l1 u

@@ -27,19 +27,22 @@ mujoco = pytest.importorskip(
 
 REPO = Path(__file__).resolve().parents[2]
 N = 12  # poses per design: one shape, so that each working mode compiles once
-#: (seed, working modes, payload (mass, com, inertia) or None, platform_com); two working modes,
-#: for the compile time (the model does not depend on them, the state does, leg by leg)
+#: (seed, working modes, payload (mass, com, inertia) or None, platform_com, the rods' centres of
+#: mass across the rods or None); two working modes, for the compile time (the model does not
+#: depend on them, the state does, leg by leg)
 DESIGNS = (
-    (30, (1, 1, 1), None, (0.0, 0.0)),
-    (31, (-1, -1, -1), (1.2, (0.015, -0.01), 0.003), (0.01, 0.02)),
-    (32, (-1, -1, -1), None, (-0.02, 0.005)),
-    (33, (1, 1, 1), (0.5, (-0.01, 0.02), 0.0), (0.0, -0.01)),
+    (30, (1, 1, 1), None, (0.0, 0.0), None),
+    (31, (-1, -1, -1), (1.2, (0.015, -0.01), 0.003), (0.01, 0.02), (0.01, -0.015, 0.02)),
+    (32, (-1, -1, -1), None, (-0.02, 0.005), None),
+    (33, (1, 1, 1), (0.5, (-0.01, 0.02), 0.0), (0.0, -0.01), (-0.02, 0.0, 0.012)),
 )
 
 
-def _design(seed, modes, payload, platform_com):
+def _design(seed, modes, payload, platform_com, across):
     rng = np.random.default_rng(seed)
     params = random_params(rng).replace(working_modes=modes, platform_com=np.array(platform_com))
+    if across is not None:  # rod_com (3, 2): along and across the rod
+        params = params.replace(rod_com=np.column_stack([params.rod_com, across]))
     if payload is not None:
         params = pj.with_payload(params, payload[0], payload[1], payload[2])
     kept = []
@@ -99,8 +102,8 @@ def _solve_loads(model, data, qpos, qvel, qacc):
 def cases():
     """Per design: params, motion, the library's loads and state, MuJoCo's solved loads."""
     out = []
-    for seed, modes, payload, com in DESIGNS:
-        params, motion = _design(seed, modes, payload, com)
+    for design in DESIGNS:
+        params, motion = _design(*design)
         loads = pj.inverse_dynamics(params, motion)
         state = pj.mjcf_state(params, motion)
         model, data = _model(params)
@@ -185,21 +188,13 @@ def test_model_takes_every_value_exactly():
     )
 
 
-def _with_rod_com(params, rod_com):
-    """``params`` with ``rod_com`` replaced as given, past the checks of ``RobotParams`` (which
-    take only ``(3,)`` until the core takes the lateral offset)."""
-    leaves, treedef = jax.tree_util.tree_flatten(params)
-    leaves[pj.PARAM_FIELDS.index("rod_com")] = np.asarray(rod_com)
-    return jax.tree_util.tree_unflatten(treedef, leaves)
-
-
 def test_rod_centre_of_mass_off_its_axis_is_written(cases):
     """A ``rod_com`` of shape (3, 2), along and across the rod (to the left of e): the rod's
     centre of mass in MuJoCo is there, in the world too; an offset of 0 across is the (3,) model."""
-    params, _, _, state, _, _, _ = cases[1]
+    params, _, _, state, _, _, _ = cases[0]
     com = np.array([[0.08, 0.01], [0.1, -0.02], [0.12, 0.0]])
-    model, data = _model(_with_rod_com(params, com))
-    on_axis = _with_rod_com(params, np.column_stack([params.rod_com, np.zeros(3)]))
+    model, data = _model(params.replace(rod_com=com))
+    on_axis = params.replace(rod_com=np.column_stack([params.rod_com, np.zeros(3)]))
     assert pj.to_mjcf(on_axis) == pj.to_mjcf(params)
     data.qpos[:] = np.asarray(state.qpos[0])
     mujoco.mj_kinematics(model, data)
@@ -209,24 +204,6 @@ def test_rod_centre_of_mass_off_its_axis_is_written(cases):
         e = (data.site(f"tip_{leg}").xpos[:2] - a2) / params.rod_length[i]
         expected = a2 + com[i, 0] * e + com[i, 1] * np.array([-e[1], e[0]])
         np.testing.assert_allclose(data.body(f"rod_{leg}").xipos[:2], expected, rtol=0, atol=1e-15)
-
-
-def test_off_axis_rod_loads_equal_inverse_dynamics():
-    """Ready for the core's lateral rod offset (issue 30, second part): MuJoCo's loads against
-    ``inverse_dynamics`` with ``rod_com`` (3, 2)."""
-    params, motion = _design(34, (-1, -1, -1), None, (0.0, 0.0))
-    com = np.column_stack([np.asarray(params.rod_com), np.array([0.01, -0.015, 0.02])])
-    try:
-        params = params.replace(rod_com=com)
-    except ValueError as exc:
-        pytest.skip(f"RobotParams does not take rod_com (3, 2) yet: {exc}")
-    loads = pj.inverse_dynamics(params, motion)
-    state = pj.mjcf_state(params, motion)
-    model, data = _model(params)
-    for k in range(N):
-        f10, connect, _ = _solve_loads(model, data, *(np.asarray(s[k]) for s in state))
-        assert _relative(f10, loads.actuator[k]) < 1e-12
-        assert _relative(-connect, loads.rod_platform[k]) < 1e-12
 
 
 def test_bad_arguments():

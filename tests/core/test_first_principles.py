@@ -2,7 +2,8 @@
 
 Every point comes from the tables of docs/conventions.md (Frames, Working mode) and the pose alone:
 A0_i, u_i, the vertex A3_i, lambda_i from the working-mode root of eq. (5), A1_i = A0_i + lambda_i u_i,
-A2_i = A1_i + l1_i u_i, the rod direction e_i = (A3_i - A2_i) / l2_i and the three centres of mass.
+A2_i = A1_i + l1_i u_i, the rod direction e_i = (A3_i - A2_i) / l2_i and the three centres of mass
+(the rod's at A2_i + c2_i e_i + d2_i e_i⊥, e_i⊥ = e_i turned by +90°, when ``rod_com`` is (3, 2)).
 Nothing is taken from prr3jax's kinematics, so a mistake in the geometry that the library's two
 methods, its energies and its Jacobians share cannot pass here (a vertex angle off by 1e-3 rad
 there leaves virtual work against Newton-Euler and the power balance at 1e-15, and gives 1e-4
@@ -47,7 +48,9 @@ def _positions(p: pj.RobotParams, pose):
         a1 = a0 + (reach - p.slider_length[i]) * u
         a2 = a1 + p.slider_length[i] * u
         e = (a3 - a2) / p.rod_length[i]
-        legs.append(jnp.stack([a1, a2, a3, a1 + p.slider_com[i] * u, a2 + p.rod_com[i] * e]))
+        c2, d2 = (p.rod_com[i, 0], p.rod_com[i, 1]) if jnp.ndim(p.rod_com) == 2 else (p.rod_com[i], 0.0)
+        rod_com = a2 + c2 * e + d2 * jnp.stack([-e[1], e[0]])
+        legs.append(jnp.stack([a1, a2, a3, a1 + p.slider_com[i] * u, rod_com]))
         angles.append(jnp.arctan2(e[1], e[0]))
     c, s = jnp.cos(pose[2]), jnp.sin(pose[2])
     pc = p.platform_com
@@ -97,12 +100,15 @@ def _residuals(params, motion, wrench, loads):
 
 def _cases():
     """The paper's robot on its rotation example, and two random designs (random gravity, an
-    off-centre platform centre of mass) with random motions and wrenches."""
+    off-centre platform centre of mass, the rods' centres of mass off their axes) with random
+    motions and wrenches."""
     yield "paper", pj.paper_params(), pj.paper_motion(np.linspace(0.0, 3.0, N), "rotation"), np.zeros((N, 3))
     for seed in (0, 1):
         params, motion, wrench = random_case(seed, N)
-        com = np.random.default_rng(seed).uniform(-0.02, 0.02, 2)
-        yield f"random {seed}", params.replace(platform_com=com), motion, wrench
+        rng = np.random.default_rng(seed)
+        com = rng.uniform(-0.02, 0.02, 2)
+        rod_com = np.column_stack([params.rod_com, rng.uniform(-0.04, 0.04, 3)])
+        yield f"random {seed}", params.replace(platform_com=com, rod_com=rod_com), motion, wrench
 
 
 @pytest.mark.parametrize("method", pj.METHODS)
