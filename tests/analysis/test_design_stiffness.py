@@ -14,6 +14,7 @@ import pytest
 
 import prr3jax as pj
 from prr3jax.analysis import design
+from prr3jax.analysis.stiffness import RESIDUAL_TOL_FACTOR
 from prr3jax.cli.design_files import load_problem, result_json
 
 SAMPLING = {"rings": 1, "points": 6, "phis": 3}
@@ -41,6 +42,16 @@ def direct_deflection(problem, x, poses):
     return np.max(np.hypot(*np.moveaxis(np.asarray(out.displacement)[:, :2], -1, 0)))
 
 
+def assert_same_deflection(actual, problem, x, poses):
+    """``actual`` equals :func:`direct_deflection` to 1e-10 relative, or to the rounding of the
+    positions whose difference a deflection is (the two come from different programs): Newton
+    stops within ``RESIDUAL_TOL_FACTOR eps`` of the robot's size (the library's floor)."""
+    params = pj.design_params(problem.full_design(np.asarray(x)), problem.base)
+    size = float(params.base_radius + params.platform_radius + np.max(params.rod_length + params.slider_length))
+    atol = RESIDUAL_TOL_FACTOR * np.finfo(float).eps * size
+    np.testing.assert_allclose(actual, direct_deflection(problem, x, poses), rtol=1e-10, atol=atol)
+
+
 @pytest.fixture(scope="module")
 def bent():
     return design.make_problem(
@@ -53,7 +64,7 @@ def test_deflection_constraint_is_the_deflection_of_the_payload_weight(bent):
     for scale in (1.0, 1.2):  # the start and a design with every variable 20 % larger
         x = scale * bent.initial
         m = design.evaluate_jit(bent, jnp.asarray(x))
-        np.testing.assert_allclose(m["peak_deflection"], direct_deflection(bent, x, poses), rtol=1e-10)
+        assert_same_deflection(m["peak_deflection"], bent, x, poses)
         assert m["feasible"]
     # the limit below the peak: the normalised violation is the deflection's, and it is named
     peak = float(m["peak_deflection"])
@@ -91,7 +102,7 @@ def test_peak_deflection_objective_and_its_gradient():
         workspace_sampling=SAMPLING,
     )
     poses = np.asarray(problem.task.workspace.pose)
-    np.testing.assert_allclose(problem.scale, direct_deflection(problem, problem.initial, poses), rtol=1e-10)
+    assert_same_deflection(problem.scale, problem, problem.initial, poses)
 
     def loss(z):
         return float(design.value_and_grad(problem, jnp.asarray(z))[0][0])
@@ -131,7 +142,7 @@ def test_sizing_meets_the_deflection_limit_on_a_dense_grid():
     dense = design.verification.dense_problem(problem, {**design.DENSE_GRID, **grid})
     poses = np.asarray(dense.task.workspace.pose)
     assert len(poses) > len(problem.task.workspace.pose) * 10
-    np.testing.assert_allclose(check["peak_deflection"], direct_deflection(problem, x, poses), rtol=1e-10)
+    assert_same_deflection(check["peak_deflection"], problem, x, poses)
     assert "deflection under the payload" in design.describe_verification(check)
     assert f"deflection under the payload's weight <= {limit:g} m (actuators 1e+09 N/m)" in (
         design.describe_requirement(problem)
@@ -150,9 +161,7 @@ def test_problem_file_reads_the_deflection_limit_and_result_json_reports_it(tmp_
     out = result_json(res)
     assert out["constraints"]["max_deflection"] == 0.5e-6 and out["design"]["actuator_stiffness"] == 1e8
     poses = np.asarray(problem.task.workspace.pose)
-    np.testing.assert_allclose(
-        out["initial"]["peak_deflection"], direct_deflection(problem, problem.initial, poses), rtol=1e-10
-    )
+    assert_same_deflection(out["initial"]["peak_deflection"], problem, problem.initial, poses)
     config.write_text("[constraints]\nmax_deflection = 1e-6\n[payload]\nmass = 0\n")
     assert load_problem(config, samples=5, workspace_sampling=SAMPLING).payload.mass == 0
     config.write_text("payload = false\n[constraints]\nmax_deflection = 1e-6\n")
