@@ -33,6 +33,7 @@ from ..core.model import RobotParams
 from ..core.motion import PlatformMotion
 from ..core.progress import progress
 from .regressor import (
+    INERTIAL_PARAMETER_UNITS,
     LOAD_NAMES,
     BaseParameters,
     base_parameters_from_regressor,
@@ -52,7 +53,8 @@ __all__ = [
 ]
 
 # typical magnitudes of the inertial parameters (kg, kg m, kg m^2), for the nearest physical design
-_TYPICAL = np.array(([1.0, 0.1, 1.0, 0.1, 0.01] * 3) + [1.0, 0.1, 0.1, 0.01])
+_UNIT_TYPICAL = {"kg": 1.0, "kg m": 0.1, "kg m^2": 0.01}
+_TYPICAL = np.array([_UNIT_TYPICAL[unit] for unit in INERTIAL_PARAMETER_UNITS])
 
 
 @dataclasses.dataclass(frozen=True)

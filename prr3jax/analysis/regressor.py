@@ -4,10 +4,10 @@ Every load of eqs. (10)-(17) is linear in the inertial parameters of the bodies 
 written as masses, first moments and inertias about the joints (for a fixed geometry, gravity and
 motion):
 
-``loads(motion) = Y(motion) @ pi``, ``Y`` of shape ``(..., 21, P)``, ``P = 19``.
+``loads(motion) = Y(motion) @ pi``, ``Y`` of shape ``(..., 21, P)``, ``P = 22``.
 
 The parameter vector ``pi`` (:data:`INERTIAL_PARAMETER_NAMES`, SI units), per leg i = A, B, C
-(index ``5 i + k``):
+(index ``6 i + k``):
 
 ===========  =====================================================  ==========
 name         meaning                                                unit
@@ -16,15 +16,17 @@ name         meaning                                                unit
 ``m1c1_i``   slider first moment ``m1 c1`` along ``u_i`` from A1    kg m
 ``m2_i``     rod mass ``rod_mass``                                  kg
 ``m2c2_i``   rod first moment ``m2 c2`` along the rod from A2       kg m
-``I2_i``     rod inertia about its joint A2, ``J2 + m2 c2^2``       kg m^2
+``m2d2_i``   rod first moment ``m2 d2`` across the rod (left of e)  kg m
+``I2_i``     rod inertia about A2, ``J2 + m2 (c2^2 + d2^2)``        kg m^2
 ===========  =====================================================  ==========
 
-then the platform (indices 15-18): ``m3`` (``platform_mass``, kg), ``m3cx``, ``m3cy`` (first
+(``c2``, ``d2``: :attr:`~prr3jax.RobotParams.rod_com_along`, ``rod_com_across``), then the
+platform (indices 18-21): ``m3`` (``platform_mass``, kg), ``m3cx``, ``m3cy`` (first
 moments ``m3 c`` of its centre of mass from G, in the platform frame, kg m) and ``I3`` (inertia
 about G, ``J3 + m3 |c|^2``, kg m^2). Linearity, from eq. (10) with these parameters: the slider
 wrench about A1 is ``m1 (gamma10 u - g)`` and ``m1c1 u x (gamma10 u - g)``; the rod's about A2
-``m2 (gamma10 u - g) + m2c2 (eps21 e_perp - omega21^2 e)`` and ``I2 eps21 + m2c2 e x (gamma10
-u - g)``; the platform's about G ``m3 (a_G - g) + m3 (eps k x c - omega^2 c)`` and ``I3 eps +
+``m2 (gamma10 u - g) + m2c2 (eps21 e_perp - omega21^2 e) - m2d2 (eps21 e + omega21^2 e_perp)``
+and ``I2 eps21 + (m2c2 e + m2d2 e_perp) x (gamma10 u - g)``; the platform's about G ``m3 (a_G - g) + m3 (eps k x c - omega^2 c)`` and ``I3 eps +
 m3 c x (a_G - g)``; eqs. (11)-(17) are linear in the wrenches.
 
 :func:`load_regressor` computes ``Y`` exactly as ``jax.jacfwd`` of the loads with respect to
@@ -43,15 +45,15 @@ the rows used:
   from the rod to the slider changes ``(m1, m1c1, m2)`` by ``(mu, mu l1, -mu)`` and no actuator
   force, which with (1) leaves only ``m1_i + m2_i``. (3) Likewise a point mass at A3 belongs to
   the rod tip or to the platform: ``(m2, m2c2, I2)_i += mu (1, l2, l2^2)`` with ``(m3, m3 c,
-  I3) -= mu (1, sigma_i, r^2)`` (``sigma_i`` the vertex in the platform frame) leaves every
-  actuator force unchanged, so the platform's four parameters are identifiable only together
-  with those of the rods. Rank ``19 - 3 x 3 = 10``: per leg ``m1 + m2``, ``m2c2`` and ``I2``
-  plus the platform's part (the numerical names show these groupings, with the platform's
+  I3) -= mu (1, sigma_i, r^2)`` (``sigma_i`` the vertex in the platform frame; A3 is on the
+  rod's axis, so ``m2d2`` does not change) leaves every actuator force unchanged, so the
+  platform's four parameters are identifiable only together with those of the rods. Rank ``22 -
+  3 x 3 = 13``: per leg ``m1 + m2``, ``m2c2``, ``m2d2`` and ``I2`` plus the platform's part (the numerical names show these groupings, with the platform's
   parameters added to the rods' with geometric coefficients, and ``m3`` with ``I3``).
 - All 21 rows. The joint forces ``f21`` and ``f32`` tell on which body of a joint a mass sits
   (they are the forces between the two), and ``m10`` contains ``m1c1 u x g``: every parameter is
-  identifiable when gravity is not zero (rank 19); without gravity the slider first moments act on
-  no load (the slider does not rotate) and drop out (rank 16).
+  identifiable when gravity is not zero (rank 22); without gravity the slider first moments act on
+  no load (the slider does not rotate) and drop out (rank 19).
 - Special motions lose more (a pure translation never excites ``I3`` and the platform's first
   moments act only through gravity; a symmetric design moved symmetrically couples the legs).
 
@@ -97,8 +99,9 @@ __all__ = [
     "row_indices",
 ]
 
-_LEG_PARAMS = ("m1", "m1c1", "m2", "m2c2", "I2")
-_LEG_UNITS = ("kg", "kg m", "kg", "kg m", "kg m^2")
+_LEG_PARAMS = ("m1", "m1c1", "m2", "m2c2", "m2d2", "I2")
+_LEG_UNITS = ("kg", "kg m", "kg", "kg m", "kg m", "kg m^2")
+_N_LEG = len(_LEG_PARAMS)
 #: Names of the entries of :func:`inertial_parameters`, in order (see the module docstring).
 INERTIAL_PARAMETER_NAMES: tuple[str, ...] = tuple(f"{p}_{leg}" for leg in LEG_NAMES for p in _LEG_PARAMS) + (
     "m3",
@@ -123,12 +126,14 @@ ROW_SETS: dict[str, tuple[int, ...]] = {"actuator": (0, 1, 2), "all": tuple(rang
 
 
 def inertial_parameters(params: RobotParams) -> jax.Array:
-    """The inertial parameter vector ``pi`` ``(..., 19)`` of :data:`INERTIAL_PARAMETER_NAMES`:
-    per leg ``m1, m1 c1, m2, m2 c2, J2 + m2 c2^2``, then ``m3, m3 cx, m3 cy, J3 + m3 |c|^2``."""
+    """The inertial parameter vector ``pi`` ``(..., 22)`` of :data:`INERTIAL_PARAMETER_NAMES`:
+    per leg ``m1, m1 c1, m2, m2 c2, m2 d2, J2 + m2 (c2^2 + d2^2)``, then ``m3, m3 cx, m3 cy, J3 +
+    m3 |c|^2``."""
     p = kin.check_params(params)
-    m1, c1, m2, c2, j2 = p.slider_mass, p.slider_com, p.rod_mass, p.rod_com, p.rod_inertia
-    leg = jnp.stack([m1, m1 * c1, m2, m2 * c2, j2 + m2 * c2 * c2], axis=-1)  # (..., 3, 5)
-    leg = leg.reshape(leg.shape[:-2] + (15,))
+    m1, c1, m2, j2 = p.slider_mass, p.slider_com, p.rod_mass, p.rod_inertia
+    c2, d2 = p.rod_com_along, p.rod_com_across
+    leg = jnp.stack([m1, m1 * c1, m2, m2 * c2, m2 * d2, j2 + m2 * (c2 * c2 + d2 * d2)], axis=-1)  # (..., 3, 6)
+    leg = leg.reshape(leg.shape[:-2] + (3 * _N_LEG,))
     m3, c = p.platform_mass, p.platform_com
     j3 = p.platform_inertia + m3 * jnp.sum(c * c, axis=-1)
     platform = jnp.stack([m3, m3 * c[..., 0], m3 * c[..., 1], j3], axis=-1)
@@ -137,23 +142,25 @@ def inertial_parameters(params: RobotParams) -> jax.Array:
 
 def with_inertial_parameters(params: RobotParams, pi) -> RobotParams:
     """The inverse of :func:`inertial_parameters`: ``params`` with the masses, centres of mass and
-    inertias that give ``pi`` ``(..., 19)`` (geometry and gravity kept). Checked like any
+    inertias that give ``pi`` ``(..., 22)`` (geometry and gravity kept; ``rod_com`` always
+    along and across the rod, ``(..., 3, 2)``). Checked like any
     ``RobotParams`` when ``pi`` is concrete (a non-positive mass or inertia about a centre of
     mass raises ``ValueError`` naming the field); traced values pass unchecked."""
     pi = jnp.asarray(pi)
     if pi.shape[-1:] != (N_PARAMS,):
         raise ValueError(f"with_inertial_parameters: expected pi of shape (..., {N_PARAMS}), got {pi.shape}")
-    leg = pi[..., :15].reshape(pi.shape[:-1] + (3, 5))
-    m1, h1, m2, h2, i2 = (leg[..., k] for k in range(5))
-    m3, h3, i3 = pi[..., 15], pi[..., 16:18], pi[..., 18]
-    c2 = h2 / m2
+    n = 3 * _N_LEG
+    leg = pi[..., :n].reshape(pi.shape[:-1] + (3, _N_LEG))
+    m1, h1, m2, h2, k2, i2 = (leg[..., k] for k in range(_N_LEG))
+    m3, h3, i3 = pi[..., n], pi[..., n + 1 : n + 3], pi[..., n + 3]
+    c2, d2 = h2 / m2, k2 / m2
     c3 = h3 / m3[..., None]
     return params.replace(
         slider_mass=m1,
         slider_com=h1 / m1,
         rod_mass=m2,
-        rod_com=c2,
-        rod_inertia=i2 - m2 * c2 * c2,
+        rod_com=jnp.stack([c2, d2], axis=-1),
+        rod_inertia=i2 - m2 * (c2 * c2 + d2 * d2),
         platform_mass=m3,
         platform_inertia=i3 - m3 * jnp.sum(c3 * c3, axis=-1),
         platform_com=c3,
@@ -174,7 +181,7 @@ def _reference_pi(dtype) -> jax.Array:
     """The point at which :func:`load_regressor` differentiates: unit masses and inertias, zero
     first moments (any point gives the same ``Y``; a fixed one makes ``Y`` independent of the
     params' inertial fields bit for bit)."""
-    leg = np.array([1.0, 0.0, 1.0, 0.0, 1.0])
+    leg = np.array([1.0, 0.0, 1.0, 0.0, 0.0, 1.0])
     return jnp.asarray(np.concatenate([leg, leg, leg, [1.0, 0.0, 0.0, 1.0]]), dtype)
 
 
@@ -187,7 +194,7 @@ def load_regressor(
     serial_tol: float = kin.SERIAL_TOL,
     parallel_tol: float = kin.PARALLEL_TOL,
 ) -> jax.Array:
-    """The load regressor ``Y`` ``(..., 21, 19)``: ``Y @ inertial_parameters(params)`` equals the
+    """The load regressor ``Y`` ``(..., 21, 22)``: ``Y @ inertial_parameters(params)`` equals the
     21 loads (:data:`LOAD_NAMES`, world components) of eqs. (10)-(17) with no external wrench.
 
     ``Y`` depends on the geometry, gravity and motion only (the params' masses, centres of mass
@@ -236,7 +243,7 @@ def row_indices(rows) -> tuple[int, ...]:
 class BaseParameters:
     """Identifiable combinations of the inertial parameters for some rows over some motion.
 
-    ``base = matrix @ pi``; ``matrix`` ``(rank, 19)`` has a 1 at each ``leading`` parameter (its
+    ``base = matrix @ pi``; ``matrix`` ``(rank, 22)`` has a 1 at each ``leading`` parameter (its
     reduced row-echelon form), ``names`` reads each row in words (``"m1_A + m2_A"``),
     ``singular_values`` are those of the column-scaled stacked regressor, ``rows`` the load rows.
     For the regressor ``Y`` of those rows, ``Y = Y[..., leading] @ matrix``.
@@ -273,7 +280,7 @@ def describe_combination(row: np.ndarray) -> str:
 
 
 def stacked_rows(y, rows) -> np.ndarray:
-    """``Y[..., rows, :]`` of every sample stacked to ``(n, 19)``, samples with a NaN dropped."""
+    """``Y[..., rows, :]`` of every sample stacked to ``(n, 22)``, samples with a NaN dropped."""
     y = np.asarray(y)[..., list(rows), :]
     y = y.reshape(-1, len(rows), y.shape[-1])
     keep = np.all(np.isfinite(y), axis=(-1, -2))
@@ -293,7 +300,7 @@ def check_rtol(rtol) -> float:
 
 
 def base_parameters_from_regressor(y, rows="actuator", *, rtol: float = 1e-8) -> BaseParameters:
-    """:func:`base_parameters` from a regressor ``Y`` ``(..., 21, 19)`` already computed."""
+    """:func:`base_parameters` from a regressor ``Y`` ``(..., 21, 22)`` already computed."""
     idx = row_indices(rows)
     rtol = check_rtol(rtol)
     a = stacked_rows(y, idx)

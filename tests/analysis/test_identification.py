@@ -38,7 +38,7 @@ def test_noise_free_recovers_base_parameters_and_predicts(data):
         idx = list(reg.row_indices(rows))
         res = pj.identify(params, motion, loads[:, idx], rows=rows)
         truth = res.basis(params)
-        assert res.basis.rank == (10 if rows == "actuator" else 19)
+        assert res.basis.rank == (13 if rows == "actuator" else 22)
         np.testing.assert_allclose(res.base, truth, rtol=1e-9, atol=1e-9 * np.abs(truth).max())
         assert res.residual_rms < 1e-9 * np.abs(loads[:, idx]).max()
         for example in ("translation", "rotation"):
@@ -68,7 +68,7 @@ def test_noisy_data_std_and_residual_are_calibrated(data):
         rms.append(res.residual_rms)
         assert abs(res.residual_rms - sigma) < 0.1 * sigma
         assert abs(res.sigma - sigma) < 0.1 * sigma
-    z = np.array(z_scores)  # (draws, 10)
+    z = np.array(z_scores)  # (draws, 13)
     # each base parameter: the truth within 3 std in at least 29 of 30 draws (3-sigma events have
     # probability 0.27 %), and the std is the spread, not a loose bound (mean z^2 = 1 +- 0.08)
     assert np.all(np.sum(np.abs(z) < 3.0, axis=0) >= draws - 1), np.abs(z).max(axis=0)
@@ -171,7 +171,7 @@ def test_identify_command_without_rates_uses_the_spline(data, tmp_path, capsys):
     assert cli.main(["identify", "--data", str(path), "--out", str(out)]) == 0
     assert "cubic spline" in capsys.readouterr().out
     result = json.loads((out / "identified.json").read_text())
-    assert len(result["values"]) == 10
+    assert len(result["values"]) == 13
 
 
 @pytest.mark.parametrize(

@@ -40,8 +40,8 @@ def test_a_condition_number_near_one_over_eps_warns_and_the_default_does_not(dat
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         good = pj.identify(params, motion, loads)
-    assert good.basis.rank == 10 and good.condition < 1e6
+    assert good.basis.rank == 13 and good.condition < 1e6
     with pytest.warns(UserWarning, match="condition number .* near 1/eps") as caught:
         bad = pj.identify(params, motion, loads, rtol=1e-30)  # keeps every dependent direction
-    assert bad.basis.rank > 10 and bad.condition * np.finfo(float).eps > ident.CONDITION_WARN_EPS
+    assert bad.basis.rank > 13 and bad.condition * np.finfo(float).eps > ident.CONDITION_WARN_EPS
     assert "rtol" in str(caught[0].message)

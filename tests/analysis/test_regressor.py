@@ -25,10 +25,15 @@ _LOADS = jax.jit(
 
 
 def case(seed):
-    """A random design with an off-centre platform and the working modes of MODES[seed], and N
-    well-posed random motion samples."""
+    """A random design with an off-centre platform, the rods' centres of mass off their axes and
+    the working modes of MODES[seed], and N well-posed random motion samples."""
     rng = np.random.default_rng(seed)
-    params = random_params(rng).replace(platform_com=rng.uniform(-0.03, 0.03, 2), working_modes=MODES[seed])
+    params = random_params(rng)
+    params = params.replace(
+        platform_com=rng.uniform(-0.03, 0.03, 2),
+        rod_com=np.column_stack([params.rod_com, rng.uniform(-0.03, 0.03, 3)]),
+        working_modes=MODES[seed],
+    )
     motion = random_motion(rng, 8 * N)
     keep = well_posed(params, motion.pose)
     assert keep.sum() >= N, "too few well-posed random poses"
@@ -44,10 +49,13 @@ def regressor_case(request):
 def test_parameter_names_and_round_trip():
     params, _ = case(0)
     pi = np.asarray(pj.inertial_parameters(params))
-    assert pi.shape == (19,) == (len(pj.INERTIAL_PARAMETER_NAMES),)
-    assert len(reg.INERTIAL_PARAMETER_UNITS) == 19
-    i = pj.INERTIAL_PARAMETER_NAMES.index("I2_B")
-    assert pi[i] == pytest.approx(params.rod_inertia[1] + params.rod_mass[1] * params.rod_com[1] ** 2)
+    assert pi.shape == (22,) == (len(pj.INERTIAL_PARAMETER_NAMES),)
+    assert len(reg.INERTIAL_PARAMETER_UNITS) == 22
+    c2, d2 = params.rod_com[1]
+    assert pi[pj.INERTIAL_PARAMETER_NAMES.index("I2_B")] == pytest.approx(
+        params.rod_inertia[1] + params.rod_mass[1] * (c2**2 + d2**2)
+    )
+    assert pi[pj.INERTIAL_PARAMETER_NAMES.index("m2d2_B")] == pytest.approx(params.rod_mass[1] * d2)
     back = pj.with_inertial_parameters(params, pi)
     for f in (
         "slider_mass",
@@ -64,6 +72,12 @@ def test_parameter_names_and_round_trip():
     bad[pj.INERTIAL_PARAMETER_NAMES.index("m2_C")] = -1.0
     with pytest.raises(ValueError, match="rod_mass"):
         pj.with_inertial_parameters(params, bad)
+    # a design on the rods' axes comes back along and across, with nothing across
+    on_axis = params.replace(rod_com=params.rod_com_along)
+    back = pj.with_inertial_parameters(on_axis, pj.inertial_parameters(on_axis))
+    assert np.shape(back.rod_com) == (3, 2)
+    np.testing.assert_allclose(back.rod_com_along, on_axis.rod_com, rtol=1e-14)
+    assert np.all(np.asarray(back.rod_com_across) == 0.0)
 
 
 @pytest.mark.parametrize("method", pj.METHODS)
@@ -89,7 +103,7 @@ def test_regressor_does_not_depend_on_inertial_fields(regressor_case):
         slider_mass=rng.uniform(0.1, 5, 3),
         slider_com=rng.uniform(-0.1, 0.3, 3),
         rod_mass=rng.uniform(0.1, 5, 3),
-        rod_com=rng.uniform(0.0, 0.3, 3),
+        rod_com=rng.uniform(0.0, 0.3, (3, 2)),
         rod_inertia=rng.uniform(1e-3, 0.1, 3),
         platform_mass=rng.uniform(0.5, 9),
         platform_inertia=rng.uniform(1e-3, 0.1),
@@ -111,26 +125,26 @@ def _rank(a, rtol):
     return int(np.sum(s > rtol * s[0]))
 
 
-@pytest.mark.parametrize("rows, expected", [("actuator", 10), ("all", 19)])
+@pytest.mark.parametrize("rows, expected", [("actuator", 13), ("all", 22)])
 def test_rank_matches_newton_euler_finite_differences(regressor_case, rows, expected):
     """Central differences of the Newton-Euler loads w.r.t. pi (exact up to rounding: the loads
-    are linear in pi) have the rank base_parameters finds, 10 for the actuators (module docs)."""
+    are linear in pi) have the rank base_parameters finds, 13 for the actuators (module docs)."""
     params, motion, y = regressor_case
     pi = np.asarray(pj.inertial_parameters(params))
     h = 1e-3 * (np.abs(pi) + 0.01)
     cols = []
-    for k in range(19):
-        e = np.zeros(19)
+    for k in range(22):
+        e = np.zeros(22)
         e[k] = h[k]
         cols.append(
             (np.asarray(_NE_PI(params, motion, pi + e)) - np.asarray(_NE_PI(params, motion, pi - e)))
             / (2 * h[k])
         )
-    fd = np.stack(cols, axis=-1)  # (N, 21, 19)
+    fd = np.stack(cols, axis=-1)  # (N, 21, 22)
     idx = list(reg.row_indices(rows))
     np.testing.assert_allclose(fd, y, rtol=1e-6, atol=1e-7 * np.abs(y).max())
     base = pj.base_parameters(params, motion, rows)
-    assert base.rank == _rank(fd[:, idx].reshape(-1, 19), 1e-7) == expected
+    assert base.rank == _rank(fd[:, idx].reshape(-1, 22), 1e-7) == expected
     # Y = Y[..., leading] @ matrix
     sub = y[:, idx]
     np.testing.assert_allclose(sub[..., list(base.leading)] @ base.matrix, sub, atol=1e-9 * np.abs(sub).max())
@@ -139,21 +153,22 @@ def test_rank_matches_newton_euler_finite_differences(regressor_case, rows, expe
 def test_base_parameter_groupings(regressor_case):
     params, motion, y = regressor_case
     base = reg.base_parameters_from_regressor(y, "actuator")
-    assert base.matrix.shape == (10, 19)
+    assert base.matrix.shape == (13, 22)
     joined = " | ".join(base.names)
     for leg in "ABC":
         assert any(n.startswith(f"m1_{leg} + m2_{leg}") for n in base.names)
+        assert f"m2d2_{leg}" in base.names  # A3 is on the rod's axis: nothing to group it with
         assert f"m1c1_{leg}" not in joined  # the slider's first moment acts on the guide only
     assert base.names == tuple(reg.describe_combination(r) for r in base.matrix)
     full = reg.base_parameters_from_regressor(y, "all")
     assert full.names == pj.INERTIAL_PARAMETER_NAMES
-    np.testing.assert_allclose(full.matrix, np.eye(19), atol=1e-12)
+    np.testing.assert_allclose(full.matrix, np.eye(22), atol=1e-12)
 
 
 def test_without_gravity_slider_first_moments_drop_out():
     params, motion = case(0)
     base = pj.base_parameters(params.replace(gravity=np.zeros(2)), motion, "all")
-    assert base.rank == 16
+    assert base.rank == 19
     assert not any("m1c1" in n for n in base.names)
 
 
@@ -183,7 +198,7 @@ def test_regressor_derivative_wrt_geometry_matches_finite_differences():
     against central differences, along a direction in the rod lengths and platform radius."""
     params, motion = case(0)
     m = pj.PlatformMotion(*(jnp.asarray(a)[:4] for a in motion))
-    w = jnp.asarray(np.random.default_rng(3).normal(size=(4, 21, 19)))
+    w = jnp.asarray(np.random.default_rng(3).normal(size=(4, 21, 22)))
     d_l2, d_r = jnp.array([1.0, -0.5, 0.3]), 0.7
 
     def f(s):
