@@ -1,13 +1,14 @@
-"""Test-session settings (never at library import): float64 on, XLA's quick compilation, and one
-persistent compilation cache per test session.
+"""Test-session settings (never at library import): float64 on, and one persistent compilation
+cache per test session.
 
-Quick compilation (``JAX_DISABLE_MOST_OPTIMIZATIONS=1``: LLVM at optimisation level 0, no
-expensive passes): the suite compiles several hundred programs and runs most of them on a few
-hundred poses, so compiling is most of its time. The setting cuts a dynamics gradient's compile
-by a quarter or more and runs it two to three times slower, which small shapes don't notice; it
-holds for the processes the tests start too (they inherit the environment), so results compared
-across processes come from the same compiler settings. ``JAX_DISABLE_MOST_OPTIMIZATIONS=0 python
--m pytest ...`` runs the suite with the compiler settings users get.
+The suite compiles with the settings users get (issue 34): XLA's default optimisation, so that
+the agreement of the two methods, the power balance, chunked against unchunked maps, the
+gradients against finite differences and the float32 bounds are checked on the programs users
+run. Comparisons between two different programs hold to the rounding of each quantity, so they
+pass under either setting: ``JAX_DISABLE_MOST_OPTIMIZATIONS=1 python -m pytest -q -n 2 --dist
+loadfile`` runs XLA's quick compilation (LLVM at level 0) for a quicker local loop (the two
+suites' times: benchmarks/NOTES.md); the processes the tests start inherit the setting through
+the environment.
 
 The cache is a temporary folder created by the session's first process (the controller under
 pytest-xdist) and removed when that process's session ends. Its xdist workers, and the processes
@@ -20,10 +21,8 @@ import os
 import shutil
 import tempfile
 
-os.environ.setdefault("JAX_DISABLE_MOST_OPTIMIZATIONS", "1")  # read when JAX is imported, just below
-
-import jax  # noqa: E402
-import pytest  # noqa: E402
+import jax
+import pytest
 
 # The commands (cli.main, in-process or in subprocesses, which inherit the environment) would
 # otherwise fill the user's ~/.cache/prr3jax; a JAX_COMPILATION_CACHE_DIR set for the session
@@ -31,9 +30,6 @@ import pytest  # noqa: E402
 os.environ.setdefault("PRR3JAX_NO_CACHE", "1")
 
 jax.config.update("jax_enable_x64", True)
-# the same again, should a plugin have imported JAX before this file
-_QUICK = os.environ["JAX_DISABLE_MOST_OPTIMIZATIONS"].strip().lower() in ("1", "y", "yes", "t", "true", "on")
-jax.config.update("jax_disable_most_optimizations", _QUICK)
 
 #: The session's cache folder, for its xdist workers (set by the process that created it).
 SESSION_CACHE_ENV = "PRR3JAX_TEST_SESSION_CACHE"
