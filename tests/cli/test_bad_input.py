@@ -95,14 +95,18 @@ def test_command_line_samples_override_the_config_file(tmp_path):
         ("tempreature = 0.1\n", ["tempreature", "temperature"]),
     ],
 )
-def test_every_config_error_is_one_line_naming_file_key_and_value(tmp_path, config, words):
+def test_every_config_error_is_one_line_naming_file_key_and_value(tmp_path, monkeypatch, config, words):
+    from prr3jax.analysis import design
+
+    def never(*args, **kwargs):  # refused before the optimisation, not by it
+        raise AssertionError("the optimisation started")
+
+    monkeypatch.setattr(design, "optimize", never)
     path = tmp_path / "bad.toml"
     path.write_text(config)
-    start = time.perf_counter()
     code, _, stderr = run(["optimize", "--config", str(path), "--out", str(tmp_path / "o")])
     assert_one_line_usage_error(code, stderr, "bad.toml", *words)
     assert not (tmp_path / "o").exists()
-    assert time.perf_counter() - start < 60  # refused before the optimisation
 
 
 # -- 6: make_problem and optimize refuse non-physical values at construction --------------------
