@@ -9,6 +9,7 @@ import json
 import jax
 import numpy as np
 import pytest
+from scipy.interpolate import CubicSpline
 
 import prr3jax as pj
 from prr3jax.analysis import identification as ident
@@ -170,8 +171,17 @@ def test_identify_command_without_rates_uses_the_spline(data, tmp_path, capsys):
     out = tmp_path / "out"
     assert cli.main(["identify", "--data", str(path), "--out", str(out)]) == 0
     assert "cubic spline" in capsys.readouterr().out
-    result = json.loads((out / "identified.json").read_text())
-    assert len(result["values"]) == 13
+    values = np.asarray(json.loads((out / "identified.json").read_text())["values"])
+    # the identification on the rates of the poses' not-a-knot cubic spline (the library's spline
+    # is SciPy's too: this holds the command's use of it, the next check the values)
+    spline = CubicSpline(t, motion.pose, axis=0, bc_type="not-a-knot")
+    splined = pj.identify(params, pj.PlatformMotion(motion.pose, spline(t, 1), spline(t, 2)), loads[:, :3])
+    scale = np.abs(splined.base).max()
+    np.testing.assert_allclose(values, splined.base, rtol=0, atol=1e-10 * scale)
+    # and the exact rates' to the spline's error at 20 samples per second (2.5e-3 of the largest)
+    exact = pj.identify(params, motion, loads[:, :3])
+    assert values.shape == exact.base.shape == (13,)
+    np.testing.assert_allclose(values, exact.base, rtol=0, atol=1e-2 * scale)
 
 
 @pytest.mark.parametrize(
