@@ -6,9 +6,9 @@ the agreement of the two methods, the power balance, chunked against unchunked m
 gradients against finite differences and the float32 bounds are checked on the programs users
 run. Comparisons between two different programs hold to the rounding of each quantity, so they
 pass under either setting: ``JAX_DISABLE_MOST_OPTIMIZATIONS=1 python -m pytest -q -n 2 --dist
-loadfile`` runs XLA's quick compilation (LLVM at level 0) for a quicker local loop (the two
-suites' times: benchmarks/NOTES.md); the processes the tests start inherit the setting through
-the environment.
+loadfile`` runs XLA's quick compilation (LLVM at level 0) instead; the whole suite takes about as
+long either way (benchmarks/NOTES.md, 2026-12-21), a single module compiling longer programs may
+gain. The processes the tests start inherit the setting through the environment.
 
 The cache is a temporary folder created by the session's first process (the controller under
 pytest-xdist) and removed when that process's session ends. Its xdist workers, and the processes
