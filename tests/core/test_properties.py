@@ -24,8 +24,13 @@ positive = st.floats(0.05, 20.0, allow_nan=False)
 leg_factor = st.tuples(*(st.floats(0.5, 1.6) for _ in range(3)))
 
 
+#: Working modes of the designs: one per hypothesis example (a stack of designs shares it), two
+#: in all, so that the program compiles twice.
+MODES = ((1, 1, 1), (-1, 1, -1))
+
+
 @st.composite
-def designs(draw):
+def designs(draw, modes=MODES[0]):
     p = pj.paper_params().as_dict()
     f = lambda: np.array(draw(leg_factor))  # noqa: E731
     g = draw(st.floats(0, 2 * np.pi))
@@ -41,11 +46,13 @@ def designs(draw):
         slider_mass=p["slider_mass"] * f() * draw(positive),
         slider_com=l1 * (f() - 0.5),
         rod_mass=p["rod_mass"] * f() * draw(positive),
-        rod_com=l2 * (f() - 0.5),
+        rod_com=np.column_stack([l2 * (f() - 0.5), 0.2 * l2 * (f() - 1)]),  # along, across
         rod_inertia=p["rod_inertia"] * f() * draw(positive),
         platform_mass=draw(positive),
         platform_inertia=p["platform_inertia"] * draw(positive),
         gravity=draw(st.floats(0, 20)) * np.array([np.cos(g), np.sin(g)]),
+        platform_com=0.05 * np.array([draw(st.floats(-1, 1)), draw(st.floats(-1, 1))]),
+        working_modes=modes,
         allow_outside_com=True,  # centres of mass up to 0.1 l beyond the body
     )
 
@@ -81,8 +88,10 @@ def evaluate(params, motion, wrench):
 
 @settings(max_examples=10, deadline=None, suppress_health_check=BATCH_HEALTH, derandomize=True)
 @given(
-    cases=st.lists(
-        st.tuples(designs(), motions()), min_size=DESIGNS_PER_EXAMPLE, max_size=DESIGNS_PER_EXAMPLE
+    cases=st.sampled_from(MODES).flatmap(
+        lambda modes: st.lists(
+            st.tuples(designs(modes), motions()), min_size=DESIGNS_PER_EXAMPLE, max_size=DESIGNS_PER_EXAMPLE
+        )
     )
 )
 def test_loads_are_right_or_flagged(cases):
@@ -102,20 +111,48 @@ def test_loads_are_right_or_flagged(cases):
     serial = np.nan_to_num(np.asarray(diag.serial_margin), nan=0.0).min(-1)
     well = valid & (serial > 0.05) & (np.nan_to_num(np.asarray(diag.parallel_margin)) > 0.05)
     rel = np.max(np.abs(a - b), -1) / np.maximum(np.max(np.abs(b), -1), 1.0)
+    assert well.any(), f"no well-posed pose among {well.size}: the comparison would check nothing"
     assert np.all(rel[well] < 1e-9), f"max relative difference {rel[well].max():.2e}"
+
+
+ANGLES = {"base_angles", "guide_angles", "platform_angles"}
 
 
 @settings(max_examples=60, deadline=None, derandomize=True)
 @given(
-    field=st.sampled_from([f for f in pj.PARAM_FIELDS if f != "gravity"]),
-    value=st.one_of(st.floats(max_value=0.0), st.just(np.nan), st.just(np.inf)),
+    field=st.sampled_from([f for f in pj.PARAM_FIELDS if f != "gravity"]),  # any finite gravity is physical
+    value=st.one_of(st.floats(max_value=0.0), st.just(np.nan), st.just(np.inf), st.just(-np.inf)),
+    index=st.integers(0, 5),
 )
-def test_non_physical_parameters_raise_naming_the_field(field, value):
-    kind_positive = field not in {"base_angles", "guide_angles", "platform_angles", "slider_com", "rod_com"}
-    if not kind_positive and np.isfinite(value):
-        return  # angles and offsets may be zero or negative
-    with pytest.raises(ValueError, match=field):
-        pj.paper_params().replace(**{field: value})
+def test_non_physical_parameters_raise_naming_the_field(field, value, index):
+    """A shape-correct value of each field with one entry replaced: refused for the right reason,
+    naming the field (and the leg); a value that is physical (an angle, a centre of mass at 0, a
+    platform centre of mass inside the platform) is taken."""
+    params = pj.paper_params()
+    bad = np.array(getattr(params, field), dtype=float)
+    flat = bad.reshape(-1)
+    k = index % flat.size
+    flat[k] = value
+    leg = f"leg {'ABC'[k]}" if bad.shape == (3,) else None
+    if not np.isfinite(value):
+        reason = "it must be finite" + (" and > 0" if field not in ANGLES | {"slider_com", "rod_com", "platform_com"} else "")
+    elif field in ANGLES or (field in ("slider_com", "rod_com") and value == 0.0):
+        params.replace(**{field: bad})  # physical
+        return
+    elif field in ("slider_com", "rod_com"):
+        reason = "outside the body"
+    elif field == "platform_com":
+        if abs(value) <= float(params.platform_radius):
+            params.replace(**{field: bad})  # inside the platform
+            return
+        reason, leg = "outside the platform", None
+    else:
+        reason = "it must be finite and > 0"
+    with pytest.raises(ValueError) as caught:
+        params.replace(**{field: bad})
+    message = str(caught.value)
+    assert message.startswith(f"RobotParams.{field}") and reason in message, message
+    assert leg is None or leg in message, message
 
 
 GRAD_MOTION = pj.paper_motion(np.linspace(0.0, 3.0, 16), "translation")
