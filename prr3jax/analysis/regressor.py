@@ -26,8 +26,9 @@ moments ``m3 c`` of its centre of mass from G, in the platform frame, kg m) and 
 about G, ``J3 + m3 |c|^2``, kg m^2). Linearity, from eq. (10) with these parameters: the slider
 wrench about A1 is ``m1 (gamma10 u - g)`` and ``m1c1 u x (gamma10 u - g)``; the rod's about A2
 ``m2 (gamma10 u - g) + m2c2 (eps21 e_perp - omega21^2 e) - m2d2 (eps21 e + omega21^2 e_perp)``
-and ``I2 eps21 + (m2c2 e + m2d2 e_perp) x (gamma10 u - g)``; the platform's about G ``m3 (a_G - g) + m3 (eps k x c - omega^2 c)`` and ``I3 eps +
-m3 c x (a_G - g)``; eqs. (11)-(17) are linear in the wrenches.
+and ``I2 eps21 + (m2c2 e + m2d2 e_perp) x (gamma10 u - g)``; the platform's about G ``m3 (a_G -
+g) + m3 (eps k x c - omega^2 c)`` and ``I3 eps + m3 c x (a_G - g)``; eqs. (11)-(17) are linear
+in the wrenches.
 
 :func:`load_regressor` computes ``Y`` exactly as ``jax.jacfwd`` of the loads with respect to
 ``pi`` (through the virtual-work solve's implicit derivative), at a fixed reference ``pi`` that
@@ -48,8 +49,9 @@ the rows used:
   I3) -= mu (1, sigma_i, r^2)`` (``sigma_i`` the vertex in the platform frame; A3 is on the
   rod's axis, so ``m2d2`` does not change) leaves every actuator force unchanged, so the
   platform's four parameters are identifiable only together with those of the rods. Rank ``22 -
-  3 x 3 = 13``: per leg ``m1 + m2``, ``m2c2``, ``m2d2`` and ``I2`` plus the platform's part (the numerical names show these groupings, with the platform's
-  parameters added to the rods' with geometric coefficients, and ``m3`` with ``I3``).
+  3 x 3 = 13``: per leg ``m1 + m2``, ``m2c2``, ``m2d2`` and ``I2`` plus the platform's part (the
+  numerical names show these groupings, with the platform's parameters added to the rods' with
+  geometric coefficients, and ``m3`` with ``I3``).
 - All 21 rows. The joint forces ``f21`` and ``f32`` tell on which body of a joint a mass sits
   (they are the forces between the two), and ``m10`` contains ``m1c1 u x g``: every parameter is
   identifiable when gravity is not zero (rank 22); without gravity the slider first moments act on
@@ -132,7 +134,8 @@ def inertial_parameters(params: RobotParams) -> jax.Array:
     p = kin.check_params(params)
     m1, c1, m2, j2 = p.slider_mass, p.slider_com, p.rod_mass, p.rod_inertia
     c2, d2 = p.rod_com_along, p.rod_com_across
-    leg = jnp.stack([m1, m1 * c1, m2, m2 * c2, m2 * d2, j2 + m2 * (c2 * c2 + d2 * d2)], axis=-1)  # (..., 3, 6)
+    i2 = j2 + m2 * (c2 * c2 + d2 * d2)
+    leg = jnp.stack([m1, m1 * c1, m2, m2 * c2, m2 * d2, i2], axis=-1)  # (..., 3, 6)
     leg = leg.reshape(leg.shape[:-2] + (3 * _N_LEG,))
     m3, c = p.platform_mass, p.platform_com
     j3 = p.platform_inertia + m3 * jnp.sum(c * c, axis=-1)

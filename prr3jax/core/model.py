@@ -112,7 +112,8 @@ def _check_field(name: str, value: jax.Array) -> jax.Array:
             where = ""
             if kind == "leg_com" and _off_axis(shape):
                 component = ("along", "across")[idx[-1]]
-                where = f" (leg {LEG_NAMES[idx[-2]]}, {component}" + (f", design {idx[:-2]}" if idx[:-2] else "") + ")"
+                design = f", design {idx[:-2]}" if idx[:-2] else ""
+                where = f" (leg {LEG_NAMES[idx[-2]]}, {component}{design})"
             elif kind in ("leg", "leg_com"):
                 where = f" (leg {LEG_NAMES[idx[-1]]}" + (f", design {idx[:-1]}" if idx[:-1] else "") + ")"
             elif idx:
@@ -300,7 +301,8 @@ def _check_design_axes(p: RobotParams) -> None:
     for name in PARAM_FIELDS:
         shape = tuple(getattr(p, name).shape)
         kind = _FIELD_SPECS[name][0]
-        batch[name] = shape if kind == "scalar" else shape[:-2] if kind == "leg_com" and _off_axis(shape) else shape[:-1]
+        trailing = 0 if kind == "scalar" else 2 if kind == "leg_com" and _off_axis(shape) else 1
+        batch[name] = shape[: len(shape) - trailing]
     shapes = set(batch.values())
     if len(shapes) > 1:
         common = max(shapes, key=lambda s: list(batch.values()).count(s))

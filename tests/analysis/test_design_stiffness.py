@@ -47,7 +47,9 @@ def assert_same_deflection(actual, problem, x, poses):
     positions whose difference a deflection is (the two come from different programs): Newton
     stops within ``RESIDUAL_TOL_FACTOR eps`` of the robot's size (the library's floor)."""
     params = pj.design_params(problem.full_design(np.asarray(x)), problem.base)
-    size = float(params.base_radius + params.platform_radius + np.max(params.rod_length + params.slider_length))
+    size = float(
+        params.base_radius + params.platform_radius + np.max(params.rod_length + params.slider_length)
+    )
     atol = RESIDUAL_TOL_FACTOR * np.finfo(float).eps * size
     np.testing.assert_allclose(actual, direct_deflection(problem, x, poses), rtol=1e-10, atol=atol)
 

@@ -135,7 +135,8 @@ def test_non_physical_parameters_raise_naming_the_field(field, value, index):
     flat[k] = value
     leg = f"leg {'ABC'[k]}" if bad.shape == (3,) else None
     if not np.isfinite(value):
-        reason = "it must be finite" + (" and > 0" if field not in ANGLES | {"slider_com", "rod_com", "platform_com"} else "")
+        may_be_negative = ANGLES | {"slider_com", "rod_com", "platform_com"}
+        reason = "it must be finite" + ("" if field in may_be_negative else " and > 0")
     elif field in ANGLES or (field in ("slider_com", "rod_com") and value == 0.0):
         params.replace(**{field: bad})  # physical
         return
