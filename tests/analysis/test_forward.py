@@ -77,6 +77,41 @@ def test_forward_dynamics_inverts_inverse_dynamics(seed, friction):
     assert np.max(np.abs(np.asarray(out.acc - motion.acc))) < 1e-10 * scale
 
 
+@jax.jit
+def _lagrange_acceleration(params, pose, vel, actuator, wrench):
+    """The acceleration from Lagrange's equations written from the energies alone
+    (``mechanical_energy``: the bodies' positions of newton_euler, none of eqs. 6-17): ``M x'' + h =
+    J^T f + W`` with ``M = d2T/dv2``, ``h = d/dx(dT/dv) v - dT/dx + dV/dx`` and the actuators'
+    generalised forces ``J^T f = d(f . lam(x))/dx`` (``lam`` by inverse kinematics)."""
+
+    def one(x, v, f, w):
+        def potential(q):
+            return pj.mechanical_energy(params, q, jnp.zeros_like(q))
+
+        def kinetic(q, u):
+            return pj.mechanical_energy(params, q, u) - potential(q)
+
+        mass = jax.hessian(kinetic, argnums=1)(x, v)
+        mixed = jax.jacfwd(jax.grad(kinetic, argnums=1), argnums=0)(x, v)
+        h = mixed @ v - jax.grad(kinetic, argnums=0)(x, v) + jax.grad(potential)(x)
+        generalised = jax.grad(lambda q: jnp.dot(f, pj.inverse_kinematics(params, q).lam))(x)
+        return jnp.linalg.solve(mass, generalised + w - h)
+
+    return jax.vmap(one)(pose, vel, actuator, wrench)
+
+
+@pytest.mark.parametrize("seed", SEEDS[:2])
+def test_forward_dynamics_equals_lagranges_equations_of_the_energies(seed):
+    """Random actuator forces (not the inverse dynamics' own): ``forward_dynamics`` against the
+    energy route, which shares nothing with eqs. (6)-(17)."""
+    params, motion, wrench = case(seed)
+    actuator = np.random.default_rng(seed).normal(0.0, 20.0, (POSES, 3))
+    out = pj.forward_dynamics(params, motion.pose, motion.vel, actuator, wrench=wrench)
+    assert bool(jnp.all(out.valid))
+    expected = np.asarray(_lagrange_acceleration(params, motion.pose, motion.vel, actuator, wrench))
+    assert np.max(np.abs(np.asarray(out.acc) - expected)) < 1e-9 * np.abs(expected).max()
+
+
 def test_forward_dynamics_flags_a_singular_pose_with_nan():
     params = pj.paper_params()
     far = jnp.array([[0.0, 0.0, 0.0], [0.5, 0.0, 0.0]])  # the second is out of reach
