@@ -13,6 +13,7 @@ import math
 import threading
 import time
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -334,6 +335,74 @@ def test_default_optimisation_meets_its_requirement_on_a_dense_grid(problem):
     z = problem.to_unit(x)
     inside = [n for n, v in zip(problem.variables, z, strict=True) if 0.02 < v < 0.98]
     assert {"base_radius", "rod_length"} <= set(inside), dict(zip(problem.variables, z, strict=True))
+
+
+def dense_grid_poses(ws, rings=20, points=120, phis=21):
+    """DENSE_GRID's workspace poses as its docstring defines them, written out here: the centre and
+    ring k of radius k R / rings with 6 k points (points k / rings), at ``phis`` orientations."""
+    xy = [(0.0, 0.0)]
+    for k in range(1, rings + 1):
+        n = points * k // rings
+        xy += [
+            (
+                k * ws.radius / rings * math.cos(2 * math.pi * j / n),
+                k * ws.radius / rings * math.sin(2 * math.pi * j / n),
+            )
+            for j in range(n)
+        ]
+    phi = np.linspace(*ws.phi, phis)
+    return np.array([(x + ws.center[0], y + ws.center[1], f) for x, y in xy for f in phi])
+
+
+@pytest.mark.parametrize("rod_length", [None, 0.18])
+def test_verify_design_equals_a_dense_evaluation_of_the_same_poses_written_here(problem, rod_length):
+    """verify_design's numbers against the public API on DENSE_GRID's poses built by this test:
+    serial and parallel margins from diagnostics, the condition number of the slider rates per
+    (x', y', r phi') from forward-mode derivatives of the inverse kinematics, the loads with the
+    payload, and the verdict from the constraints' definitions. An 18 cm rod breaks the serial
+    margin (0.25 < 0.3)."""
+    x = problem.initial.copy()
+    if rod_length is not None:
+        x[problem.variables.index("rod_length")] = rod_length
+    v = design.verify_design(problem, x)
+    c, ws = problem.constraints, problem.workspace
+    robot = problem.robot(jnp.asarray(x))
+    loaded = with_default_payload(robot)
+    still = dense_grid_poses(ws)
+    t = np.linspace(0, 3, 301)
+    motions = [pj.paper_motion(t, e) for e in ("translation", "rotation")]
+    assert v["grid"]["workspace_poses"] == len(still) == 1261 * 21
+    pose = np.concatenate([still, *[np.asarray(m.pose) for m in motions]])
+    d = pj.diagnostics(robot, pose)
+    assert np.all(d.reachable), "the check below assumes every pose in reach"
+    lam = lambda q: pj.inverse_kinematics(robot, q).lam  # noqa: E731
+    k = np.asarray(jax.vmap(jax.jacfwd(lam))(jnp.asarray(pose))) / np.array(
+        [1, 1, float(robot.platform_radius)]
+    )
+    s = np.linalg.svd(k, compute_uv=False)
+    f_motion = max(float(np.max(np.abs(pj.inverse_dynamics(loaded, m).actuator))) for m in motions)
+    zero = np.zeros_like(still)
+    f_still = float(
+        np.max(np.abs(pj.inverse_dynamics(loaded, pj.PlatformMotion(still, zero, zero)).actuator))
+    )
+    found = {
+        "min_serial_margin": float(np.min(d.serial_margin)),
+        "min_parallel_margin": float(np.min(d.parallel_margin)),
+        "max_condition_number": float(np.max(s[:, 0] / s[:, -1])),
+        "peak_actuator_force": f_motion,
+        "peak_workspace_force": f_still,
+    }
+    for name, value in found.items():
+        np.testing.assert_allclose(v[name], value, rtol=1e-9, err_msg=name)
+    violation = max(
+        1 - found["min_serial_margin"] ** 2 / c.serial_margin**2,
+        1 - found["min_parallel_margin"] / c.parallel_margin,
+        max(f_motion, f_still) / c.force_limit - 1,
+        0.0,
+    )
+    np.testing.assert_allclose(v["violation"], violation, rtol=1e-9, atol=1e-12)
+    assert v["satisfied"] == (violation == 0.0)
+    assert v["satisfied"] == (rod_length is None), v
 
 
 def _compile_threads():
