@@ -14,10 +14,11 @@ paper's rotation example on ``--poses`` samples:
 - ``load_map_chunk``: the kernel of one ``load_map`` chunk (``--poses`` poses);
 - ``forward_dynamics``: ``forward_dynamics`` at ``--poses`` states (the vector field of a step);
 - ``regressor``: ``load_regressor``;
-- ``excitation``: value and exact gradient (AD) of the excitation objective, the log condition
-  number of the column-scaled actuator regressor, in the Fourier coefficients of the motion.
-  On the unrolled core this compiles for over ten minutes (``excitation_trajectory`` therefore
-  uses central differences); leave it out with ``--only`` for a quick run.
+- ``excitation``: value and exact gradient of the excitation objective
+  (``identification.excitation_objective``: the log condition number of the column-scaled
+  actuator regressor and the soft barrier, in the Fourier coefficients of the motion), as
+  ``excitation_trajectory`` compiles it. Its reverse-mode gradient compiled for over ten minutes
+  on the unrolled core; the forward-over-forward one compiles in well under a minute.
 
 ``--baseline CHECKOUT`` runs the same measurements on another checkout (e.g. a worktree of main)
 in a subprocess, one program at a time in each, interleaved, and prints the pairs. XLA flags
@@ -89,19 +90,15 @@ def build(name: str, poses: int):
     if name == "regressor":
         return (lambda p: pj.load_regressor(p, motion)), (params,)
     if name == "excitation":
-        import jax
-
-        from prr3jax.analysis.identification import fourier_motion, scaled_condition
+        from prr3jax.analysis.identification import excitation_objective, fourier_motion
 
         t = jnp.linspace(0.0, 4.0, 100, endpoint=False)
-        lead = jnp.arange(10)  # a fixed set of columns: the program's size, not the basis, matters
-
-        def objective(c):
-            y = pj.load_regressor(params, fourier_motion(c, t, 4.0))[:, :3, :]
-            return jnp.log(scaled_condition(y[..., lead].reshape(-1, lead.size)))
-
-        coefficients = 0.3 * jnp.ones((3, 5, 2))
-        return jax.value_and_grad(objective), (coefficients,)
+        limits = (0.3, 0.2, jnp.array([0.3, 0.3, 2.0]), jnp.array([3.0, 3.0, 20.0]))
+        lead = tuple(range(10))  # a fixed set of columns: the program's size, not the basis, matters
+        _, value_and_grad = excitation_objective(
+            params, lambda c: fourier_motion(c, t, 4.0), (0, 1, 2), lead, limits
+        )
+        return value_and_grad, (0.3 * jnp.ones((3, 5, 2)),)
     raise ValueError(f"unknown program {name!r}; expected one of {PROGRAMS}")
 
 

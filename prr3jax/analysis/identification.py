@@ -20,6 +20,7 @@ Reading measured data from files (``prr3jax identify --data``) is
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import warnings
 
@@ -227,6 +228,76 @@ def scaled_condition(a):
     return s[0] / s[-1]
 
 
+def _excitation_margins(params: RobotParams, m: PlatformMotion, limits):
+    """The serial and parallel margins' minima and the inverse peak speed and acceleration of
+    motion ``m``, each over its limit in ``limits`` (feasible: all >= 1)."""
+    serial_margin, parallel_margin, vmax, amax = limits
+    d = kin.diagnostics(params, m.pose)
+    serial = jnp.min(d.serial_margin) / serial_margin
+    parallel = jnp.min(d.parallel_margin) / parallel_margin
+    vel = jnp.max(jnp.abs(m.vel) / vmax)
+    acc = jnp.max(jnp.abs(m.acc) / amax)
+    return jnp.stack([serial, parallel, 1.0 / vel, 1.0 / acc])
+
+
+def excitation_objective(params: RobotParams, motion_of, rows, leading, limits):
+    """The objective of :func:`excitation_trajectory` in the Fourier coefficients ``c``: the log
+    condition number of the column-scaled regressor rows ``rows`` at the base columns ``leading``
+    over the samples of ``motion_of(c)``, plus a soft barrier within 20 % of each of ``limits``
+    (serial and parallel margin, peak speed and acceleration). Returns ``(value, value_and_grad)``:
+    ``c -> (objective, (condition, margins))`` and the same with the exact gradient.
+
+    The regressor is a forward derivative (in the inertial parameters); reverse mode through it
+    compiles for over ten minutes on a CPU. So the gradient takes each sample's rows' derivative in
+    its own pose, rate and acceleration (9 values) by a second forward derivative, and carries the
+    condition number's cotangent back to ``c`` through these and the (cheap) Fourier series.
+    """
+    rows, leading = jnp.asarray(rows), jnp.asarray(leading)
+
+    def sample_rows(q):  # one sample's (pose, vel, acc) -> its rows at the leading columns
+        y = load_regressor(params, PlatformMotion(q[None, :3], q[None, 3:6], q[None, 6:]))[0]
+        r = y[rows][:, leading]
+        return r, r
+
+    def samples(c):
+        return jnp.concatenate(motion_of(c), -1)  # (n, 9)
+
+    def log_condition(a):
+        cond = scaled_condition(a.reshape(-1, leading.size))
+        return jnp.log(cond), cond
+
+    def barrier(c):
+        m = _excitation_margins(params, motion_of(c), limits)
+        return 10.0 * jnp.sum(jax.nn.relu(1.2 - m) ** 2), m
+
+    def value(c):
+        a = jax.vmap(lambda q: sample_rows(q)[0])(samples(c))
+        log_cond, cond = log_condition(a)
+        penalty, m = barrier(c)
+        return log_cond + penalty, (cond, m)
+
+    def value_and_grad(c):
+        q, back = jax.vjp(samples, c)
+        da, a = jax.vmap(jax.jacfwd(sample_rows, has_aux=True))(q)  # (n, k, b, 9), (n, k, b)
+        (log_cond, cond), g_a = jax.value_and_grad(log_condition, has_aux=True)(a)
+        (penalty, m), g_barrier = jax.value_and_grad(barrier, has_aux=True)(c)
+        (g_c,) = back(jnp.einsum("nkb,nkbj->nj", g_a, da))
+        return (log_cond + penalty, (cond, m)), g_c + g_barrier
+
+    return value, value_and_grad
+
+
+@functools.partial(jax.jit, static_argnames=("duration", "center", "amplitude", "rows", "leading"))
+def _excitation_step(params, c, t, limits, *, duration, center, amplitude, rows, leading):
+    """:func:`excitation_objective`'s value and gradient at ``c``, one program per shape and rows
+    (so a second :func:`excitation_trajectory` of the same sizes compiles nothing)."""
+
+    def motion_of(c):
+        return fourier_motion(c, t, duration, center, amplitude)
+
+    return excitation_objective(params, motion_of, rows, leading, limits)[1](c)
+
+
 @dataclasses.dataclass(frozen=True)
 class Excitation:
     """Result of :func:`excitation_trajectory`: the ``motion`` sampled at ``t``, its Fourier
@@ -265,7 +336,7 @@ def excitation_trajectory(
     show_progress: bool | None = None,
 ) -> Excitation:
     """A finite Fourier series motion (:func:`fourier_motion`) whose coefficients Adam (optax)
-    tunes, with central-difference gradients, to minimise the log condition number of the
+    tunes, with exact gradients (:func:`excitation_objective`), to minimise the log condition number of the
     column-scaled stacked base regressor of ``rows`` over ``samples`` samples of one period
     ``duration`` [s].
 
@@ -278,60 +349,27 @@ def excitation_trajectory(
     idx = row_indices(rows)
     dtype = jnp.result_type(params.base_radius)
     t = jnp.linspace(0.0, duration, samples, endpoint=False, dtype=dtype)
-    vmax, amax = jnp.asarray(max_vel, dtype), jnp.asarray(max_acc, dtype)
+    limits = (serial_margin, parallel_margin, jnp.asarray(max_vel, dtype), jnp.asarray(max_acc, dtype))
 
     def motion_of(c):
         return fourier_motion(c, t, duration, center, amplitude)
 
-    def margins(c):
-        m = motion_of(c)
-        d = kin.diagnostics(params, m.pose)
-        serial = jnp.min(d.serial_margin) / serial_margin
-        parallel = jnp.min(d.parallel_margin) / parallel_margin
-        vel = jnp.max(jnp.abs(m.vel) / vmax)
-        acc = jnp.max(jnp.abs(m.acc) / amax)
-        return jnp.stack([serial, parallel, 1.0 / vel, 1.0 / acc])  # feasible: all >= 1
-
-    def regressor(c):
-        y = load_regressor(params, motion_of(c))[:, idx, :]
-        return y
-
     rng = np.random.default_rng(seed)
     c0 = rng.normal(0.0, 1.0, (3, harmonics, 2)) / math.sqrt(harmonics)
-    margins_jit = jax.jit(margins)
-    for _ in range(60):
-        if np.all(np.asarray(margins_jit(jnp.asarray(c0, dtype))) >= 1.0):
+    for _ in range(60):  # eager: the library's compiled diagnostics, no program of its own
+        if np.all(np.asarray(_excitation_margins(params, motion_of(jnp.asarray(c0, dtype)), limits)) >= 1.0):
             break
         c0 = 0.7 * c0
     else:
         raise ValueError("excitation_trajectory: no feasible start; lower the amplitude or the margins")
     basis = base_parameters_from_regressor(
-        np.asarray(jax.jit(lambda c: load_regressor(params, motion_of(c)))(jnp.asarray(c0, dtype))), idx
+        np.asarray(load_regressor(params, motion_of(jnp.asarray(c0, dtype)))), idx
     )
-    lead = jnp.asarray(basis.leading)
+    shape = {"duration": float(duration), "center": tuple(map(float, center))}
+    shape |= {"amplitude": tuple(map(float, amplitude)), "rows": idx, "leading": tuple(basis.leading)}
 
-    def objective(c):
-        a = regressor(c)[..., lead].reshape(-1, basis.rank)
-        cond = scaled_condition(a)
-        m = margins(c)
-        # soft barrier, active within 20 % of each limit
-        value = jnp.log(cond) + 10.0 * jnp.sum(jax.nn.relu(1.2 - m) ** 2)
-        return value, (value, cond, m)
-
-    # Gradient by central differences of the jit-compiled objective, all coefficients in one
-    # vmapped call: the objective already holds a forward-mode derivative (the regressor), and
-    # differentiating it again by AD compiles for minutes on a CPU, while this compiles the
-    # objective once and costs 2 x 6 K + 1 cheap evaluations per step.
-    n_coef = 3 * harmonics * 2
-    fd_step = 1e-6
-    basis_dirs = jnp.eye(n_coef, dtype=dtype).reshape(n_coef, 3, harmonics, 2) * fd_step
-
-    @jax.jit
     def step_fn(c):
-        trials = jnp.concatenate([c[None], c + basis_dirs, c - basis_dirs])
-        values, (_, conds, ms) = jax.vmap(objective)(trials)
-        grad = ((values[1 : n_coef + 1] - values[n_coef + 1 :]) / (2 * fd_step)).reshape(c.shape)
-        return (values[0], (conds[0], ms[0])), grad
+        return _excitation_step(params, c, t, limits, **shape)
 
     opt = optax.adam(1.0)
     c = jnp.asarray(c0, dtype)

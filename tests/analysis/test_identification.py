@@ -112,6 +112,32 @@ def test_excitation_lowers_the_condition_number_and_stays_in_the_workspace():
     assert res.condition == pytest.approx(exc.condition_after, rel=1e-6)
 
 
+def test_the_excitation_gradient_equals_central_differences_of_its_objective():
+    """The exact gradient (a forward derivative of each sample's regressor rows in its motion,
+    carried back through the Fourier series) against central differences of the objective's
+    value, at a start where the soft barrier is active on some limits and not on others."""
+    params = pj.paper_params()
+    t = np.linspace(0, DURATION, 40, endpoint=False)
+    limits = (0.55, 0.2, np.array([0.3, 0.3, 2.0]), np.array([3.0, 3.0, 20.0]))  # the serial one active
+    idx = reg.row_indices("actuator")
+
+    def motion_of(c):
+        return ident.fourier_motion(c, t, DURATION)
+
+    basis = reg.base_parameters_from_regressor(np.asarray(pj.load_regressor(params, motion_of(COEF))), idx)
+    value, value_and_grad = ident.excitation_objective(params, motion_of, idx, basis.leading, limits)
+    (v, (cond, m)), g = jax.jit(value_and_grad)(COEF)
+    v0, (cond0, m0) = jax.jit(value)(COEF)
+    np.testing.assert_allclose([v, cond], [v0, cond0], rtol=1e-13)
+    np.testing.assert_allclose(m, m0, rtol=1e-13)
+    assert np.any(np.asarray(m) < 1.2) and np.any(np.asarray(m) > 1.2), m  # the barrier is partly active
+    h = 1e-6
+    steps = h * np.eye(COEF.size).reshape(COEF.size, *COEF.shape)
+    values = jax.jit(jax.vmap(lambda c: value(c)[0]))(np.concatenate([COEF + steps, COEF - steps]))
+    fd = ((values[: COEF.size] - values[COEF.size :]) / (2 * h)).reshape(COEF.shape)
+    np.testing.assert_allclose(g, fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max())
+
+
 def test_the_spline_for_data_without_rates_is_exact_for_cubics():
     """Data without rate columns get the rates of :func:`pj.motion_from_samples` (the package's one
     spline), which must be exact for cubic polynomials, at uneven sample times."""
