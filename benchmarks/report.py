@@ -138,7 +138,12 @@ ROWS = [
         None,
         "{:.1f}",
     ),
-    ("test suite, README.md's command, fresh clone (target 300 s)", "test_suite_wall", None, "{:.0f}"),
+    (
+        "tests, README.md's command (quick tier), fresh clone (target 360 s)",
+        "test_suite_wall",
+        None,
+        "{:.0f}",
+    ),
     ("virtual work vs Newton-Euler, max relative difference", "accuracy_vw_ne_max_rel", "C", "{:.1e}"),
     ("power-balance residual, max relative", "accuracy_power_residual_rel", "C", "{:.1e}"),
     # the sizing problem has a workspace and payload requirement since issue 18: no carried-over figure

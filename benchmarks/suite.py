@@ -1,17 +1,20 @@
-"""Wall time of the test suite: README.md's test command, install excluded, on a fresh clone.
+"""Wall time of the tests: README.md's test command (the quick tier), install excluded, on a fresh clone.
 
 The command is the second line of README.md's first ``bash`` block (what ``.ci/run`` runs), less
 its ``pip install ... &&`` part: this environment must already have the test extra. It runs in a
 fresh ``git clone`` of this checkout's committed HEAD (so no cache or stray file of the working
 tree helps), with this interpreter first on ``PATH``.
 
-    python benchmarks/suite.py [--durations 30] [--compile-profile 30] [--record]
+    python benchmarks/suite.py [--full] [--durations 30] [--compile-profile 30] [--record]
+
+``--full`` runs the whole suite instead (the command less its ``-m quick``), recorded as
+``test_suite_full_wall``.
 
 ``--compile-profile N`` also loads the plugin ``benchmarks/compile_profile.py`` into every pytest
 process and prints, per process, the seconds spent tracing, lowering and compiling (XLA), a
 histogram of the compile times, and the N tests that compile longest.
 
-Target (issue 14): at most 5 minutes on the 2-core machine.
+Target (issue 33): README.md's command at most 6 minutes on the 2-core machine, with its install.
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ def test_command() -> str:
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--full", action="store_true", help="the whole suite, not README.md's quick tier")
     ap.add_argument("--durations", type=int, default=0, help="also print pytest's N slowest phases")
     ap.add_argument(
         "--compile-profile",
@@ -53,6 +57,8 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     results = Results(args, "suite.py")
     command = test_command()
+    if args.full:
+        command = command.replace(" -m quick", "")
     if args.durations:
         command += f" --durations={args.durations}"
     env = dict(os.environ, PATH=os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""))
@@ -80,7 +86,12 @@ def main(argv=None) -> None:
         sys.exit(f"the test command failed (exit {run.returncode}); nothing recorded")
     summary = re.findall(r"(\d+) passed", run.stdout)
     print(f"test suite: {wall:.0f} s wall, {summary[-1] if summary else '?'} passed")
-    results.add("test_suite_wall", wall, "s", f"README.md's test command on a fresh clone: {command}")
+    name, what = (
+        ("test_suite_full_wall", "the whole suite")
+        if args.full
+        else ("test_suite_wall", "README.md's test command")
+    )
+    results.add(name, wall, "s", f"{what} on a fresh clone: {command}")
     results.save()
 
 

@@ -9,6 +9,8 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "prr3jax"
+pytestmark = pytest.mark.quick
+
 LAYERS = ("core", "analysis", "cli")  # each may import only those before it
 
 

@@ -93,6 +93,7 @@ def default_run(tmp_path_factory):
 # -- a default run --------------------------------------------------------------------------------
 
 
+@pytest.mark.quick
 def test_default_run_writes_both_paper_examples(default_run):
     code, _, stderr, out = default_run
     assert code == 0, stderr

@@ -116,6 +116,7 @@ def _relative(a, b):
     return np.max(np.abs(np.asarray(a) - np.asarray(b))) / np.max(np.abs(np.asarray(b)))
 
 
+@pytest.mark.quick
 def test_mujoco_loads_equal_inverse_dynamics(cases):
     """Actuator forces and rod-platform forces, MuJoCo's against the paper's virtual work."""
     for params, _, loads, _, _, _, solved in cases:

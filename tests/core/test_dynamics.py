@@ -26,7 +26,7 @@ def test_static_smoke_value_of_design_notes():
         np.testing.assert_allclose(loads.guide_normal, [25.7513, -25.7512, 0.0], atol=1e-4)
 
 
-@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("seed", [pytest.param(SEEDS[0], marks=pytest.mark.quick), *SEEDS[1:]])
 def test_virtual_work_equals_newton_euler(seed):
     """Eqs. (10)-(17) against the per-body Newton-Euler balance: random designs, poses,
     velocities, accelerations, gravity directions and external wrenches."""
@@ -47,7 +47,7 @@ def test_the_methods_differ_when_a_term_is_dropped():
     assert np.max(_rel_diff(vw, ne)) > 1e-4
 
 
-@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("seed", [pytest.param(SEEDS[0], marks=pytest.mark.quick), *SEEDS[1:]])
 def test_power_balance(seed):
     """Actuator power + external wrench power = d/dt (kinetic + potential energy)."""
     params, motion, wrench = random_case(seed)
@@ -61,6 +61,7 @@ def test_power_balance(seed):
     assert np.max(np.abs(np.asarray(power - rate)) / scale) < 1e-10
 
 
+@pytest.mark.quick
 def test_paper_examples_agree_and_balance():
     params = pj.paper_params()
     t = jnp.linspace(0.0, 3.0, 301)
@@ -174,6 +175,7 @@ def _objective(params, motion, wrench):
     return jnp.sum(load_vector_jnp(loads) ** 2) * 1e-3
 
 
+@pytest.mark.quick
 def test_gradients_match_finite_differences_for_every_field():
     """Forward and reverse derivatives with respect to every RobotParams field, each against a
     central difference along a random direction in that field (what ``check_grads`` does field by

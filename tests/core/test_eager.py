@@ -99,6 +99,7 @@ def test_entries_equal_unjitted_core(case):
             _same(fn(*args, **kwargs), _core(fn)(*args, **kwargs))
 
 
+@pytest.mark.quick
 def test_second_call_does_not_compile(case):
     params, motion, wrench = case
     for fn, args, kwargs in _calls(params, motion, wrench):

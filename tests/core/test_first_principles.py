@@ -111,6 +111,7 @@ def _cases():
         yield f"random {seed}", params.replace(platform_com=com, rod_com=rod_com), motion, wrench
 
 
+@pytest.mark.quick
 @pytest.mark.parametrize("method", pj.METHODS)
 def test_loads_balance_every_body_on_the_tests_own_geometry(method):
     for name, params, motion, wrench in _cases():

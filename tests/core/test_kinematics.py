@@ -87,7 +87,7 @@ def _rates_and_autodiff(params, p, v, a):
     return rates, d1, accs, d2
 
 
-@pytest.mark.parametrize("seed", RNG_SEEDS)
+@pytest.mark.parametrize("seed", [pytest.param(RNG_SEEDS[0], marks=pytest.mark.quick), *RNG_SEEDS[1:]])
 def test_rates_eq6_and_accelerations_eq9_equal_autodiff(seed):
     params, motion = _cases(seed, 16)
     rates, d1, accs, d2 = _rates_and_autodiff(params, *motion)  # every pose in one compiled call
@@ -115,7 +115,7 @@ def test_inverse_jacobian_equals_jacfwd(seed):
 _forward_kinematics = jax.jit(jax.vmap(pj.forward_kinematics, in_axes=(None, 0)))  # single pose: vmap
 
 
-@pytest.mark.parametrize("seed", RNG_SEEDS)
+@pytest.mark.parametrize("seed", [pytest.param(RNG_SEEDS[0], marks=pytest.mark.quick), *RNG_SEEDS[1:]])
 def test_forward_kinematics_inverts_inverse_kinematics(seed):
     params, motion = _cases(seed, 8)
     lam = jax.jit(pj.inverse_kinematics)(params, motion.pose).lam

@@ -9,6 +9,8 @@ import prr3jax as pj
 from benchmarks import pinocchio_baseline as pb
 from tests.helpers import load_vector, random_case
 
+pytestmark = pytest.mark.quick
+
 
 def _params_dict(params: pj.RobotParams) -> dict:
     return {k: np.asarray(v) for k, v in params.as_dict().items()}
