@@ -18,6 +18,8 @@ import pytest
 
 from prr3jax.cli.main import build_parser
 
+pytestmark = pytest.mark.quick
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
