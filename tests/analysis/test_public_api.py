@@ -11,6 +11,7 @@ from __future__ import annotations
 import inspect
 import os
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -30,8 +31,6 @@ FAST_PROBLEM = dict(variables={"rod_length": [0.15, 0.25]}, samples=5)
 
 
 def finite(tree) -> bool:
-    import jax
-
     return all(
         np.all(np.isfinite(np.asarray(a))) for a in jax.tree.leaves(tree) if np.asarray(a).dtype.kind == "f"
     )
