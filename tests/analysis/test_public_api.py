@@ -91,8 +91,8 @@ def _stiffness():
 
 
 def _identification():
-    loads = pj.inverse_dynamics(PARAMS, pj.paper_motion(np.linspace(0, 3, 40), "translation"))
     motion = pj.paper_motion(np.linspace(0, 3, 40), "translation")
+    loads = pj.inverse_dynamics(PARAMS, motion)
     basis = pj.base_parameters(PARAMS, motion)
     res = pj.identify(PARAMS, motion, np.asarray(loads.actuator))
     assert res.basis.rank == basis.rank and res.residual_rms < 1e-6
